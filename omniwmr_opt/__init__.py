@@ -1,0 +1,20 @@
+"""omniwmr-opt: trajectory optimization for a SCORBOT ER-IV welding arm on a Mecanum platform.
+
+The layers, in order: ``model`` (numbers) -> ``dynamics`` (CasADi kinematics and coupled dynamics)
+-> ``paths`` (seams and time laws) -> planners -> ``plan`` (plan table) -> reports and studies ->
+``cli``.
+"""
+
+from .dynamics import dynamics_functions, evaluate_coupled, torque_decomposition
+from .errors import InfeasibleError, ModelError, OmniWMRError, ProblemError, ReachError
+from .model import RobotModel, default_robot_model, load_robot_model
+from .plan import Plan, plan_from_csv, plan_from_motion
+from .urdf import robot_urdf, write_urdf
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "InfeasibleError", "ModelError", "OmniWMRError", "Plan", "ProblemError", "ReachError", "RobotModel",
+    "default_robot_model", "dynamics_functions", "evaluate_coupled", "load_robot_model", "plan_from_csv",
+    "plan_from_motion", "robot_urdf", "torque_decomposition", "write_urdf",
+]

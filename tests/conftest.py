@@ -1,0 +1,26 @@
+import numpy as np
+import pytest
+
+from omniwmr_opt.model import default_robot_model
+
+
+@pytest.fixture(scope="session")
+def model():
+    return default_robot_model()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)
+
+
+def random_states(rng, model, n):
+    """n random states: platform anywhere, arm joints inside their limits, random rates/accelerations."""
+    lim = model.arm.position_limits
+    q = np.empty((n, 8))
+    q[:, 0:2] = rng.uniform(-3, 3, (n, 2))
+    q[:, 2] = rng.uniform(-np.pi, np.pi, n)
+    q[:, 3:] = rng.uniform(lim[:, 0], lim[:, 1], (n, 5))
+    qd = rng.normal(0, 1, (n, 8))
+    qdd = rng.normal(0, 2, (n, 8))
+    return q, qd, qdd
