@@ -1,10 +1,12 @@
 """Evaluate a CasADi function over many samples fast: one mapped call, compiled code, zero-copy I/O.
 
-A Python-level CasADi call costs tens of µs and converting numpy arrays to ``DM`` about 0.1 µs per
-number, more than the dynamics themselves. So we (1) map the function over all samples in one call,
-(2) JIT-compile it with the system C compiler when one is there (falling back to CasADi's virtual
-machine), and (3) hand numpy buffers straight to CasADi: a C-ordered (N, k) array is exactly the
-column-major (k, N) matrix a mapped function reads, so nothing is copied.
+A Python-level CasADi call costs tens of µs, converting numpy arrays to ``DM`` about 0.1 µs per
+number, and the virtual machine's dispatch in ``map`` about 0.35 µs per sample: each more than the
+dynamics themselves (~0.3 µs compiled). So we (1) JIT-compile, with the system C compiler, a kernel
+that loops over a fixed chunk of samples in C (compiled once per function, whatever the batch size),
+(2) map that kernel over the chunks in one call, and (3) hand numpy buffers straight to CasADi: a
+C-ordered (N, k) array is exactly the column-major (k, N) matrix a mapped function reads, so nothing
+is copied. Without a compiler, the same numbers come from CasADi's virtual machine, slower.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-JIT_OPTIONS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3"], "verbose": False}}
+# -march=native is safe: the JIT compiles on the machine that runs the code.
+JIT_OPTIONS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3", "-march=native"], "verbose": False}}
+CHUNK = 256  # samples per compiled kernel call
 
 
 def compiler_available() -> bool:
@@ -25,16 +29,17 @@ def compiler_available() -> bool:
 
 
 @lru_cache(maxsize=64)
-def jit_compiled(f: ca.Function) -> ca.Function:
-    """``f`` JIT-compiled to native code (same inputs/outputs); ``f`` itself if compiling fails."""
+def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
+    """``f`` mapped over ``samples`` and JIT-compiled (the loop in C); None if no compiler works."""
     if not compiler_available():
-        return f
-    sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+        return None
+    g = f.map(samples) if samples > 1 else f
+    sym = [ca.MX.sym(g.name_in(i), g.sparsity_in(i)) for i in range(g.n_in())]
     try:
-        return ca.Function(f.name() + "_jit", sym, f(*sym), f.name_in(), f.name_out(), JIT_OPTIONS)
+        return ca.Function(f"{f.name()}_jit{samples}", sym, g(*sym), g.name_in(), g.name_out(), JIT_OPTIONS)
     except RuntimeError as exc:  # no working compiler: the VM gives the same numbers, slower
         warnings.warn(f"JIT compilation of {f.name()} failed, using CasADi's VM ({exc})", RuntimeWarning)
-        return f
+        return None
 
 
 @lru_cache(maxsize=128)
@@ -46,23 +51,33 @@ def batch_call(f: ca.Function, *args, compiled: bool = True, threads: int = 1) -
     """Evaluate ``f`` on N samples: each argument is (N, k) (one row per sample) or (k,) (shared).
 
     All inputs and outputs of ``f`` must be column vectors. Returns one (N, k_out) array per output.
+    ``threads`` > 1 spreads the chunks over that many threads.
     """
-    g = jit_compiled(f) if compiled else f
     arrays = [np.atleast_2d(np.asarray(a, dtype=float)) for a in args]
-    if len(arrays) != g.n_in():
-        raise ValueError(f"{f.name()} takes {g.n_in()} inputs, got {len(arrays)}")
-    n = max(len(a) for a in arrays)
-    inputs = []
+    if len(arrays) != f.n_in():
+        raise ValueError(f"{f.name()} takes {f.n_in()} inputs, got {len(arrays)}")
     for i, a in enumerate(arrays):
-        if a.shape[1] != g.size1_in(i):
-            raise ValueError(f"{f.name()} input {g.name_in(i)} needs {g.size1_in(i)} columns, got {a.shape[1]}")
-        inputs.append(np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))))
-    mapped = _mapped(g, n, threads)
-    outputs = [np.zeros((n, mapped.size1_out(i))) for i in range(mapped.n_out())]
+        if a.ndim != 2 or a.shape[1] != f.size1_in(i):
+            raise ValueError(f"{f.name()} input {f.name_in(i)} needs {f.size1_in(i)} columns, got shape {a.shape}")
+    n = max(len(a) for a in arrays)
+    kernel = jit_compiled(f, CHUNK) if compiled else None
+    if kernel is None:
+        kernel, rows, calls = f, n, n
+    else:
+        calls = -(-n // CHUNK)
+        rows = calls * CHUNK  # pad to whole chunks; the padding rows repeat the last sample
+    inputs = []
+    for a in arrays:
+        full = np.broadcast_to(a, (n, a.shape[1]))
+        if rows > n:
+            full = np.concatenate([full, np.broadcast_to(full[-1], (rows - n, a.shape[1]))])
+        inputs.append(np.ascontiguousarray(full))
+    mapped = _mapped(kernel, calls, threads)
+    outputs = [np.zeros((rows, f.size1_out(i))) for i in range(f.n_out())]
     buf, evaluate = mapped.buffer()
     for i, a in enumerate(inputs):
         buf.set_arg(i, memoryview(a))
     for i, o in enumerate(outputs):
         buf.set_res(i, memoryview(o))
     evaluate()
-    return outputs
+    return [o[:n] for o in outputs]

@@ -149,7 +149,8 @@ def dynamics_functions(model: RobotModel) -> DynamicsFunctions:
     mount = ca.SX.sym("mount", 2)
 
     coupled = coupled_expressions(model, q, qd, qdd, mount)
-    f_coupled = ca.Function("coupled", [q, qd, qdd, mount], [coupled[k] for k in COUPLED_OUTPUTS],
+    # cse() merges the repeated forward-kinematics subexpressions (the TCP reuses the RNEA's poses)
+    f_coupled = ca.Function("coupled", [q, qd, qdd, mount], ca.cse([coupled[k] for k in COUPLED_OUTPUTS]),
                             ["q", "qd", "qdd", "mount"], list(COUPLED_OUTPUTS))
     gen = generalized_forces(model, q, qd, qdd, mount)
     f_gen = ca.Function("generalized_forces", [q, qd, qdd, mount], [gen], ["q", "qd", "qdd", "mount"], ["Q"])
