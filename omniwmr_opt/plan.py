@@ -94,7 +94,7 @@ class Plan:
         data = np.column_stack([np.asarray(v, float) for v in cols.values()])
         with open(path, "w", newline="") as fh:
             fh.write(",".join(cols) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")  # lossless round trip
         return path
 
 

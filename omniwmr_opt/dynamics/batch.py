@@ -38,7 +38,8 @@ def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
     try:
         return ca.Function(f"{f.name()}_jit{samples}", sym, g(*sym), g.name_in(), g.name_out(), JIT_OPTIONS)
     except RuntimeError as exc:  # no working compiler: the VM gives the same numbers, slower
-        warnings.warn(f"JIT compilation of {f.name()} failed, using CasADi's VM ({exc})", RuntimeWarning)
+        warnings.warn(f"JIT compilation of {f.name()} failed, using CasADi's VM ({exc})", RuntimeWarning,
+                      stacklevel=2)
         return None
 
 

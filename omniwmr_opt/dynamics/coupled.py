@@ -71,6 +71,10 @@ class DynamicsFunctions:
         (q, qd, mount) -> kinetic (J), potential (J) of the rigid robot.
     centre_of_mass : Function
         (q, mount) -> whole-robot CoM (3, m, world).
+    wheel_parts : Function
+        (q, qd, qdd, mount) -> traction, spin_inertia, rolling_resistance, viscous (each 4, N·m).
+    bare_platform : Function
+        (q, qd, qdd) -> tau_wheel, normal_loads, planar_wrench of the platform without the arm.
     terms : dict[str, Function]
         The paper's terms (see module doc), each (q, qd, mount) -> matrix or vector.
     decomposition : Function
@@ -85,25 +89,28 @@ class DynamicsFunctions:
     mass_matrix: ca.Function
     energy: ca.Function
     centre_of_mass: ca.Function
+    wheel_parts: ca.Function
+    bare_platform: ca.Function
     terms: dict
     decomposition: ca.Function
 
 
-def coupled_expressions(model: RobotModel, q, qd, qdd, mount):
-    """SX expressions of the full coupled evaluation (the outputs of ``DynamicsFunctions.coupled``)."""
+def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool = True):
+    """SX expressions of the full coupled evaluation (the outputs of ``DynamicsFunctions.coupled``),
+    plus ``wheel_parts`` (dict of the wheel-torque parts). ``include_arm=False``: the bare platform."""
     plat = model.platform
-    tau_arm, f_ground, n_ground = rnea(model, q, qd, qdd, mount)
+    tau_arm, f_ground, n_ground = rnea(model, q, qd, qdd, mount, include_arm=include_arm)
     planar = ca.vertcat(f_ground[0], f_ground[1], n_ground[2])
     loads = mecanum.normal_loads(plat, f_ground, n_ground)
     twist = mecanum.platform_twist(q[2], qd[PLATFORM])
     twist_rate = mecanum.platform_twist_rate(q[2], qd[PLATFORM], qdd[PLATFORM])
     omega = mecanum.wheel_speeds(plat, twist)
     omega_dot = mecanum.wheel_speeds(plat, twist_rate)
-    tau_wheel = mecanum.wheel_torques(plat, planar, omega, omega_dot, loads)
+    parts = mecanum.wheel_torque_parts(plat, planar, omega, omega_dot, loads)
     tcp, _ = tool_pose(model, q, mount)
     return {
-        "tau_arm": tau_arm, "tau_wheel": tau_wheel, "omega_wheel": omega, "normal_loads": loads,
-        "planar_wrench": planar, "ground_wrench": ca.vertcat(f_ground, n_ground), "ee": tcp,
+        "tau_arm": tau_arm, "tau_wheel": sum(parts.values()), "omega_wheel": omega, "normal_loads": loads,
+        "planar_wrench": planar, "ground_wrench": ca.vertcat(f_ground, n_ground), "ee": tcp, "wheel_parts": parts,
     }
 
 
@@ -152,6 +159,12 @@ def dynamics_functions(model: RobotModel) -> DynamicsFunctions:
     # cse() merges the repeated forward-kinematics subexpressions (the TCP reuses the RNEA's poses)
     f_coupled = ca.Function("coupled", [q, qd, qdd, mount], ca.cse([coupled[k] for k in COUPLED_OUTPUTS]),
                             ["q", "qd", "qdd", "mount"], list(COUPLED_OUTPUTS))
+    f_wheel_parts = ca.Function("wheel_parts", [q, qd, qdd, mount],
+                                [coupled["wheel_parts"][k] for k in mecanum.WHEEL_TORQUE_PARTS],
+                                ["q", "qd", "qdd", "mount"], list(mecanum.WHEEL_TORQUE_PARTS))
+    bare = coupled_expressions(model, q, qd, qdd, ca.DM.zeros(2), include_arm=False)
+    f_bare = ca.Function("bare_platform", [q, qd, qdd], [bare["tau_wheel"], bare["normal_loads"], bare["planar_wrench"]],
+                         ["q", "qd", "qdd"], ["tau_wheel", "normal_loads", "planar_wrench"])
     gen = generalized_forces(model, q, qd, qdd, mount)
     f_gen = ca.Function("generalized_forces", [q, qd, qdd, mount], [gen], ["q", "qd", "qdd", "mount"], ["Q"])
     tcp, axis = tool_pose(model, q, mount)
@@ -182,7 +195,8 @@ def dynamics_functions(model: RobotModel) -> DynamicsFunctions:
     f_dec = ca.Function("decomposition", [q, qd, qdd, mount],
                         [_to_platform_frame(q[2], parts[k]) for k in DECOMPOSITION_PARTS],
                         ["q", "qd", "qdd", "mount"], list(DECOMPOSITION_PARTS))
-    return DynamicsFunctions(model, f_coupled, f_gen, f_tool, f_jac, f_mass, f_energy, f_com, f_terms, f_dec)
+    return DynamicsFunctions(model, f_coupled, f_gen, f_tool, f_jac, f_mass, f_energy, f_com, f_wheel_parts, f_bare,
+                             f_terms, f_dec)
 
 
 def evaluate_coupled(model: RobotModel, q, qd, qdd, mount, compiled: bool = True,
@@ -203,6 +217,18 @@ def torque_decomposition(model: RobotModel, q, qd, qdd, mount) -> dict[str, np.n
     """
     out = batch_call(dynamics_functions(model).decomposition, q, qd, qdd, mount, compiled=False)
     return dict(zip(DECOMPOSITION_PARTS, out))
+
+
+def wheel_torque_parts(model: RobotModel, q, qd, qdd, mount) -> dict[str, np.ndarray]:
+    """Split the wheel torques of N states into traction / spin_inertia / rolling_resistance / viscous (N, 4)."""
+    out = batch_call(dynamics_functions(model).wheel_parts, q, qd, qdd, mount, compiled=False)
+    return dict(zip(mecanum.WHEEL_TORQUE_PARTS, out))
+
+
+def bare_platform(model: RobotModel, q, qd, qdd) -> dict[str, np.ndarray]:
+    """Wheel torques, normal loads and planar wrench (N, k) of the same platform motion without the arm."""
+    out = batch_call(dynamics_functions(model).bare_platform, q, qd, qdd, compiled=False)
+    return dict(zip(("tau_wheel", "normal_loads", "planar_wrench"), out))
 
 
 def tool_poses(model: RobotModel, q, mount) -> tuple[np.ndarray, np.ndarray]:

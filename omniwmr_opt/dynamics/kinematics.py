@@ -29,7 +29,7 @@ class ArmGeometry:
     wrist_to_tcp: float
 
     @classmethod
-    def of(cls, model: RobotModel) -> "ArmGeometry":
+    def of(cls, model: RobotModel) -> ArmGeometry:
         dh = model.arm.dh
         return cls(dh[0].d, dh[0].a, dh[1].a, dh[2].a, dh[4].d + model.torch.tcp_from_flange)
 

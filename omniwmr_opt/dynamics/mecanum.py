@@ -68,13 +68,24 @@ def normal_loads(platform: Platform, ground_force, ground_moment):
     ])
 
 
-def wheel_torques(platform: Platform, planar_wrench, wheel_speed, wheel_acceleration, loads):
-    """Motor torque at each wheel (N·m): traction + spin inertia + rolling resistance + viscous drag.
+WHEEL_TORQUE_PARTS = ("traction", "spin_inertia", "rolling_resistance", "viscous")
+
+
+def wheel_torque_parts(platform: Platform, planar_wrench, wheel_speed, wheel_acceleration, loads) -> dict:
+    """The four parts of each wheel's motor torque (N·m), named as WHEEL_TORQUE_PARTS.
 
     Rolling resistance is C_rr · N_i · r per wheel, signed with a smooth tanh(ω/ω_s) so it vanishes on
     a wheel at rest (a stationary platform needs only the traction that holds it).
     """
     r = platform.wheel_radius
-    rolling = platform.rolling_resistance * loads * r * ca.tanh(wheel_speed / platform.smooth_sign_speed)
-    return (traction_torques(platform, planar_wrench) + platform.wheel_spin_inertia * wheel_acceleration
-            + rolling + platform.viscous_damping * wheel_speed)
+    return {
+        "traction": traction_torques(platform, planar_wrench),
+        "spin_inertia": platform.wheel_spin_inertia * wheel_acceleration,
+        "rolling_resistance": platform.rolling_resistance * loads * r * ca.tanh(wheel_speed / platform.smooth_sign_speed),
+        "viscous": platform.viscous_damping * wheel_speed,
+    }
+
+
+def wheel_torques(platform: Platform, planar_wrench, wheel_speed, wheel_acceleration, loads):
+    """Motor torque at each wheel (N·m): the sum of :func:`wheel_torque_parts`."""
+    return sum(wheel_torque_parts(platform, planar_wrench, wheel_speed, wheel_acceleration, loads).values())

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 import numpy as np
 import yaml
@@ -83,7 +83,7 @@ class RigidBody:
 class PointMass:
     """A lumped mass (motor) fixed to the base (``frame: base``) or to joint frame J_1..J_5."""
 
-    frame: Union[Literal["base"], Annotated[int, Field(ge=1, le=5)]]
+    frame: Literal["base"] | Annotated[int, Field(ge=1, le=5)]
     mass: Positive
     position: Vec3
 
@@ -151,7 +151,7 @@ class Arm:
     @property
     def mass(self) -> float:
         """Arm mass without the tool (kg): base, links and motors."""
-        return self.base.mass + sum(l.mass for l in self.links) + sum(m.mass for m in self.motors)
+        return self.base.mass + sum(link.mass for link in self.links) + sum(m.mass for m in self.motors)
 
 
 @dataclass(config=_STRICT)

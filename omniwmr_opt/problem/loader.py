@@ -1,7 +1,11 @@
-"""Read problem files: YAML -> validated sections -> robot model, mount offset (and, later, the job)."""
+"""Read problem files: YAML -> validated :class:`ProblemFile` -> resolved :class:`Problem`.
+
+Every failure is a one-line :class:`ProblemError` naming the file, the field and what was expected.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +14,108 @@ from pydantic import ValidationError
 
 from ..errors import ModelError, ProblemError, format_validation_error
 from ..model import DEFAULT_MODEL_PATH, RobotModel, load_robot_model
-from .schema import RobotProblem
+from ..paths import Seam, TimeLaw, arc_seam, line_seam, polyline_seam, rest_to_rest, stationary
+from .schema import ProblemFile, SolverSection, angle_value
+
+
+@dataclass(frozen=True, eq=False)
+class Limits:
+    """Limits a plan must respect (SI): the robot model's, with the problem's overrides applied."""
+
+    joint_position: np.ndarray  # (5, 2) rad
+    joint_speed: np.ndarray  # (5,) rad/s
+    joint_torque: np.ndarray  # (5,) N·m
+    wheel_speed: float  # rad/s
+    wheel_torque: float  # N·m
+    reach_margin: float  # m
+    min_normal_load: float  # N
+    keepout_clearance: float  # m
+
+
+@dataclass(frozen=True, eq=False)
+class Workpiece:
+    """Top surface at ``height`` (m); footprint ``x`` × ``y`` in the world (m)."""
+
+    height: float
+    x: tuple[float, float]
+    y: tuple[float, float]
+    thickness: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class TorchSpec:
+    """Requested torch orientation (rad) and arm configuration."""
+
+    work_angle: float
+    travel_angle: float
+    roll: float
+    elbow: str
+
+
+@dataclass(frozen=True, eq=False)
+class PlatformMotion:
+    """The baseline's platform motion: a path of the platform centre (z = 0), a law along it, a heading."""
+
+    path: Seam | None  # None: stationary at ``start``
+    start: np.ndarray  # (2,) m
+    law: TimeLaw
+    yaw: float  # rad
+
+    def pose(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pose (x, y, yaw) and its first/second derivatives at times t: three (N, 3) arrays."""
+        t = np.atleast_1d(np.asarray(t, float))
+        pose = np.zeros((len(t), 3))
+        rate, acc = np.zeros_like(pose), np.zeros_like(pose)
+        pose[:, 2] = self.yaw
+        if self.path is None:
+            pose[:, :2] = self.start
+            return pose, rate, acc
+        s, sd, sdd = self.law.sample(t)
+        tangent = self.path.tangent(s)[:, :2]
+        pose[:, :2] = self.path.point(s)[:, :2]
+        # the law stops at every corner, so the path's curvature never meets a non-zero speed there;
+        # on straight segments the tangent is constant and these are exact
+        rate[:, :2] = sd[:, None] * tangent
+        acc[:, :2] = sdd[:, None] * tangent
+        return pose, rate, acc
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A resolved weld job. ``seam`` is in the world (m) at the workpiece height."""
+
+    name: str
+    description: str
+    source: Path | None
+    model: RobotModel
+    mount_offset: np.ndarray  # (2,) m, platform frame
+    mount_free: bool
+    mount_bounds: np.ndarray  # (2, 2) m: [[x_lo, x_hi], [y_lo, y_hi]]
+    workpiece: Workpiece
+    seam: Seam
+    surface_normal: np.ndarray  # (3,)
+    torch: TorchSpec
+    seam_law: TimeLaw
+    platform: PlatformMotion
+    limits: Limits
+    baseline_knots: int
+    solver: SolverSection
+    output_directory: str | None
+    plots: bool
+    export_rate: float | None
+    spec: ProblemFile
+
+    @property
+    def duration(self) -> float:
+        """s."""
+        return float(self.seam_law.duration)
+
+    def with_mount(self, offset, free: bool | None = None) -> Problem:
+        """The same problem with another mount offset (m), e.g. for a design study."""
+        from dataclasses import replace
+
+        return replace(self, mount_offset=np.asarray(offset, float),
+                       mount_free=self.mount_free if free is None else free)
 
 
 def read_yaml_mapping(path: str | Path) -> dict:
@@ -32,26 +137,101 @@ def read_yaml_mapping(path: str | Path) -> dict:
     return data
 
 
-def resolve_robot(spec, source: str | Path) -> RobotModel:
+def resolve_robot(spec, source: str | Path | None) -> RobotModel:
     """The robot model a problem names: the default or a YAML path (relative to the problem file)."""
-    model_path = DEFAULT_MODEL_PATH if spec.model == "default" else Path(source).parent / spec.model
+    base = Path(source).parent if source is not None else Path.cwd()
+    model_path = DEFAULT_MODEL_PATH if spec.model == "default" else base / spec.model
     try:
         return load_robot_model(model_path, spec.overrides)
     except ModelError as exc:
         raise ProblemError(f"{source}: robot: {exc}") from None
 
 
-def mount_offset_of(spec, model: RobotModel) -> np.ndarray:
-    """The mount offset (m) a problem asks for, defaulting to the model's."""
-    return np.array(spec.offset if spec.offset is not None else model.mount_offset, float)
+def _seam_piece(spec, height: float) -> Seam:
+    lift = lambda p: (p[0], p[1], height)  # noqa: E731
+    if spec.type == "line":
+        return line_seam(lift(spec.start), lift(spec.end))
+    if spec.type == "polyline":
+        return polyline_seam([lift(p) for p in spec.points])
+    return arc_seam(lift(spec.center), spec.radius, angle_value(spec, "start_angle"), angle_value(spec, "sweep"))
 
 
-def load_robot_problem(path: str | Path) -> tuple[str, RobotModel, np.ndarray]:
-    """Name, robot model and mount offset of a problem file."""
-    data = read_yaml_mapping(path)
+def build_seam(spec, height: float) -> Seam:
+    """The seam a problem describes, in the world at the workpiece height."""
+    if spec.type != "sequence":
+        return _seam_piece(spec, height)
+    pieces = [_seam_piece(p, height) for p in spec.parts]
+    return Seam(tuple(seg for piece in pieces for seg in piece.segments))
+
+
+def build_limits(spec, model: RobotModel) -> Limits:
+    arm, plat = model.arm, model.platform
+    return Limits(
+        joint_position=np.deg2rad(np.array(spec.joint_position_deg)) if spec.joint_position_deg else arm.position_limits,
+        joint_speed=np.deg2rad(np.array(spec.joint_speed_deg_s)) if spec.joint_speed_deg_s else arm.speed_limits,
+        joint_torque=np.array(spec.joint_torque) if spec.joint_torque else arm.torque_limits,
+        wheel_speed=spec.wheel_speed or plat.wheel_speed_limit,
+        wheel_torque=spec.wheel_torque or plat.wheel_torque_limit,
+        reach_margin=arm.reach_margin if spec.reach_margin is None else spec.reach_margin,
+        min_normal_load=spec.min_normal_load,
+        keepout_clearance=spec.keepout_clearance,
+    )
+
+
+def build_platform_motion(spec, duration: float) -> PlatformMotion:
+    yaw = angle_value(spec, "yaw", 0.0)
+    start = np.array(spec.path[0], float)
+    if spec.motion == "stationary":
+        return PlatformMotion(None, start, stationary(duration), yaw)
+    path = polyline_seam([(p[0], p[1], 0.0) for p in spec.path])
+    law = rest_to_rest(path.segment_lengths, spec.max_speed, spec.max_acceleration, spec.max_jerk, duration)
+    return PlatformMotion(path, start, law, yaw)
+
+
+def problem_from_dict(data: dict, source: str | Path | None = None) -> Problem:
+    """Validate and resolve a problem mapping; ``source`` names it in error messages."""
+    where = source if source is not None else "problem"
     try:
-        spec = RobotProblem(**data)
+        spec = ProblemFile(**data)
     except ValidationError as exc:
-        raise ProblemError(format_validation_error(exc, path)) from None
-    model = resolve_robot(spec.robot, path)
-    return spec.name, model, mount_offset_of(spec.mount, model)
+        raise ProblemError(format_validation_error(exc, where)) from None
+    model = resolve_robot(spec.robot, source)
+    mount = np.array(spec.mount.offset if spec.mount.offset is not None else model.mount_offset, float)
+    bounds_spec = spec.mount.bounds or model.platform.mount_bounds
+    bounds = np.array([bounds_spec.x, bounds_spec.y], float)
+    if np.any(mount < bounds[:, 0]) or np.any(mount > bounds[:, 1]):
+        raise ProblemError(f"{where}: mount.offset {mount.tolist()} m lies outside the mount bounds "
+                           f"x {bounds[0].tolist()}, y {bounds[1].tolist()} m")
+    try:
+        seam = build_seam(spec.seam, spec.workpiece.height)
+    except ValueError as exc:
+        raise ProblemError(f"{where}: seam: {exc}") from None
+    timing = spec.timing
+    try:
+        if timing.duration is not None:
+            law = rest_to_rest(seam.segment_lengths, timing.max_speed, timing.max_acceleration, timing.max_jerk,
+                               timing.duration)
+        else:
+            law = rest_to_rest(seam.segment_lengths, timing.travel_speed, timing.max_acceleration, timing.max_jerk)
+    except ValueError as exc:
+        raise ProblemError(f"{where}: timing: {exc}") from None
+    try:
+        platform = build_platform_motion(spec.platform, law.duration)
+    except ValueError as exc:
+        raise ProblemError(f"{where}: platform: {exc}") from None
+    torch = TorchSpec(angle_value(spec.torch, "work_angle", np.pi / 2),
+                      angle_value(spec.torch, "travel_angle", 0.0), spec.torch.roll, spec.torch.elbow)
+    return Problem(
+        name=spec.name, description=spec.description, source=Path(source) if source is not None else None,
+        model=model, mount_offset=mount, mount_free=spec.mount.free, mount_bounds=bounds,
+        workpiece=Workpiece(spec.workpiece.height, spec.workpiece.x, spec.workpiece.y, spec.workpiece.thickness),
+        seam=seam, surface_normal=np.array([0.0, 0.0, 1.0]), torch=torch, seam_law=law, platform=platform,
+        limits=build_limits(spec.limits, model), baseline_knots=spec.baseline.knots, solver=spec.solver,
+        output_directory=spec.output.directory, plots=spec.output.plots, export_rate=spec.output.export_rate,
+        spec=spec,
+    )
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read, validate and resolve a problem YAML file."""
+    return problem_from_dict(read_yaml_mapping(path), source=path)

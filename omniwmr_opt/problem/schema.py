@@ -1,22 +1,64 @@
 """The problem file format (YAML), as pydantic models: what a user may write, with types and bounds.
 
 Validation only; :mod:`omniwmr_opt.problem.loader` turns a validated file into model objects.
-``python -m omniwmr_opt.problem.schema`` prints the JSON Schema (also shipped as
-``problems/problem.schema.json``) so editors can check problem files as they are typed.
+SI units (m, s, rad, N, N·m). Angles are radians unless the key ends in ``_deg``; each angle may be
+given either way, not both. ``python -m omniwmr_opt.problem.schema`` prints the JSON Schema (shipped
+as ``problems/problem.schema.json``) so editors can check problem files as they are typed.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Optional
+import math
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..model.robot import Interval, Vec2
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Vec2 = tuple[float, float]
+Interval = tuple[float, float]
+
+# An angle in radians larger than this is almost surely degrees written under a radian key.
+_MAX_PLAUSIBLE_RAD = 2 * math.pi + 1e-9
 
 
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def _one_angle(obj, key: str, required: bool = True, default: float | None = None,
+               limit: float = _MAX_PLAUSIBLE_RAD) -> None:
+    """Check that exactly one of ``key`` (rad) / ``key_deg`` is given and that radians look like radians."""
+    rad, deg = getattr(obj, key), getattr(obj, key + "_deg")
+    if rad is not None and deg is not None:
+        raise ValueError(f"give {key} (rad) or {key}_deg (degrees), not both")
+    if rad is None and deg is None and required and default is None:
+        raise ValueError(f"{key} is required, in radians ({key}) or degrees ({key}_deg)")
+    if rad is not None and abs(rad) > limit:
+        raise ValueError(f"{key} = {rad} is in radians and looks like degrees; write {key}_deg: {rad}")
+
+
+def angle_value(obj, key: str, default: float | None = None) -> float | None:
+    """The angle ``key`` of a validated section, in radians."""
+    rad, deg = getattr(obj, key), getattr(obj, key + "_deg")
+    if rad is not None:
+        return float(rad)
+    if deg is not None:
+        return math.radians(deg)
+    return default
+
+
+def _ordered(interval: Interval, what: str) -> None:
+    if not interval[0] < interval[1]:
+        raise ValueError(f"{what} must be [low, high] with low < high, got {list(interval)}")
+
+
+def _ordered_xy(section):
+    """Validate a section's ``x`` and ``y`` intervals; returns the section."""
+    _ordered(section.x, "x")
+    _ordered(section.y, "y")
+    return section
 
 
 class RobotSection(_Section):
@@ -26,35 +68,208 @@ class RobotSection(_Section):
     overrides: dict = Field(default_factory=dict, description="nested keys of the model YAML to replace")
 
 
-class MountBoundsSection(_Section):
+class BoundsSection(_Section):
     x: Interval = Field(description="m, platform frame")
     y: Interval = Field(description="m, platform frame")
 
     @model_validator(mode="after")
-    def _ordered(self):
-        for k in ("x", "y"):
-            lo, hi = getattr(self, k)
-            if not lo < hi:
-                raise ValueError(f"bounds.{k} must be [low, high] with low < high")
-        return self
+    def _check(self):
+        return _ordered_xy(self)
 
 
 class MountSection(_Section):
     """The arm's mount offset on the deck (m, platform frame): fixed, or free within bounds."""
 
-    offset: Optional[Vec2] = Field(None, description="m; default: the robot model's mount_offset")
+    offset: Vec2 | None = Field(None, description="m; default: the robot model's mount_offset")
     free: bool = Field(False, description="let the optimizer choose the offset within bounds")
-    bounds: Optional[MountBoundsSection] = Field(None, description="default: the model's mount_bounds")
+    bounds: BoundsSection | None = Field(None, description="m; default: the model's mount_bounds")
 
 
-class RobotProblem(_Section):
-    """The robot-only part of a problem file (other sections are ignored here)."""
+class WorkpieceSection(_Section):
+    """The plates: top surface at ``height`` above the floor, footprint [x] x [y] in the world (m)."""
 
-    model_config = ConfigDict(extra="ignore", frozen=True, allow_inf_nan=False)
-    name: str = "problem"
+    height: Positive = Field(description="m, seam plane above the floor")
+    x: Interval = Field(description="m, world footprint of the workpiece (for the platform keep-out)")
+    y: Interval = Field(description="m, world footprint of the workpiece")
+    thickness: Positive | None = Field(None, description="m, plate thickness (informative)")
+
+    @model_validator(mode="after")
+    def _check(self):
+        return _ordered_xy(self)
+
+
+class LineSeamSpec(_Section):
+    type: Literal["line"]
+    start: Vec2 = Field(description="m, world x, y")
+    end: Vec2 = Field(description="m, world x, y")
+
+
+class PolylineSeamSpec(_Section):
+    type: Literal["polyline"]
+    points: list[Vec2] = Field(min_length=2, description="m, world x, y, in welding order")
+
+
+class ArcSeamSpec(_Section):
+    type: Literal["arc"]
+    center: Vec2 = Field(description="m, world x, y")
+    radius: Positive = Field(description="m")
+    start_angle: float | None = Field(None, description="rad about +z from world +x")
+    start_angle_deg: float | None = None
+    sweep: float | None = Field(None, description="rad, signed (+ = counter-clockwise)")
+    sweep_deg: float | None = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        _one_angle(self, "start_angle")
+        _one_angle(self, "sweep")
+        return self
+
+
+SimpleSeamSpec = Annotated[LineSeamSpec | PolylineSeamSpec | ArcSeamSpec, Field(discriminator="type")]
+
+
+class SequenceSeamSpec(_Section):
+    type: Literal["sequence"]
+    parts: list[SimpleSeamSpec] = Field(min_length=1, description="pieces welded one after the other")
+
+
+SeamSpec = Annotated[LineSeamSpec | PolylineSeamSpec | ArcSeamSpec | SequenceSeamSpec,
+                     Field(discriminator="type")]
+
+
+class TorchSection(_Section):
+    """Torch orientation relative to the seam and the arm configuration."""
+
+    work_angle: float | None = Field(None, description="rad between torch and plate, across the seam")
+    work_angle_deg: float | None = Field(None, description="degrees; 90 = perpendicular to the plate")
+    travel_angle: float | None = Field(None, description="rad, push (+) / drag (-) along the seam")
+    travel_angle_deg: float | None = None
+    roll: float = Field(0.0, description="rad, arm roll joint q5 (the torch is axisymmetric)")
+    elbow: Literal["up", "down"] = "up"
+
+    @model_validator(mode="after")
+    def _check(self):
+        _one_angle(self, "work_angle", default=math.pi / 2)
+        _one_angle(self, "travel_angle", default=0.0)
+        return self
+
+
+class TimingSection(_Section):
+    """Progress along the seam: jerk-limited, rest-to-rest (ruckig), constant speed while welding."""
+
+    duration: Positive | None = Field(None, description="s, total welding time")
+    travel_speed: Positive | None = Field(None, description="m/s, welding speed (instead of duration)")
+    max_speed: Positive = Field(0.6, description="m/s, cap on the travel speed; SCORBOT manual path speed")
+    max_acceleration: Positive = Field(0.05, description="m/s^2 along the seam")
+    max_jerk: Positive = Field(0.5, description="m/s^3 along the seam")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if (self.duration is None) == (self.travel_speed is None):
+            raise ValueError("give exactly one of duration (s) or travel_speed (m/s)")
+        if self.travel_speed is not None and self.travel_speed > self.max_speed:
+            raise ValueError(f"travel_speed {self.travel_speed} m/s exceeds max_speed {self.max_speed} m/s")
+        return self
+
+
+class PlatformSection(_Section):
+    """The platform's motion for the baseline planner (the optimizer chooses its own)."""
+
+    motion: Literal["stationary", "line", "polyline"] = "stationary"
+    path: list[Vec2] = Field(min_length=1, description="m, world x, y of the platform centre: 1 point if "
+                                                       "stationary, 2 for a line, >= 2 for a polyline")
+    yaw: float | None = Field(None, description="rad, constant heading (x forward)")
+    yaw_deg: float | None = None
+    max_speed: Positive = Field(0.5, description="m/s, cap for the platform's time law")
+    max_acceleration: Positive = Field(0.1, description="m/s^2")
+    max_jerk: Positive = Field(1.0, description="m/s^3")
+
+    @model_validator(mode="after")
+    def _check(self):
+        _one_angle(self, "yaw", default=0.0)
+        need = {"stationary": (1, 1), "line": (2, 2), "polyline": (2, 10**6)}[self.motion]
+        if not need[0] <= len(self.path) <= need[1]:
+            want = "1 point" if self.motion == "stationary" else "2 points" if self.motion == "line" else ">= 2 points"
+            raise ValueError(f"motion '{self.motion}' needs path with {want}, got {len(self.path)}")
+        return self
+
+
+class BaselineSection(_Section):
+    """The paper's method: IK at knots along the seam, a cubic spline per joint through them."""
+
+    knots: int = Field(25, ge=4, description="IK samples, uniform in time (every seam corner is added)")
+
+
+class LimitsSection(_Section):
+    """Limits a plan must respect; unset ones come from the robot model."""
+
+    reach_margin: NonNegative | None = Field(None, description="m, wrist centre inside the annulus")
+    min_normal_load: float = Field(20.0, description="N, smallest allowed wheel load (tip-over margin)")
+    keepout_clearance: NonNegative = Field(0.05, description="m, platform footprint to the workpiece")
+    joint_position_deg: tuple[Interval, Interval, Interval, Interval, Interval] | None = None
+    joint_speed_deg_s: tuple[Positive, Positive, Positive, Positive, Positive] | None = None
+    joint_torque: tuple[Positive, Positive, Positive, Positive, Positive] | None = Field(
+        None, description="N·m, link side")
+    wheel_speed: Positive | None = Field(None, description="rad/s")
+    wheel_torque: Positive | None = Field(None, description="N·m")
+
+    @model_validator(mode="after")
+    def _check(self):
+        for i, lim in enumerate(self.joint_position_deg or ()):
+            _ordered(lim, f"joint_position_deg[{i}]")
+        return self
+
+
+class WeightsSection(_Section):
+    joints: NonNegative = 1.0
+    wheels: NonNegative = 1.0
+
+
+class SolverSection(_Section):
+    """Settings of the direct-collocation optimizer."""
+
+    transcription: Literal["hermite_simpson", "trapezoidal"] = "hermite_simpson"
+    nodes: int = Field(60, ge=4, description="collocation intervals")
+    seam_tolerance: Positive = Field(1e-4, description="m, torch tip to seam at every node")
+    angle_tolerance_deg: Positive = Field(5.0, description="deg, torch work/travel angle error")
+    weights: WeightsSection = WeightsSection()
+    smoothness: NonNegative = Field(1e-3, description="weight of the jerk-like smoothness term")
+    max_iter: int = Field(500, ge=1)
+    tol: Positive = 1e-6
+    jit: bool = Field(False, description="compile the NLP's dynamics functions to C")
+
+
+class OutputSection(_Section):
+    directory: str | None = Field(None, description="default results/<name>")
+    plots: bool = True
+    export_rate: Positive | None = Field(None, description="Hz, also write the optimized plan resampled")
+
+
+class ProblemFile(_Section):
+    """A weld job: robot, seam, timing, the baseline's platform motion, limits and settings."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="used as the results folder name")
+    description: str = ""
     robot: RobotSection = RobotSection()
     mount: MountSection = MountSection()
+    workpiece: WorkpieceSection
+    seam: SeamSpec
+    torch: TorchSection = TorchSection()
+    timing: TimingSection
+    platform: PlatformSection
+    baseline: BaselineSection = BaselineSection()
+    limits: LimitsSection = LimitsSection()
+    solver: SolverSection = SolverSection()
+    output: OutputSection = OutputSection()
+
+
+def json_schema() -> dict:
+    """The JSON Schema of problem files."""
+    schema = ProblemFile.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "omniwmr-opt problem"
+    return schema
 
 
 if __name__ == "__main__":  # pragma: no cover
-    print(json.dumps(RobotProblem.model_json_schema(), indent=2))
+    print(json.dumps(json_schema(), indent=2))

@@ -1,0 +1,123 @@
+"""Plots of a plan (PNG, every axis labelled with its unit). They only read plans and problems."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..paths.keepout import platform_corners  # noqa: E402
+from ..plan import WHEELS, Plan  # noqa: E402
+from ..problem import Problem  # noqa: E402
+
+JOINT_LABELS = ("q1 base", "q2 shoulder", "q3 elbow", "q4 pitch", "q5 roll")
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_top_view(plan: Plan, problem: Problem, path: Path, title: str = "") -> Path:
+    """Top view (the paper's Fig. 6): seam, torch path, platform centre path and footprints, workpiece."""
+    fig, ax = plt.subplots(figsize=(9, 6))
+    wp = problem.workpiece
+    ax.add_patch(plt.Rectangle((wp.x[0], wp.y[0]), wp.x[1] - wp.x[0], wp.y[1] - wp.y[0], color="0.85",
+                               label="workpiece"))
+    s = np.linspace(0, problem.seam.length, 400)
+    seam = problem.seam.point(s)
+    ax.plot(seam[:, 0], seam[:, 1], "k-", lw=3, alpha=0.4, label="seam")
+    ax.plot(plan.ee[:, 0], plan.ee[:, 1], "r-", lw=1.2, marker="^", markevery=[0], label="torch tip (^: start)")
+    ax.plot(plan.q[:, 0], plan.q[:, 1], "b--", lw=1.2, marker="o", markevery=[0], label="platform centre (o: start)")
+    c, sn = np.cos(plan.q[:, 2]), np.sin(plan.q[:, 2])
+    mx, my = plan.mount_offset
+    base = plan.q[:, :2] + np.column_stack([c * mx - sn * my, sn * mx + c * my])
+    ax.plot(base[:, 0], base[:, 1], "g:", lw=1.2, marker="s", markevery=[0], label="arm base axis")
+    for k, alpha in ((0, 0.9), (len(plan.t) // 2, 0.5), (len(plan.t) - 1, 0.9)):
+        corners = platform_corners(plan.q[k, :3], problem.model.platform.footprint)[0]
+        ax.add_patch(plt.Polygon(corners, fill=False, ec="b", alpha=alpha, lw=0.8))
+    ax.set_aspect("equal")
+    ax.set_xlabel("world x [m]")
+    ax.set_ylabel("world y [m]")
+    ax.set_title(title or f"{problem.name}: top view")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _lines(ax, t, values, labels, ylabel):
+    for j in range(values.shape[1]):
+        ax.plot(t, values[:, j], label=labels[j])
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+
+
+def plot_joint_angles(plan: Plan, path: Path, title: str = "") -> Path:
+    """Arm joint angles (the paper's Fig. 3)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    _lines(ax, plan.t, np.rad2deg(plan.q[:, 3:]), JOINT_LABELS, "joint angle [deg]")
+    ax.set_title(title or "arm joint angles")
+    return _save(fig, path)
+
+
+def plot_joint_torques(plan: Plan, path: Path, title: str = "") -> Path:
+    """Arm joint torques (the paper's Figs. 4, 5, 7)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    _lines(ax, plan.t, plan.tau_arm, JOINT_LABELS, "joint torque [N·m]")
+    ax.set_title(title or "arm joint torques (link side)")
+    return _save(fig, path)
+
+
+def plot_wheels(plan: Plan, path: Path, title: str = "") -> Path:
+    """Wheel torques and speeds."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    _lines(a1, plan.t, plan.tau_wheel, WHEELS, "wheel torque [N·m]")
+    _lines(a2, plan.t, plan.omega_wheel, WHEELS, "wheel speed [rad/s]")
+    a1.set_title(title or "wheel torques and speeds")
+    return _save(fig, path)
+
+
+def plot_normal_loads(plan: Plan, path: Path, min_load: float | None = None, title: str = "") -> Path:
+    """Wheel normal loads, with the tip-over margin."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    _lines(ax, plan.t, plan.normal_loads, WHEELS, "normal load [N]")
+    if min_load is not None:
+        ax.axhline(min_load, color="r", ls="--", lw=1, label="minimum allowed")
+        ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or "wheel normal loads")
+    return _save(fig, path)
+
+
+def plot_seam_error(plan: Plan, path: Path, title: str = "") -> Path:
+    """Torch tip distance to the seam (mm)."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(plan.t, plan.extras["seam_error"] * 1e3, "r-", label="distance to seam")
+    ax.plot(plan.t, plan.extras["tracking_error"] * 1e3, "k:", label="distance to scheduled point")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("torch tip error [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or "seam error")
+    return _save(fig, path)
+
+
+def plan_plots(plan: Plan, problem: Problem, directory: Path, label: str) -> list[Path]:
+    """All standard plots of a plan into ``directory``."""
+    d = Path(directory)
+    name = f"{problem.name} ({label})"
+    return [
+        plot_top_view(plan, problem, d / "top_view.png", f"{name}: top view"),
+        plot_joint_angles(plan, d / "joint_angles.png", f"{name}: arm joint angles"),
+        plot_joint_torques(plan, d / "joint_torques.png", f"{name}: arm joint torques"),
+        plot_wheels(plan, d / "wheels.png", f"{name}: wheel torques and speeds"),
+        plot_normal_loads(plan, d / "normal_loads.png", problem.limits.min_normal_load, f"{name}: wheel normal loads"),
+        plot_seam_error(plan, d / "seam_error.png", f"{name}: torch tip error"),
+    ]
