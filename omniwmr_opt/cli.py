@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .errors import OmniWMRError
 
 
@@ -50,17 +52,23 @@ def cmd_torques(args) -> int:
 
 
 def cmd_solve(args) -> int:
+    from .plan import plan_from_csv
     from .problem import load_problem
     from .solve import results_directory, solve
 
     problem = load_problem(args.problem)
-    planners = ("baseline",) if args.planner == "baseline" else (args.planner,)
-    results = solve(problem, planners, out=args.out)
+    warm = plan_from_csv(args.warm_start) if args.warm_start else None
+    results = solve(problem, args.planner, out=args.out, warm_start=warm, export_rate=args.export_rate,
+                    progress=not args.quiet, verbose=args.verbose)
     for name, res in results.items():
         s = res.summary
-        print(f"{problem.name} [{name}] -> {res.directory}: peak |tau|/limit joints {s['peak_joint_torque_normalized']:.3f}, "
+        print(f"{problem.name} [{name}]: peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, "
               f"wheels {s['peak_wheel_torque_normalized']:.4f}; seam error max {s['seam_error_m']['max'] * 1e3:.3f} mm; "
-              f"min normal load {s['min_normal_load']['N']:.1f} N; {len(s['limit_violations'])} limit violation(s)")
+              f"min normal load {s['min_normal_load']['N']:.1f} N; mount {np.round(res.plan.mount_offset, 4).tolist()} m; "
+              f"{len(s['limit_violations'])} limit violation(s)")
+        if "solver" in s:
+            sv = s["solver"]
+            print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s")
         for v in s["limit_violations"]:
             print(f"  violation: {v['text']}")
     print(f"results in {results_directory(problem, args.out)}")
@@ -82,6 +90,24 @@ def cmd_reproduce(args) -> int:
     for i, c in enumerate(claims, 1):
         print(f"{i}. [{c.verdict}] {c.claim}: paper {c.paper}; ours {c.ours}")
     print(f"wrote {Path(args.out) / 'README.md'}")
+    return 0
+
+
+def cmd_study(args) -> int:
+    from .errors import ProblemError
+    from .studies.design import mount_study, pareto_study, parse_range, run_study
+
+    try:
+        if args.study == "mount":
+            study = mount_study(args.problem, parse_range(args.x, "x"), parse_range(args.y, "y") if args.y else None,
+                                args.planner, args.out)
+        else:
+            study = pareto_study(args.problem, args.weights, args.out)
+    except ValueError as exc:
+        raise ProblemError(f"{args.problem}: {exc}") from None
+    table = run_study(study, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    ok = sum(1 for r in table.rows if r.get("success"))
+    print(f"{len(table.rows)} points ({ok} solved) -> {study.out / 'points.csv'}; summary in {study.out / 'README.md'}")
     return 0
 
 
@@ -107,9 +133,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="plan a weld problem and write results/<name>/<planner>/")
     p.add_argument("problem", help="problem YAML (see problems/)")
-    p.add_argument("--planner", choices=("baseline",), default="baseline",
-                   help="baseline: the paper's IK + cubic-spline method")
+    p.add_argument("--planner", choices=("baseline", "optimized", "both"), default="both",
+                   help="baseline: the paper's IK + cubic-spline method; optimized: direct collocation (IPOPT); "
+                        "both (default): the two and comparison.md")
     p.add_argument("--out", help="results folder (default results/<problem name>)")
+    p.add_argument("--warm-start", metavar="PLAN.csv", help="start the optimizer from this plan table")
+    p.add_argument("--export-rate", type=float, metavar="HZ",
+                   help="also write the optimized trajectory resampled at HZ for a controller")
+    p.add_argument("--verbose", action="store_true", help="the full IPOPT log")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(run=cmd_solve)
 
     p = sub.add_parser("check", help="validate a problem file and describe it without solving")
@@ -121,6 +153,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/paper", help="where to write README.md, claims.json, figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=cmd_reproduce)
+
+    p = sub.add_parser("study", help="design studies: mount-offset sweeps and joint/wheel Pareto fronts")
+    kinds = p.add_subparsers(dest="study", required=True, metavar="KIND")
+    for kind, text in (("mount", "sweep the mount offset over a grid (results/<name>/study_mount/)"),
+                       ("pareto", "sweep the joint/wheel weighting, mount free (results/<name>/study_pareto/)")):
+        k = kinds.add_parser(kind, help=text)
+        k.add_argument("problem", help="problem YAML")
+        if kind == "mount":
+            k.add_argument("--x", required=True, metavar="A:B:N", help="mount x from A to B in N steps (m)")
+            k.add_argument("--y", metavar="A:B:N", help="mount y from A to B in N steps (m); default the problem's")
+            k.add_argument("--planner", choices=("baseline", "optimized", "both"), default="optimized")
+        else:
+            k.add_argument("--weights", type=int, required=True, metavar="N", help="number of joint/wheel weightings")
+        k.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+        k.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask distributed scheduler instead")
+        k.add_argument("--out", help="study folder (default results/<name>/study_<kind>)")
+        k.add_argument("--quiet", action="store_true", help="no progress bar")
+        k.set_defaults(run=cmd_study)
 
     p = sub.add_parser("schema", help="print (or write) the JSON Schema of problem files")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")

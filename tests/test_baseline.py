@@ -100,7 +100,8 @@ def test_offset_case_runs_the_same_arm_trajectory():
 
 
 def test_solve_writes_results(tmp_path):
-    assert main(["solve", str(PROBLEMS / "case1_straight_440.yaml"), "--out", str(tmp_path / "r")]) == 0
+    assert main(["solve", str(PROBLEMS / "case1_straight_440.yaml"), "--planner", "baseline",
+                 "--out", str(tmp_path / "r")]) == 0
     folder = tmp_path / "r" / "baseline"
     for name in ("plan.csv", "summary.json", "top_view.png", "joint_angles.png", "joint_torques.png",
                  "wheels.png", "normal_loads.png"):

@@ -12,14 +12,17 @@ is copied. Without a compiler, the same numbers come from CasADi's virtual machi
 from __future__ import annotations
 
 import shutil
+import tempfile
 import warnings
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-# -march=native is safe: the JIT compiles on the machine that runs the code.
-JIT_OPTIONS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O3", "-march=native"], "verbose": False}}
+# -march=native is safe: the JIT compiles on the machine that runs the code. The shell compiler works
+# in the current directory unless told otherwise, and a killed run would leave its objects there.
+JIT_OPTIONS = {"jit": True, "compiler": "shell",
+               "jit_options": {"flags": ["-O3", "-march=native"], "verbose": False, "directory": tempfile.gettempdir()}}
 CHUNK = 256  # samples per compiled kernel call
 
 

@@ -95,7 +95,8 @@ platform:
   wheel_width: 0.05                # m, for the wheels' transverse inertia [E]
   rolling_resistance: 0.025        # C_rr, resistance force / normal load [E] parameters.md 2c (0.02-0.03)
   viscous_damping: 0.01            # N*m*s/rad per wheel [E] parameters.md 2c
-  smooth_sign_speed: 0.001         # rad/s; tanh(omega/this) replaces sign(omega) near rest [E]
+  smooth_sign_speed: 0.01          # rad/s; tanh(omega/this) replaces sign(omega) near rest [E]: small against
+                                   # welding wheel speeds (0.08-0.16 rad/s), smooth enough for the optimizer
   wheel_torque_limit: 12.0         # N*m per wheel, gear-motor peak [E]
   wheel_speed_limit: 10.0          # rad/s per wheel [E]
   mount_bounds:                    # where the arm base may be bolted, platform frame (m) [E: deck minus the base's radius]

@@ -230,13 +230,17 @@ class SolverSection(_Section):
 
     transcription: Literal["hermite_simpson", "trapezoidal"] = "hermite_simpson"
     nodes: int = Field(60, ge=4, description="collocation intervals")
-    seam_tolerance: Positive = Field(1e-4, description="m, torch tip to seam at every node")
+    seam_tolerance: Positive = Field(5e-5, description="m, torch tip to the scheduled seam point at every "
+                                                      "collocation point; between points the error grows, and "
+                                                      "the 10x verification grid must stay within 0.1 mm")
     angle_tolerance_deg: Positive = Field(5.0, description="deg, torch work/travel angle error")
     weights: WeightsSection = WeightsSection()
-    smoothness: NonNegative = Field(1e-3, description="weight of the jerk-like smoothness term")
+    smoothness: NonNegative = Field(1.0, description="weight σ of (1/T)∫|q̈|²dt; with much less the optimizer "
+                                                   "learns to cancel gravity with inertia at the collocation points")
     max_iter: int = Field(500, ge=1)
     tol: Positive = 1e-6
-    jit: bool = Field(False, description="compile the NLP's dynamics functions to C")
+    jit: bool = Field(False, description="compile the dynamics functions inside the NLP to C (measured by "
+                                         "benchmarks/solve.py: IPOPT's linear algebra dominates)")
 
 
 class OutputSection(_Section):

@@ -1,0 +1,82 @@
+"""Baseline against optimized plan: ``comparison.md`` and ``comparison.png`` (reads summaries only)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..plan import WHEELS
+from .summary import JOINTS
+
+
+def _pct(new: float, old: float) -> str:
+    if abs(old) < 1e-12:
+        return "n/a" if abs(new) < 1e-12 else "new"
+    return f"{100 * (new / old - 1):+.1f} %"
+
+
+def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> str:
+    """Per actuator: peaks (N·m and of limit) and change; then seam error, energy, loads, mount, solver."""
+    lines = [f"# {problem_name}: baseline vs optimized", "",
+             "Produced by `omniwmr-opt solve`; peaks are on the verification grid (10× finer than the "
+             "knots/nodes).", "",
+             "| actuator | baseline peak [N·m] | optimized peak [N·m] | change | baseline of limit | optimized of limit |",
+             "|---|---|---|---|---|---|"]
+    for group, names in (("joints", JOINTS), ("wheels", WHEELS)):
+        for n in names:
+            b, o = baseline[group][n], optimized[group][n]
+            lines.append(f"| {n} | {b['peak_torque_Nm']:.4f} | {o['peak_torque_Nm']:.4f} | "
+                         f"{_pct(o['peak_torque_Nm'], b['peak_torque_Nm'])} | {100 * b['peak_torque_normalized']:.2f} % | "
+                         f"{100 * o['peak_torque_normalized']:.2f} % |")
+    bj, oj = baseline["peak_joint_torque_normalized"], optimized["peak_joint_torque_normalized"]
+    bw, ow = baseline["peak_wheel_torque_normalized"], optimized["peak_wheel_torque_normalized"]
+    solver = optimized.get("solver", {})
+    lines += [
+        "", "| quantity | baseline | optimized |", "|---|---|---|",
+        f"| largest joint peak, of limit | {100 * bj:.2f} % | {100 * oj:.2f} % ({_pct(oj, bj)}) |",
+        f"| largest wheel peak, of limit | {100 * bw:.2f} % | {100 * ow:.2f} % ({_pct(ow, bw)}) |",
+        f"| seam error, max [mm] | {1e3 * baseline['seam_error_m']['max']:.4f} | {1e3 * optimized['seam_error_m']['max']:.4f} |",
+        f"| torch angle error, max work / travel [deg] | {baseline['torch_angle_error_deg']['work']:.2f} / "
+        f"{baseline['torch_angle_error_deg']['travel']:.2f} | {optimized['torch_angle_error_deg']['work']:.2f} / "
+        f"{optimized['torch_angle_error_deg']['travel']:.2f} |",
+        f"| energy, joints / wheels [J] | {baseline['energy_J']['joints']:.3f} / {baseline['energy_J']['wheels']:.3f} | "
+        f"{optimized['energy_J']['joints']:.3f} / {optimized['energy_J']['wheels']:.3f} |",
+        f"| minimum normal load [N] | {baseline['min_normal_load']['N']:.1f} ({baseline['min_normal_load']['wheel']}) | "
+        f"{optimized['min_normal_load']['N']:.1f} ({optimized['min_normal_load']['wheel']}) |",
+        f"| mount offset [m] | {baseline['mount_offset_m']} | {[round(v, 4) for v in optimized['mount_offset_m']]} |",
+        f"| limit violations | {len(baseline['limit_violations'])} | {len(optimized['limit_violations'])} |",
+        "", f"Solver: {solver.get('status', '?')}, {solver.get('iterations', '?')} iterations, "
+        f"{solver.get('time_s', float('nan')):.1f} s, {solver.get('transcription', '?')} with "
+        f"{solver.get('nodes', '?')} intervals.", "",
+    ]
+    for title, s in (("Baseline", baseline), ("Optimized", optimized)):
+        for v in s["limit_violations"]:
+            lines.append(f"- {title} violates: {v['text']}")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Path) -> Path:
+    """Bars of each actuator's peak torque as a share of its limit, baseline vs optimized."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = list(JOINTS) + list(WHEELS)
+    groups = ["joints"] * len(JOINTS) + ["wheels"] * len(WHEELS)
+    b = [100 * baseline[g][n]["peak_torque_normalized"] for g, n in zip(groups, names)]
+    o = [100 * optimized[g][n]["peak_torque_normalized"] for g, n in zip(groups, names)]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.bar(x - 0.2, b, 0.4, label="baseline (paper's method)")
+    ax.bar(x + 0.2, o, 0.4, label="optimized")
+    ax.set_xticks(x, [f"{n}\n({'joint' if g == 'joints' else 'wheel'})" for g, n in zip(groups, names)])
+    ax.set_ylabel("peak |torque| / limit [%]")
+    ax.set_title(f"{problem_name}: torque peaks")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

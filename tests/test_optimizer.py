@@ -1,0 +1,173 @@
+"""The direct-collocation optimizer: transcriptions, a known optimum, gains, mount co-design, failures."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from omniwmr_opt.cli import main
+from omniwmr_opt.dynamics import arm_ik, dynamics_functions
+from omniwmr_opt.errors import InfeasibleError, ReachError
+from omniwmr_opt.planners import baseline_plan
+from omniwmr_opt.planners.optimizer import (
+    PEAK_SPREAD,
+    build_nlp,
+    initial_guess,
+    node_times,
+    optimize,
+    resample,
+    solve_nlp,
+)
+from omniwmr_opt.planners.transcription import HermiteSimpson, Trapezoidal
+from omniwmr_opt.problem import load_problem, problem_from_dict
+from omniwmr_opt.report.summary import plan_summary
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEMS = ROOT / "problems"
+
+
+@pytest.mark.parametrize("method", [HermiteSimpson(), Trapezoidal()], ids=lambda m: m.name)
+def test_transcriptions_are_exact_on_cubics(method, rng):
+    """A cubic motion satisfies both transcriptions' defects, and their interpolants reproduce it."""
+    nodes = np.sort(np.concatenate([[0.0, 3.0], rng.uniform(0, 3, 9)]))
+    c = rng.normal(size=(4, 8))
+    pos = lambda t: c[0] + np.outer(t, c[1]) + np.outer(t**2, c[2]) + np.outer(t**3, c[3])  # noqa: E731
+    vel = lambda t: c[1] + np.outer(2 * t, c[2]) + np.outer(3 * t**2, c[3])  # noqa: E731
+    acc = lambda t: 2 * c[2] + np.outer(6 * t, c[3])  # noqa: E731
+    t = method.point_times(nodes)
+    q, v, a = pos(t).T, vel(t).T, acc(t).T
+    h = np.diff(nodes)[None, :]
+    for d in method.defects(h, q, v, a):
+        np.testing.assert_allclose(np.asarray(d, float), 0.0, atol=1e-10)
+    fine = np.linspace(0, 3, 301)
+    p2, v2, a2 = method.interpolate(nodes, q.T, v.T, a.T, fine)
+    np.testing.assert_allclose(p2, pos(fine), atol=1e-10)
+    np.testing.assert_allclose(v2, vel(fine), atol=1e-10)
+    np.testing.assert_allclose(a2, acc(fine), atol=1e-10)
+
+
+def test_nodes_include_every_corner():
+    problem = load_problem(PROBLEMS / "case2_zigzag_cg.yaml")
+    nodes = node_times(problem, 60)
+    assert len(nodes) == 61
+    for corner in problem.seam_law.segment_times:
+        assert np.min(np.abs(nodes - corner)) < 1e-12
+
+
+def test_finds_the_gravity_optimal_posture():
+    """Slow 2 mm seam: the best posture minimizes max_j g_j + ρ·mean_j g_j, g_j = |G_j|/τ_j,max, over the
+    arm's reach r to the (vertical) torch; a dense 1-D scan of the IK family gives the optimum."""
+    problem = load_problem(ROOT / "tests" / "data" / "gravity_posture.yaml")
+    model = problem.model
+    gravity = dynamics_functions(model).terms["G_r"]
+    best_obj, best_r = np.inf, None
+    for r in np.linspace(0.05, 0.6, 5501):
+        tcp = np.array([[r, 0.0, problem.workpiece.height - model.platform.deck_height]])
+        try:
+            q = arm_ik(model, tcp, -np.pi / 2, 0.0, "up", margin=problem.limits.reach_margin)[0]
+        except ReachError:
+            continue
+        g = np.abs(np.asarray(gravity(np.r_[0, 0, 0, q], np.zeros(8), problem.mount_offset)).ravel())
+        g /= problem.limits.joint_torque
+        obj = g.max() + PEAK_SPREAD * g.mean()
+        if obj < best_obj:
+            best_obj, best_r = obj, r
+    sol = optimize(problem, baseline_plan(problem), progress=False)
+    v = sol.nlp.unpack(sol.x)
+    assert v["P"][0] + PEAK_SPREAD * v["p_joint"].mean() == pytest.approx(best_obj, rel=0.01)
+    k = len(sol.plan.t) // 2
+    from omniwmr_opt.dynamics import world_to_mount
+
+    tip_m = world_to_mount(model, sol.plan.q[k, :3], sol.mount_offset, sol.plan.ee[k])[0]
+    assert np.hypot(tip_m[0], tip_m[1]) == pytest.approx(best_r, abs=0.003)
+
+
+@pytest.fixture(scope="module")
+def zigzag_nlp():
+    problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
+    base = baseline_plan(problem)
+    return problem, base, build_nlp(problem, base)
+
+
+def test_optimized_beats_baseline_within_all_limits(zigzag_nlp):
+    problem, base, nlp = zigzag_nlp
+    sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+    assert sol.success
+    b, o = plan_summary(base, problem, "baseline"), plan_summary(sol.plan, problem, "optimized")
+    assert o["peak_joint_torque_normalized"] <= b["peak_joint_torque_normalized"]
+    assert o["seam_error_m"]["max"] <= 1e-4  # on the grid 10x finer than the nodes
+    assert o["torch_angle_error_deg"]["work"] <= problem.solver.angle_tolerance_deg + 0.05
+    assert o["limit_violations"] == []
+
+
+def test_free_mount_no_worse_than_the_papers_two_positions(zigzag_nlp):
+    """One NLP, three mount bounds: fixed at the centre, fixed 0.125 m forward, free on the deck."""
+    problem, base, nlp = zigzag_nlp
+    x0 = initial_guess(nlp, base)
+    fixed = [solve_nlp(nlp, x0, mount_offset=m, progress=False) for m in ((0.0, 0.0), (0.125, 0.0))]
+    assert all(s.success for s in fixed)
+    free_problem = problem.with_mount(problem.mount_offset, free=True)
+    free_nlp = build_nlp(free_problem, base)
+    best = min(fixed, key=lambda s: s.objective)
+    free = solve_nlp(free_nlp, best.x, warm=best, progress=False)
+    assert free.success
+    assert free.objective <= best.objective + 1e-6
+    bounds = free_problem.mount_bounds
+    assert np.all(free.mount_offset >= bounds[:, 0] - 1e-9) and np.all(free.mount_offset <= bounds[:, 1] + 1e-9)
+
+
+def test_warm_start_needs_fewer_iterations(zigzag_nlp):
+    problem, base, nlp = zigzag_nlp
+    cold = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+    warm = solve_nlp(nlp, cold.x, warm=cold, progress=False)
+    assert warm.success and warm.iterations < cold.iterations / 2
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-4)
+
+
+def test_export_resamples_on_the_transcription_interpolant(zigzag_nlp):
+    problem, base, nlp = zigzag_nlp
+    sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+    out = resample(sol, 20.0)
+    np.testing.assert_allclose(np.diff(out.t), 0.05, atol=1e-9)
+    common = np.isin(np.round(sol.plan.t, 9), np.round(out.t, 9))
+    shared = np.isin(np.round(out.t, 9), np.round(sol.plan.t, 9))
+    np.testing.assert_allclose(out.q[shared], sol.plan.q[common], atol=1e-12)
+
+
+def _case_with(changes: dict, name="infeasible"):
+    data = yaml.safe_load((PROBLEMS / "case1_straight_440.yaml").read_text())
+    for path, value in changes.items():
+        d = data
+        keys = path.split(".")
+        for k in keys[:-1]:
+            d = d.setdefault(k, {})
+        d[keys[-1]] = value
+    data["name"] = name
+    return data
+
+
+@pytest.mark.parametrize("changes, binding", [
+    ({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0]}, "joint torque"),
+    ({"limits.keepout_clearance": 0.5, "solver.max_iter": 150}, "keep-out"),
+])
+def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys, changes, binding):
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(_case_with(changes)))
+    out = tmp_path / "results"
+    (out / "optimized").mkdir(parents=True)
+    marker = out / "optimized" / "plan.csv"
+    marker.write_text("previous results\n")
+    code = main(["solve", str(path), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3, err
+    assert binding in err and "binds at t =" in err or "limit" in err
+    assert marker.read_text() == "previous results\n"
+    assert not (out / "baseline").exists() and not (out / "comparison.md").exists()
+
+
+def test_infeasible_raises_typed_error():
+    problem = problem_from_dict(_case_with({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0]}))
+    with pytest.raises(InfeasibleError) as err:
+        optimize(problem, baseline_plan(problem), progress=False)
+    assert err.value.exit_code == 3
