@@ -1,0 +1,277 @@
+"""Mounting-position design studies: grid sweeps of the mount offset and joint/wheel weight sweeps
+(Pareto fronts). The Python API behind ``omniwmr-opt study``; the same from a notebook:
+
+>>> study = mount_study("problems/case2_zigzag_offset.yaml", x=(-0.2, 0.2, 9))
+>>> table = run_study(study, workers=2)
+>>> table.best("peak_wheel_norm")["mount_x"]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..problem import load_problem
+from ..report.output import atomic_directory
+from .engine import StudyPoint, Task, chunks, execute, stored_row, write_points_csv
+
+CRITERIA = {  # column, better, description
+    "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
+    "peak_wheel_norm": (min, "largest wheel torque peak, of its limit"),
+    "min_normal_load_N": (max, "smallest wheel normal load (tip-over margin), N"),
+    "energy_joints_J": (min, "joint energy ∫Σ|τω|dt, J"),
+    "energy_wheels_J": (min, "wheel energy ∫Σ|τω|dt, J"),
+}
+
+
+@dataclass(frozen=True)
+class Study:
+    """A design study of one problem: its points, the planner and where results go."""
+
+    problem_path: str
+    kind: str  # "mount" or "pareto"
+    points: tuple[StudyPoint, ...]
+    planners: tuple[str, ...]
+    out: Path
+    grid: tuple[np.ndarray, np.ndarray] | None = None  # mount study: the x and y values (m)
+
+    def tasks(self, planner: str) -> list[Task]:
+        store = str(self.out / "points" / planner)
+        return [Task(self.problem_path, planner, c, store) for c in chunks(list(self.points))]
+
+
+@dataclass(frozen=True, eq=False)
+class StudyTable:
+    """The study's points as rows (dicts); columns by name as numpy arrays."""
+
+    rows: tuple[dict, ...]
+
+    def column(self, name: str, planner: str | None = None) -> np.ndarray:
+        return np.array([np.nan if r.get(name) is None else r[name] for r in self.select(planner)], dtype=float)
+
+    def select(self, planner: str | None = None, success_only: bool = False) -> list[dict]:
+        return [r for r in self.rows if (planner is None or r.get("planner") == planner)
+                and (not success_only or r.get("success"))]
+
+    def best(self, criterion: str, planner: str | None = None) -> dict:
+        """The successful point that is best by ``criterion`` (a key of CRITERIA)."""
+        better, _ = CRITERIA[criterion]
+        rows = [r for r in self.select(planner, success_only=True) if r.get("label") != "free"]
+        if not rows:
+            raise ValueError("no successful point in the study")
+        return better(rows, key=lambda r: r[criterion])
+
+    def to_csv(self, path: Path) -> Path:
+        return write_points_csv(list(self.rows), path)
+
+
+def parse_range(text: str, name: str) -> tuple[float, float, int]:
+    """``A:B:N`` → (A, B, N) (m); one value ``A`` → (A, A, 1)."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            return float(parts[0]), float(parts[0]), 1
+        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except (ValueError, IndexError):
+        raise ValueError(f"--{name} expects A:B:N (from, to, count), got {text!r}") from None
+    if n < 1 or (n > 1 and not b > a):
+        raise ValueError(f"--{name} {text!r}: need N >= 1 and B > A")
+    return a, b, n
+
+
+def mount_study(problem_path: str | Path, x=(0.0, 0.0, 1), y=None, planner: str = "optimized",
+                out: str | Path | None = None) -> Study:
+    """Mount-offset grid x × y (each (from, to, count), m, platform frame); default y: the problem's.
+
+    Points are ordered serpentine (x forward on even rows, backward on odd) so that each warm-starts
+    from a neighbour."""
+    problem = load_problem(problem_path)
+    xs = np.linspace(*x[:2], int(x[2]))
+    ys = np.linspace(*y[:2], int(y[2])) if y is not None else np.array([problem.mount_offset[1]])
+    b = problem.mount_bounds
+    for vals, (lo, hi), axis in ((xs, b[0], "x"), (ys, b[1], "y")):
+        if vals.min() < lo - 1e-12 or vals.max() > hi + 1e-12:
+            raise ValueError(f"mount {axis} range [{vals.min()}, {vals.max()}] m leaves the deck bounds [{lo}, {hi}] m")
+    points, k = [], 0
+    for j, yv in enumerate(ys):
+        for xv in (xs if j % 2 == 0 else xs[::-1]):
+            points.append(StudyPoint(k, (float(xv), float(yv)), None, "grid"))
+            k += 1
+    planners = ("baseline", "optimized") if planner == "both" else (planner,)
+    out = Path(out) if out is not None else Path("results") / problem.name / "study_mount"
+    return Study(str(problem_path), "mount", tuple(points), planners, out, (xs, ys))
+
+
+def pareto_study(problem_path: str | Path, n_weights: int, out: str | Path | None = None) -> Study:
+    """Joint weight w_J from 0.02 to 0.98 (wheels 1 − w_J) in ``n_weights`` steps, mount offset free."""
+    problem = load_problem(problem_path)
+    if n_weights < 2:
+        raise ValueError("--weights needs at least 2 values")
+    wj = np.linspace(0.02, 0.98, n_weights)
+    points = tuple(StudyPoint(i, None, (float(w), float(1 - w)), "pareto") for i, w in enumerate(wj))
+    out = Path(out) if out is not None else Path("results") / problem.name / "study_pareto"
+    return Study(str(problem_path), "pareto", points, ("optimized",), out)
+
+
+def run_study(study: Study, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True) -> StudyTable:
+    """Solve every point not yet stored, then write ``points.csv``, plots and ``README.md``."""
+    rows = []
+    for planner in study.planners:
+        tasks = study.tasks(planner)
+        result = execute(tasks, workers, scheduler, progress)
+        rows += [{"planner": planner, **r} for r in result]
+    if study.kind == "mount" and "optimized" in study.planners:
+        rows += _free_optimum(study, rows, workers, scheduler, progress)
+    table = StudyTable(tuple(rows))
+    study.out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(study.out / "points.csv")
+    with atomic_directory(study.out / "plots") as tmp:
+        figures = _plots(study, table, tmp)
+    (study.out / "README.md").write_text(_readme(study, table, figures))
+    return table
+
+
+def _free_optimum(study: Study, rows, workers, scheduler, progress) -> list[dict]:
+    """The optimizer's own choice of mount, warm-started from the best grid point (for the heat maps)."""
+    ok = [r for r in rows if r["planner"] == "optimized" and r.get("success")]
+    if not ok:
+        return []
+    best = min(ok, key=lambda r: r["objective"])
+    seed = next(p for p in study.points if p.index == best["index"])
+    free = StudyPoint(len(study.points), None, None, "free")
+    store = study.out / "points" / "optimized"
+    task = Task(study.problem_path, "optimized", (seed, free), str(store))
+    execute([task], 1, None, progress=False)
+    row = stored_row(store, free.index)
+    return [{"planner": "optimized", **row}] if row else []
+
+
+def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    if study.kind == "pareto":
+        rows = table.select("optimized", success_only=True)
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        xj = [100 * r["peak_joint_norm"] for r in rows]
+        yw = [100 * r["peak_wheel_norm"] for r in rows]
+        ax.plot(xj, yw, "o-")
+        for r, a, b in zip(rows, xj, yw):
+            ax.annotate(f"w_J={r['w_joints']:.2f}", (a, b), fontsize=7, textcoords="offset points", xytext=(4, 4))
+        ax.set_xlabel("largest joint torque peak [% of limit]")
+        ax.set_ylabel("largest wheel torque peak [% of limit]")
+        ax.set_title("Pareto front, mount offset free")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(directory / "pareto_front.png", dpi=120)
+        plt.close(fig)
+        return ["pareto_front.png"]
+
+    xs, ys = study.grid
+    free = [r for r in table.select("optimized", success_only=True) if r.get("label") == "free"]
+    metrics = (("peak_joint_norm", "largest joint peak [% of limit]", 100.0),
+               ("peak_wheel_norm", "largest wheel peak [% of limit]", 100.0),
+               ("min_normal_load_N", "smallest wheel normal load [N]", 1.0))
+    for planner in study.planners:
+        rows = [r for r in table.select(planner) if r.get("label") == "grid"]
+        if len(ys) == 1:
+            fig, axes = plt.subplots(len(metrics), 1, figsize=(6.5, 7), sharex=True)
+            order = np.argsort([r["mount_x"] for r in rows])
+            mx = np.array([rows[i]["mount_x"] for i in order])
+            for ax, (col, label, scale) in zip(axes, metrics):
+                vals = np.array([rows[i].get(col, np.nan) if rows[i].get("success") else np.nan for i in order], float)
+                ax.plot(mx, scale * vals, "o-", label=planner)
+                if col != "min_normal_load_N":
+                    per = ("q2", "q3") if col == "peak_joint_norm" else ("FL", "FR", "RL", "RR")
+                    for a in per:
+                        ax.plot(mx, 100 * np.array([rows[i].get(f"peak_{a}_norm", np.nan) for i in order], float),
+                                ":", lw=1, label=a)
+                ax.set_ylabel(label, fontsize=8)
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=7, ncol=3)
+                if free and planner == "optimized":
+                    ax.axvline(free[0]["mount_x"], color="r", ls="--", lw=1)
+            axes[-1].set_xlabel("mount offset x [m] (platform frame; red: optimizer's free choice)")
+            axes[0].set_title(f"{Path(study.problem_path).stem}: peaks vs mount offset ({planner})")
+            name = f"peaks_vs_offset_{planner}.png"
+        else:
+            fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 4.2))
+            for ax, (col, label, scale) in zip(axes, metrics):
+                grid = np.full((len(ys), len(xs)), np.nan)
+                for r in rows:
+                    if r.get("success"):
+                        i = int(np.argmin(np.abs(ys - r["mount_y"])))
+                        j = int(np.argmin(np.abs(xs - r["mount_x"])))
+                        grid[i, j] = scale * r[col]
+                dx = (xs[1] - xs[0]) / 2 if len(xs) > 1 else 0.01
+                dy = (ys[1] - ys[0]) / 2 if len(ys) > 1 else 0.01
+                im = ax.imshow(grid, origin="lower", aspect="auto",
+                               extent=(xs[0] - dx, xs[-1] + dx, ys[0] - dy, ys[-1] + dy), cmap="viridis")
+                fig.colorbar(im, ax=ax, label=label)
+                if free and planner == "optimized":
+                    ax.plot(free[0]["mount_x"], free[0]["mount_y"], "r*", ms=14, label="free-mount optimum")
+                    ax.legend(fontsize=7, loc="upper left")
+                ax.set_xlabel("mount offset x [m]")
+                ax.set_ylabel("mount offset y [m]")
+                ax.set_title(label, fontsize=9)
+            fig.suptitle(f"{Path(study.problem_path).stem}: mount-offset study ({planner})")
+            name = f"heatmaps_{planner}.png"
+        fig.tight_layout()
+        fig.savefig(directory / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+    return names
+
+
+def _readme(study: Study, table: StudyTable, figures: list[str]) -> str:
+    name = Path(study.problem_path).stem
+    lines = [f"# {name}: {'mount-offset' if study.kind == 'mount' else 'joint/wheel weight'} study", "",
+             "Produced by `omniwmr-opt study` (see `results/README.md`); do not edit by hand. "
+             f"{len(study.points)} grid points (plus the free-mount optimum where the optimizer ran); every point "
+             "in `points.csv`.", ""]
+    for planner in study.planners:
+        rows = table.select(planner, success_only=True)
+        failed = len(table.select(planner)) - len(rows)
+        lines += [f"## {planner}", "", f"{len(rows)} points solved, {failed} failed or infeasible.", ""]
+        if not rows:
+            continue
+        if study.kind == "mount":
+            lines += ["| criterion | best mount offset x, y [m] | value |", "|---|---|---|"]
+            for crit, (_, text) in CRITERIA.items():
+                try:
+                    r = table.best(crit, planner)
+                except ValueError:
+                    continue
+                lines.append(f"| {text} | {r['mount_x']:.3f}, {r['mount_y']:.3f} | {r[crit]:.4g} |")
+            free = [r for r in rows if r.get("label") == "free"]
+            if free:
+                f = free[0]
+                lines += ["", f"Free-mount optimum (the optimizer choosing the offset too): x = {f['mount_x']:.3f} m, "
+                          f"y = {f['mount_y']:.3f} m; largest joint peak {100 * f['peak_joint_norm']:.2f} %, "
+                          f"wheel {100 * f['peak_wheel_norm']:.2f} % of limit."]
+            grid = [r for r in rows if r.get("label") == "grid"]
+            if len(grid) >= 2:
+                j = np.array([r["peak_joint_norm"] for r in grid])
+                w = np.array([r["peak_wheel_norm"] for r in grid])
+                sj, sw = 100 * (j.max() / j.min() - 1), 100 * (w.max() / w.min() - 1)
+                verdict = "confirms" if sw > sj else "refutes"
+                lines += ["", f"Across the grid the largest joint peak spans {100 * j.min():.2f}–{100 * j.max():.2f} % "
+                          f"of its limit (relative spread {sj:.1f} %) and the largest wheel peak "
+                          f"{100 * w.min():.2f}–{100 * w.max():.2f} % (relative spread {sw:.1f} %). The seed paper "
+                          f"found the mounting position to matter more for the wheels than for the joints; with the "
+                          f"{planner} planner this study {verdict} it."]
+        else:
+            lines += ["| w_J | w_W | joint peak [% of limit] | wheel peak [% of limit] | mount x, y [m] |",
+                      "|---|---|---|---|---|"]
+            for r in rows:
+                lines.append(f"| {r['w_joints']:.2f} | {r['w_wheels']:.2f} | {100 * r['peak_joint_norm']:.2f} | "
+                             f"{100 * r['peak_wheel_norm']:.2f} | {r['mount_x']:.3f}, {r['mount_y']:.3f} |")
+        lines.append("")
+    lines += ["## Figures", ""] + [f"![{f}](plots/{f})" for f in figures] + [""]
+    return "\n".join(lines)

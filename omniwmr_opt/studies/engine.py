@@ -1,0 +1,260 @@
+"""Run a design study's points: serially, on a local process pool, or on a Dask cluster; resumable.
+
+A study is a list of points (a mount offset and objective weights each). Points are grouped into fixed
+*chunks* along the study's order (serpentine over a grid, so neighbours follow each other); a chunk
+is one task: its first point starts cold from the baseline, every next point warm-starts from the
+one before it (primal and dual values). The chunks do not depend on how they are executed, so the
+serial, process-pool and Dask runs of a study give the same numbers.
+
+Every solved point is written to ``<study>/points/<index>.json`` (metrics) and ``<index>.npz`` (its
+primal/dual values, for warm-starting the next point on resume) as soon as it is done, each by an
+atomic rename. A re-run skips stored points and resumes each chunk from its last stored point;
+``points.csv`` is assembled from the stored points and replaced atomically, never half-written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OmniWMRError
+from ..plan import WHEELS
+from ..report.summary import JOINTS, plan_summary
+
+CHUNK = 4  # points per task; a chunk shares one warm-start chain
+
+
+@dataclass(frozen=True)
+class StudyPoint:
+    """One design point: where the arm is bolted (m, platform frame; None = free) and the weights."""
+
+    index: int
+    mount: tuple[float, float] | None
+    weights: tuple[float, float] | None = None  # (w_J, w_W); None: the problem's
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Task:
+    """A chunk of points solved in sequence by one worker."""
+
+    problem_path: str
+    planner: str
+    points: tuple[StudyPoint, ...]
+    store: str
+
+
+def chunks(points: list[StudyPoint], size: int = CHUNK) -> list[tuple[StudyPoint, ...]]:
+    return [tuple(points[i:i + size]) for i in range(0, len(points), size)]
+
+
+def _atomic_write(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def point_files(store: Path, index: int) -> tuple[Path, Path]:
+    return store / f"{index:05d}.json", store / f"{index:05d}.npz"
+
+
+def stored_row(store: Path, index: int) -> dict | None:
+    path = point_files(store, index)[0]
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+@lru_cache(maxsize=4)
+def _context(problem_path: str):
+    """Per-process cache: the problem, its baseline plan and its NLP (built once per worker)."""
+    from ..planners import baseline_plan
+    from ..planners.optimizer import build_nlp
+    from ..problem import load_problem
+
+    problem = load_problem(problem_path)
+    base = baseline_plan(problem)
+    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True), base)
+
+
+def _metrics(summary: dict) -> dict:
+    """The flat per-point row of ``points.csv`` from a plan summary."""
+    row = {}
+    for j in JOINTS:
+        row[f"peak_{j}_Nm"] = summary["joints"][j]["peak_torque_Nm"]
+        row[f"peak_{j}_norm"] = summary["joints"][j]["peak_torque_normalized"]
+        row[f"rms_{j}_Nm"] = summary["joints"][j]["rms_torque_Nm"]
+    for w in WHEELS:
+        row[f"peak_{w}_Nm"] = summary["wheels"][w]["peak_torque_Nm"]
+        row[f"peak_{w}_norm"] = summary["wheels"][w]["peak_torque_normalized"]
+        row[f"rms_{w}_Nm"] = summary["wheels"][w]["rms_torque_Nm"]
+    row["peak_joint_norm"] = summary["peak_joint_torque_normalized"]
+    row["peak_wheel_norm"] = summary["peak_wheel_torque_normalized"]
+    row["energy_joints_J"] = summary["energy_J"]["joints"]
+    row["energy_wheels_J"] = summary["energy_J"]["wheels"]
+    row["min_normal_load_N"] = summary["min_normal_load"]["N"]
+    row["seam_error_max_m"] = summary["seam_error_m"]["max"]
+    row["violations"] = len(summary["limit_violations"])
+    return row
+
+
+def shifted_start(nlp, previous, mount) -> np.ndarray:
+    """A neighbour's solution moved to another mount offset: the platform shifted by −R(yaw)·Δm, so the
+    arm's base, and with it the whole arm motion and the torch path, stay where they were."""
+    values = nlp.unpack(previous.x)
+    delta = np.asarray(mount, float) - values["mount"]
+    yaw = values["q"][2]
+    values["q"][0] -= np.cos(yaw) * delta[0] - np.sin(yaw) * delta[1]
+    values["q"][1] -= np.sin(yaw) * delta[0] + np.cos(yaw) * delta[1]
+    values["mount"] = np.asarray(mount, float)
+    return nlp.pack(values)
+
+
+def _solve_optimized(problem, base, nlp, point: StudyPoint, previous):
+    from ..planners.optimizer import Solution, initial_guess, solve_nlp
+
+    start = time.perf_counter()
+    mount = None if point.mount is None else np.asarray(point.mount, float)
+    if previous is None:
+        x0 = initial_guess(nlp, base, mount if mount is not None else problem.mount_offset)
+        sol = solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights)
+    else:
+        x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
+        sol = solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights)
+    summary = plan_summary(sol.plan, problem, "optimized")
+    row = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
+           "solve_time_s": time.perf_counter() - start, "objective": sol.objective}
+    row.update(_metrics(summary))
+    return row, sol if isinstance(sol, Solution) else None
+
+
+def _solve_baseline(problem, point: StudyPoint):
+    from ..planners import baseline_plan
+
+    start = time.perf_counter()
+    try:
+        plan = baseline_plan(problem.with_mount(point.mount))
+    except OmniWMRError as exc:
+        return {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
+                "objective": None, "message": str(exc).split(": ", 1)[-1][:200]}
+    row = {"status": "baseline", "success": True, "iterations": 0, "solve_time_s": time.perf_counter() - start,
+           "objective": None}
+    row.update(_metrics(plan_summary(plan, problem, "baseline")))
+    return row
+
+
+def run_task(task: Task) -> list[dict]:
+    """Solve a chunk (in this process), storing each point as it is done; returns the chunk's rows."""
+    from ..planners.optimizer import Solution
+
+    store = Path(task.store)
+    store.mkdir(parents=True, exist_ok=True)
+    stored = [stored_row(store, p.index) for p in task.points]
+    if all(r is not None for r in stored):  # nothing left to solve: no NLP to build
+        return stored
+    problem, base, nlp = _context(task.problem_path)
+    rows, previous = [], None
+    for point in task.points:
+        json_path, npz_path = point_files(store, point.index)
+        done = stored_row(store, point.index)
+        if done is not None:
+            rows.append(done)
+            if task.planner == "optimized" and npz_path.exists():
+                with np.load(npz_path) as z:
+                    previous = Solution(None, z["x"], z["lam_x"], z["lam_g"], float(z["objective"]), "stored",
+                                        True, 0, 0.0, z["mount"], nlp, z["weights"])
+            continue
+        # None (an empty cell) where a value does not apply; NaN would not compare equal to itself
+        base_row = {"index": point.index, "label": point.label,
+                    "mount_x": None if point.mount is None else point.mount[0],
+                    "mount_y": None if point.mount is None else point.mount[1],
+                    "w_joints": None if point.weights is None else point.weights[0],
+                    "w_wheels": None if point.weights is None else point.weights[1]}
+        if task.planner == "baseline":
+            row = {**base_row, **_solve_baseline(problem, point)}
+        else:
+            result, sol = _solve_optimized(problem, base, nlp, point, previous)
+            row = {**base_row, **result, "mount_x": float(sol.mount_offset[0]), "mount_y": float(sol.mount_offset[1])}
+            # a failed solve is a poor start for its neighbour: restart the chain cold
+            previous = sol if sol.success else None
+            if sol.success:
+                _atomic_write(npz_path, lambda tmp, s=sol: np.savez(
+                    tmp, x=s.x, lam_x=s.lam_x, lam_g=s.lam_g, objective=s.objective,
+                    mount=s.mount_offset, weights=s.weights))
+        row = {k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in row.items()}
+        _atomic_write(json_path, lambda tmp, r=row: Path(tmp).write_text(json.dumps(r)))
+        rows.append(row)
+    return rows
+
+
+def execute(tasks: list[Task], workers: int | None = None, scheduler: str | None = None,
+            progress: bool = True, total: int | None = None) -> list[dict]:
+    """Run ``tasks`` on a Dask scheduler (``scheduler`` address), a local process pool (``workers`` > 1,
+    default: all cores) or in this process (``workers`` = 1); rows of all points, in study order."""
+    from tqdm import tqdm
+
+    total = total or sum(len(t.points) for t in tasks)
+    bar = tqdm(total=total, desc="study points", unit="pt", disable=not progress)
+    rows = []
+
+    def collect(result):
+        rows.extend(result)
+        bar.update(len(result))
+
+    if scheduler is not None:
+        from distributed import Client, as_completed
+
+        with Client(scheduler) as client:
+            futures = client.map(run_task, tasks, pure=False)
+            for fut in as_completed(futures):
+                collect(fut.result())
+    elif (workers or os.cpu_count() or 1) > 1 and len(tasks) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done
+
+        n = min(workers or os.cpu_count() or 1, len(tasks))
+        # spawn: CasADi/IPOPT state must not be forked from a parent that already used it
+        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for fut in done([pool.submit(run_task, t) for t in tasks]):
+                collect(fut.result())
+    else:
+        for t in tasks:
+            collect(run_task(t))
+    bar.close()
+    return sorted(rows, key=lambda r: r["index"])
+
+
+def write_points_csv(rows: list[dict], path: Path) -> Path:
+    """All rows as CSV (columns: the union of the rows' keys, in first-seen order), atomically."""
+    columns: list[str] = []
+    for r in rows:
+        columns += [k for k in r if k not in columns]
+
+    def fmt(v):
+        if v is None:
+            return ""
+        if isinstance(v, float):
+            return repr(v)
+        return str(v).replace(",", ";")
+
+    def write(tmp):
+        with open(tmp, "w") as fh:
+            fh.write(",".join(columns) + "\n")
+            for r in rows:
+                fh.write(",".join(fmt(r.get(c)) for c in columns) + "\n")
+
+    _atomic_write(path, write)
+    return path
+
+
+__all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "execute", "run_task", "stored_row", "write_points_csv"]
