@@ -108,6 +108,36 @@ def _metrics(summary: dict) -> dict:
     return row
 
 
+def reoriented_start(problem, base, mount):
+    """The baseline's motion for an arm bolted at ``mount``: the arm base follows the baseline's base
+    path, and the platform takes the heading (baseline's + 0, ±90° or 180°) that keeps its footprint
+    furthest from the workpiece. An arm bolted at the rear is a front-bolted arm on a platform turned
+    round; starting it at the baseline's heading would drive the platform into the workpiece."""
+    from dataclasses import replace
+
+    from ..paths.keepout import keepout_clearance
+
+    m_old, m_new = problem.mount_offset, np.asarray(mount, float)
+    yaw = base.q[:, 2]
+
+    def rotate(angle, v):
+        c, s_ = np.cos(angle), np.sin(angle)
+        return np.column_stack([c * v[0] - s_ * v[1], s_ * v[0] + c * v[1]])
+
+    base_path = base.q[:, :2] + rotate(yaw, m_old)
+    best, best_clear = None, -np.inf
+    wp = problem.workpiece
+    for turn in (0.0, np.pi / 2, -np.pi / 2, np.pi):
+        q = base.q.copy()
+        q[:, 2] = yaw + turn
+        q[:, :2] = base_path - rotate(q[:, 2], m_new)
+        clear = keepout_clearance(q[:, :3], problem.model.platform.footprint, wp.x, wp.y).min()
+        if clear > best_clear + 1e-9:
+            best, best_clear = q, clear
+    # platform rates follow the base path's; the arm is re-solved by IK in initial_guess
+    return replace(base, q=best)
+
+
 def shifted_start(nlp, previous, mount) -> np.ndarray:
     """A neighbour's solution moved to another mount offset: the platform shifted by −R(yaw)·Δm, so the
     arm's base, and with it the whole arm motion and the torch path, stay where they were."""
@@ -126,7 +156,8 @@ def _solve_optimized(problem, base, nlp, point: StudyPoint, previous):
     start = time.perf_counter()
     mount = None if point.mount is None else np.asarray(point.mount, float)
     if previous is None:
-        x0 = initial_guess(nlp, base, mount if mount is not None else problem.mount_offset)
+        start_plan = base if mount is None else reoriented_start(problem, base, mount)
+        x0 = initial_guess(nlp, start_plan, mount if mount is not None else problem.mount_offset)
         sol = solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights)
     else:
         x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
