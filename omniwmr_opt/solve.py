@@ -7,8 +7,6 @@ leaves the previous results as they were.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +15,7 @@ from .planners import baseline_plan
 from .planners.optimizer import Solution, optimize, resample
 from .problem import Problem
 from .report.comparison import comparison_markdown, comparison_plot
-from .report.output import atomic_directory, write_json
+from .report.output import atomic_directory, atomic_file, write_json
 from .report.plots import plan_plots
 from .report.summary import plan_summary
 
@@ -81,17 +79,6 @@ def write_planner(result: PlannerResult, problem: Problem, directory: Path, plot
     return directory
 
 
-def _write_atomic_file(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_results(results: dict[str, PlannerResult], problem: Problem, root: Path,
                   export_rate: float | None = None) -> Path:
     """Write each planner's folder and, with both, ``comparison.md`` and ``comparison.png``."""
@@ -100,8 +87,8 @@ def write_results(results: dict[str, PlannerResult], problem: Problem, root: Pat
         write_planner(res, problem, root / name, problem.plots, export_rate if name == "optimized" else None)
     if {"baseline", "optimized"} <= set(results):
         b, o = results["baseline"].summary, results["optimized"].summary
-        _write_atomic_file(root / "comparison.md", lambda p: p.write_text(comparison_markdown(problem.name, b, o)))
-        _write_atomic_file(root / "comparison.png", lambda p: comparison_plot(problem.name, b, o, p))
+        atomic_file(root / "comparison.md", lambda p: p.write_text(comparison_markdown(problem.name, b, o)))
+        atomic_file(root / "comparison.png", lambda p: comparison_plot(problem.name, b, o, p))
     return root
 
 

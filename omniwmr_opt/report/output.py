@@ -1,5 +1,5 @@
-"""Write results folders atomically: everything goes to a temporary sibling first, then one rename, so
-a failed or interrupted run leaves the previous results as they were."""
+"""Write results atomically: folders and files go to a temporary sibling first, then one rename, so a
+failed or interrupted run leaves the previous results as they were."""
 
 from __future__ import annotations
 
@@ -31,6 +31,20 @@ def atomic_directory(target: str | Path):
     os.replace(tmp, target)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def atomic_file(path: str | Path, write) -> Path:
+    """Create ``path`` by ``write(temporary_path)`` then one rename: readers never see half a file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
 
 
 def _json_default(obj):

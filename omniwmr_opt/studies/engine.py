@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -26,6 +25,7 @@ import numpy as np
 
 from ..errors import OmniWMRError
 from ..plan import WHEELS
+from ..report.output import atomic_file
 from ..report.summary import JOINTS, plan_summary
 
 CHUNK = 4  # points per task; a chunk shares one warm-start chain
@@ -53,17 +53,6 @@ class Task:
 
 def chunks(points: list[StudyPoint], size: int = CHUNK) -> list[tuple[StudyPoint, ...]]:
     return [tuple(points[i:i + size]) for i in range(0, len(points), size)]
-
-
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def point_files(store: Path, index: int) -> tuple[Path, Path]:
@@ -151,7 +140,7 @@ def shifted_start(nlp, previous, mount) -> np.ndarray:
 
 
 def _solve_optimized(problem, base, nlp, point: StudyPoint, previous):
-    from ..planners.optimizer import Solution, initial_guess, solve_nlp
+    from ..planners.optimizer import initial_guess, solve_nlp
 
     start = time.perf_counter()
     mount = None if point.mount is None else np.asarray(point.mount, float)
@@ -166,7 +155,7 @@ def _solve_optimized(problem, base, nlp, point: StudyPoint, previous):
     row = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
            "solve_time_s": time.perf_counter() - start, "objective": sol.objective}
     row.update(_metrics(summary))
-    return row, sol if isinstance(sol, Solution) else None
+    return row, sol
 
 
 def _solve_baseline(problem, point: StudyPoint):
@@ -219,11 +208,11 @@ def run_task(task: Task) -> list[dict]:
             # a failed solve is a poor start for its neighbour: restart the chain cold
             previous = sol if sol.success else None
             if sol.success:
-                _atomic_write(npz_path, lambda tmp, s=sol: np.savez(
-                    tmp, x=s.x, lam_x=s.lam_x, lam_g=s.lam_g, objective=s.objective,
+                atomic_file(npz_path, lambda tmp, s=sol: np.savez(
+                    str(tmp), x=s.x, lam_x=s.lam_x, lam_g=s.lam_g, objective=s.objective,
                     mount=s.mount_offset, weights=s.weights))
         row = {k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in row.items()}
-        _atomic_write(json_path, lambda tmp, r=row: Path(tmp).write_text(json.dumps(r)))
+        atomic_file(json_path, lambda tmp, r=row: tmp.write_text(json.dumps(r)))
         rows.append(row)
     return rows
 
@@ -278,14 +267,13 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
             return repr(v)
         return str(v).replace(",", ";")
 
-    def write(tmp):
+    def write(tmp: Path):
         with open(tmp, "w") as fh:
             fh.write(",".join(columns) + "\n")
             for r in rows:
                 fh.write(",".join(fmt(r.get(c)) for c in columns) + "\n")
 
-    _atomic_write(path, write)
-    return path
+    return atomic_file(path, write)
 
 
 __all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "execute", "run_task", "stored_row", "write_points_csv"]
