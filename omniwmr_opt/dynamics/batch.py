@@ -37,7 +37,9 @@ def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
     if not compiler_available():
         return None
     g = f.map(samples) if samples > 1 else f
-    sym = [ca.MX.sym(g.name_in(i), g.sparsity_in(i)) for i in range(g.n_in())]
+    # a map is an MX construct; a single sample is inlined as SX, which compiles to flat code
+    kind = ca.MX if samples > 1 else ca.SX
+    sym = [kind.sym(g.name_in(i), g.sparsity_in(i)) for i in range(g.n_in())]
     try:
         return ca.Function(f"{f.name()}_jit{samples}", sym, g(*sym), g.name_in(), g.name_out(), JIT_OPTIONS)
     except RuntimeError as exc:  # no working compiler: the VM gives the same numbers, slower

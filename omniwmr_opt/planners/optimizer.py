@@ -30,11 +30,10 @@ from tqdm import tqdm
 from ..dynamics import dynamics_functions, evaluate_coupled
 from ..dynamics.kinematics import ArmGeometry
 from ..errors import InfeasibleError
-from ..paths import torch_axis
 from ..paths.keepout import platform_corners
 from ..plan import Plan
 from ..problem import Problem
-from .baseline import output_grid
+from .baseline import output_grid, seam_targets
 from .evaluation import evaluate_motion
 from .transcription import transcription
 
@@ -270,24 +269,17 @@ def build_nlp(problem: Problem, initial: Plan | None = None, n_intervals: int | 
     if use_jit:
         # compile the dynamics (not the whole NLP: its expanded C is enormous, gcc runs for many minutes);
         # the NLP then stays an MX graph calling the compiled functions and their derivatives
-        from ..dynamics.batch import JIT_OPTIONS
+        from ..dynamics.batch import jit_compiled
 
-        def compiled(f):
-            sym = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
-            return ca.Function(f.name() + "_jit", sym, f(*sym), f.name_in(), f.name_out(), JIT_OPTIONS)
-
-        coupled, tool = compiled(coupled), compiled(tool)
+        coupled, tool = jit_compiled(coupled) or coupled, jit_compiled(tool) or tool
     dyn = coupled.map(n_pts)(q, v, a, mounts)
     tau_arm, tau_wheel, omega_wheel, loads = dyn[0], dyn[1], dyn[2], dyn[3]
     tcp, axis = tool.map(n_pts)(q, mounts)
 
     # targets along the seam
-    s, _, _ = problem.seam_law.sample(times)
-    target = problem.seam.point(s)
+    target, target_axis, s = seam_targets(problem, times)
     corner_times = problem.seam_law.segment_times[1:]
     at_corner = np.isin(np.round(times, 12), np.round(corner_times, 12))
-    target_axis = torch_axis(problem.seam.tangent(s), problem.surface_normal, problem.torch.work_angle,
-                             problem.torch.travel_angle)
 
     g, lbg, ubg, blocks = [], [], [], []
     every = np.arange(n_pts)
@@ -473,11 +465,9 @@ def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndar
     cols = {}
     for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd)):
         cols[name] = np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
-    s, _, _ = problem.seam_law.sample(t)
-    axis = torch_axis(problem.seam.tangent(s), problem.surface_normal, problem.torch.work_angle,
-                      problem.torch.travel_angle)
+    tip, axis, _ = seam_targets(problem, t)
     try:
-        q_arm = world_ik(problem.model, cols["q"][:3].T, m, problem.seam.point(s), torch_pitch(axis),
+        q_arm = world_ik(problem.model, cols["q"][:3].T, m, tip, torch_pitch(axis),
                          problem.torch.roll, problem.torch.elbow, margin=0.0, check_limits=False)
         q_arm[:, 0] = np.unwrap(q_arm[:, 0])
         q_arm[:, 0] += 2 * np.pi * np.round((cols["q"][3, 0] - q_arm[0, 0]) / (2 * np.pi))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics import torch_pitch, world_to_mount, wrist_reach
-from ..paths import torch_axis
+from ..planners.baseline import seam_targets
 from ..paths.keepout import keepout_clearance
 from ..problem import Problem
 
@@ -14,10 +14,7 @@ def reach_along_seam(problem: Problem, samples: int = 401) -> tuple[np.ndarray, 
     """Times (s), arclengths (m) and the wrist's reach margin (m) along the seam, with the platform on
     the baseline's path."""
     t = np.linspace(0.0, problem.duration, samples)
-    s, _, _ = problem.seam_law.sample(t)
-    tip = problem.seam.point(s)
-    axis = torch_axis(problem.seam.tangent(s), problem.surface_normal, problem.torch.work_angle,
-                      problem.torch.travel_angle)
+    tip, axis, s = seam_targets(problem, t)
     pose, _, _ = problem.platform.pose(t)
     tip_m = world_to_mount(problem.model, pose, problem.mount_offset, tip)
     return t, s, wrist_reach(problem.model, tip_m, torch_pitch(axis))
