@@ -41,10 +41,14 @@ PEAK_SPREAD = 0.1  # ρ: weight of the mean per-actuator peak beside the worst o
 ROLL_REGULARIZATION = 1e-6  # ε: pins the roll joint, which the tip does not see
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 LOG_EVERY = 25
-# IPOPT restarted from a solution: keep its multipliers and stay near the boundary (casadi#3666, Ipopt#203)
-WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
-                      "warm_start_bound_frac": 1e-9, "warm_start_slack_bound_push": 1e-9,
-                      "warm_start_slack_bound_frac": 1e-9, "warm_start_mult_bound_push": 1e-9}
+# IPOPT restarted from a solution: keep its multipliers and stay near the boundary (casadi#3666, Ipopt#203).
+# The adaptive barrier matters most: with the monotone one a neighbouring mount point took 50-140
+# iterations (the small fixed barrier stalls where the smoothed rolling-resistance sign is steep), with
+# the adaptive one mostly 7-30, to equal or lower objectives (measured on the case 2 mount sweep).
+WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strategy": "adaptive",
+                      "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
+                      "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
+                      "warm_start_mult_bound_push": 1e-9}
 # Limits are imposed this far inside at the collocation points so that they still hold between them,
 # where the fine-grid verification checks them.
 LIMIT_MARGIN = 0.005  # relative, on torque, speed and load limits
@@ -127,9 +131,10 @@ class CollocationNLP:
         return float(self.nodes[-1] - self.nodes[0])
 
     def unpack(self, x) -> dict:
-        """Variables in physical units (v in m/s or rad/s, a in m/s² or rad/s²)."""
+        """Variables in physical units (v in m/s or rad/s, a in m/s² or rad/s²), as copies: editing them
+        leaves ``x`` as it was."""
         x = np.asarray(x, float).ravel()
-        out = {k: x[s].reshape(shape, order="F") for k, (s, shape) in self.layout.items()}
+        out = {k: x[s].reshape(shape, order="F").copy() for k, (s, shape) in self.layout.items()}
         out["v"] = out["v"] / self.duration
         out["a"] = out["a"] / self.duration**2
         return out

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..problem import load_problem
 from ..report.output import atomic_directory
-from .engine import StudyPoint, Task, chunks, execute, stored_row, write_points_csv
+from .engine import StudyPoint, Task, chunks, executor, stored_row, write_points_csv
 
 CRITERIA = {  # column, better, description
     "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
@@ -119,12 +119,11 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
               progress: bool = True) -> StudyTable:
     """Solve every point not yet stored, then write ``points.csv``, plots and ``README.md``."""
     rows = []
-    for planner in study.planners:
-        tasks = study.tasks(planner)
-        result = execute(tasks, workers, scheduler, progress)
-        rows += [{"planner": planner, **r} for r in result]
-    if study.kind == "mount" and "optimized" in study.planners:
-        rows += _free_optimum(study, rows, workers, scheduler, progress)
+    with executor(workers, scheduler) as run:
+        for planner in study.planners:
+            rows += [{"planner": planner, **r} for r in run(study.tasks(planner), progress)]
+        if study.kind == "mount" and "optimized" in study.planners:
+            rows += _free_optimum(study, rows, run)
     table = StudyTable(tuple(rows))
     study.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(study.out / "points.csv")
@@ -134,8 +133,9 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
     return table
 
 
-def _free_optimum(study: Study, rows, workers, scheduler, progress) -> list[dict]:
-    """The optimizer's own choice of mount, warm-started from the best grid point (for the heat maps)."""
+def _free_optimum(study: Study, rows, run) -> list[dict]:
+    """The optimizer's own choice of mount, warm-started from the best grid point (for the heat maps), on
+    the study's workers, which have the NLP built already."""
     ok = [r for r in rows if r["planner"] == "optimized" and r.get("success")]
     if not ok:
         return []
@@ -144,7 +144,7 @@ def _free_optimum(study: Study, rows, workers, scheduler, progress) -> list[dict
     free = StudyPoint(len(study.points), None, None, "free")
     store = study.out / "points" / "optimized"
     task = Task(study.problem_path, "optimized", (seed, free), str(store))
-    execute([task], 1, None, progress=False)
+    run([task], progress=False)
     row = stored_row(store, free.index)
     return [{"planner": "optimized", **row}] if row else []
 

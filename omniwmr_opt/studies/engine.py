@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -217,41 +218,62 @@ def run_task(task: Task) -> list[dict]:
     return rows
 
 
-def execute(tasks: list[Task], workers: int | None = None, scheduler: str | None = None,
-            progress: bool = True, total: int | None = None) -> list[dict]:
-    """Run ``tasks`` on a Dask scheduler (``scheduler`` address), a local process pool (``workers`` > 1,
-    default: all cores) or in this process (``workers`` = 1); rows of all points, in study order."""
+@contextmanager
+def executor(workers: int | None = None, scheduler: str | None = None):
+    """A runner ``run(tasks, progress=True) -> rows`` on a Dask scheduler (``scheduler`` address), a local
+    process pool (``workers`` > 1, default: all cores) or in this process (``workers`` = 1). The pool or
+    client lives as long as the ``with`` block, so a study's later tasks (the free-mount optimum after
+    the grid) reuse workers that have already built the NLP."""
     from tqdm import tqdm
 
-    total = total or sum(len(t.points) for t in tasks)
-    bar = tqdm(total=total, desc="study points", unit="pt", disable=not progress)
-    rows = []
-
-    def collect(result):
-        rows.extend(result)
-        bar.update(len(result))
-
+    stack = ExitStack()
+    n = workers or os.cpu_count() or 1
     if scheduler is not None:
         from distributed import Client, as_completed
 
-        with Client(scheduler) as client:
-            futures = client.map(run_task, tasks, pure=False)
-            for fut in as_completed(futures):
-                collect(fut.result())
-    elif (workers or os.cpu_count() or 1) > 1 and len(tasks) > 1:
+        client = stack.enter_context(Client(scheduler))
+
+        def submit(tasks):
+            return as_completed(client.map(run_task, tasks, pure=False))
+    elif n > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed as done
 
-        n = min(workers or os.cpu_count() or 1, len(tasks))
-        # spawn: CasADi/IPOPT state must not be forked from a parent that already used it
-        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for fut in done([pool.submit(run_task, t) for t in tasks]):
-                collect(fut.result())
+        pool = []
+
+        def submit(tasks):
+            if not pool:
+                if len(tasks) == 1:  # nothing to share: not worth spawning a process
+                    return None
+                # spawn: CasADi/IPOPT state must not be forked from a parent that already used it
+                pool.append(stack.enter_context(
+                    ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"))))
+            return done([pool[0].submit(run_task, t) for t in tasks])
     else:
-        for t in tasks:
-            collect(run_task(t))
-    bar.close()
-    return sorted(rows, key=lambda r: r["index"])
+        def submit(tasks):
+            return None
+
+    def run(tasks: list[Task], progress: bool = True) -> list[dict]:
+        """Rows of all points of ``tasks``, in study order."""
+        rows = []
+        with tqdm(total=sum(len(t.points) for t in tasks), desc="study points", unit="pt",
+                  disable=not progress) as bar:
+            futures = submit(tasks)
+            results = map(run_task, tasks) if futures is None else (fut.result() for fut in futures)
+            for result in results:
+                rows.extend(result)
+                bar.update(len(result))
+        return sorted(rows, key=lambda r: r["index"])
+
+    with stack:
+        yield run
+
+
+def execute(tasks: list[Task], workers: int | None = None, scheduler: str | None = None,
+            progress: bool = True) -> list[dict]:
+    """Run ``tasks`` once (see :func:`executor`); rows of all points, in study order."""
+    with executor(workers, scheduler) as run:
+        return run(tasks, progress)
 
 
 def write_points_csv(rows: list[dict], path: Path) -> Path:
@@ -276,4 +298,4 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
     return atomic_file(path, write)
 
 
-__all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "execute", "run_task", "stored_row", "write_points_csv"]
+__all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "execute", "executor", "run_task", "stored_row", "write_points_csv"]
