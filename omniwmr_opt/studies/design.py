@@ -15,7 +15,7 @@ import numpy as np
 
 from ..problem import load_problem
 from ..report.output import atomic_directory
-from .engine import StudyPoint, Task, chunks, executor, stored_row, write_points_csv
+from .engine import StudyPoint, Task, chunks, executor, write_points_csv
 
 CRITERIA = {  # column, better, description
     "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
@@ -144,8 +144,7 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
     free = StudyPoint(len(study.points), None, None, "free")
     store = study.out / "points" / "optimized"
     task = Task(study.problem_path, "optimized", (seed, free), str(store))
-    run([task], progress=False)
-    row = stored_row(store, free.index)
+    row = next((r for r in run([task], progress=False) if r["index"] == free.index), None)
     return [{"planner": "optimized", **row}] if row else []
 
 

@@ -98,6 +98,12 @@ def _metrics(summary: dict) -> dict:
     return row
 
 
+def _rotated(angle, v) -> np.ndarray:
+    """The platform-frame vector ``v`` (2,) in the world at headings ``angle`` (N,) rad: (N, 2)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.column_stack([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
 def reoriented_start(problem, base, mount):
     """The baseline's motion for an arm bolted at ``mount``: the arm base follows the baseline's base
     path, and the platform takes the heading (baseline's + 0, ±90° or 180°) that keeps its footprint
@@ -109,18 +115,13 @@ def reoriented_start(problem, base, mount):
 
     m_old, m_new = problem.mount_offset, np.asarray(mount, float)
     yaw = base.q[:, 2]
-
-    def rotate(angle, v):
-        c, s_ = np.cos(angle), np.sin(angle)
-        return np.column_stack([c * v[0] - s_ * v[1], s_ * v[0] + c * v[1]])
-
-    base_path = base.q[:, :2] + rotate(yaw, m_old)
+    base_path = base.q[:, :2] + _rotated(yaw, m_old)
     best, best_clear = None, -np.inf
     wp = problem.workpiece
     for turn in (0.0, np.pi / 2, -np.pi / 2, np.pi):
         q = base.q.copy()
         q[:, 2] = yaw + turn
-        q[:, :2] = base_path - rotate(q[:, 2], m_new)
+        q[:, :2] = base_path - _rotated(q[:, 2], m_new)
         clear = keepout_clearance(q[:, :3], problem.model.platform.footprint, wp.x, wp.y).min()
         if clear > best_clear + 1e-9:
             best, best_clear = q, clear
@@ -133,9 +134,7 @@ def shifted_start(nlp, previous, mount) -> np.ndarray:
     arm's base, and with it the whole arm motion and the torch path, stay where they were."""
     values = nlp.unpack(previous.x)
     delta = np.asarray(mount, float) - values["mount"]
-    yaw = values["q"][2]
-    values["q"][0] -= np.cos(yaw) * delta[0] - np.sin(yaw) * delta[1]
-    values["q"][1] -= np.sin(yaw) * delta[0] + np.cos(yaw) * delta[1]
+    values["q"][:2] -= _rotated(values["q"][2], delta).T
     values["mount"] = np.asarray(mount, float)
     return nlp.pack(values)
 
@@ -185,9 +184,8 @@ def run_task(task: Task) -> list[dict]:
         return stored
     problem, base, nlp = _context(task.problem_path)
     rows, previous = [], None
-    for point in task.points:
+    for point, done in zip(task.points, stored):
         json_path, npz_path = point_files(store, point.index)
-        done = stored_row(store, point.index)
         if done is not None:
             rows.append(done)
             if task.planner == "optimized" and npz_path.exists():
@@ -269,13 +267,6 @@ def executor(workers: int | None = None, scheduler: str | None = None):
         yield run
 
 
-def execute(tasks: list[Task], workers: int | None = None, scheduler: str | None = None,
-            progress: bool = True) -> list[dict]:
-    """Run ``tasks`` once (see :func:`executor`); rows of all points, in study order."""
-    with executor(workers, scheduler) as run:
-        return run(tasks, progress)
-
-
 def write_points_csv(rows: list[dict], path: Path) -> Path:
     """All rows as CSV (columns: the union of the rows' keys, in first-seen order), atomically."""
     columns: list[str] = []
@@ -298,4 +289,4 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
     return atomic_file(path, write)
 
 
-__all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "execute", "executor", "run_task", "stored_row", "write_points_csv"]
+__all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "executor", "run_task", "stored_row", "write_points_csv"]
