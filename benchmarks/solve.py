@@ -23,7 +23,7 @@ PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "case2_zigzag_offse
 
 def run(problem, base, nodes: int, jit: bool = False):
     start = time.perf_counter()
-    nlp = build_nlp(problem, base, n_intervals=nodes, jit=jit)
+    nlp = build_nlp(problem, n_intervals=nodes, jit=jit)
     built = time.perf_counter() - start
     sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
     return built, sol

@@ -62,6 +62,9 @@ def cmd_solve(args) -> int:
                     progress=not args.quiet, verbose=args.verbose)
     for name, res in results.items():
         s = res.summary
+        if res.plan is None:
+            print(f"{problem.name} [{name}]: infeasible: {s['reason']}")
+            continue
         print(f"{problem.name} [{name}]: peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, "
               f"wheels {s['peak_wheel_torque_normalized']:.4f}; seam error max {s['seam_error_m']['max'] * 1e3:.3f} mm; "
               f"min normal load {s['min_normal_load']['N']:.1f} N; mount {np.round(res.plan.mount_offset, 4).tolist()} m; "
@@ -69,6 +72,10 @@ def cmd_solve(args) -> int:
         if "solver" in s:
             sv = s["solver"]
             print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s")
+        for st in s.get("starts", ()):
+            outcome = (f"objective {st['objective']:.5f}, joints {st['peak_joint']:.4f}, {st['status']}"
+                       if st.get("objective") is not None else st.get("reason") or st["status"])
+            print(f"  start {st['start']}: {outcome}{'  <- chosen' if st.get('chosen') else ''}")
         for v in s["limit_violations"]:
             print(f"  violation: {v['text']}")
     print(f"results in {results_directory(problem, args.out)}")
@@ -100,7 +107,7 @@ def cmd_study(args) -> int:
     try:
         if args.study == "mount":
             study = mount_study(args.problem, parse_range(args.x, "x"), parse_range(args.y, "y") if args.y else None,
-                                args.planner, args.out)
+                                args.planner, args.out, args.starts)
         else:
             study = pareto_study(args.problem, args.weights, args.out)
     except ValueError as exc:
@@ -164,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
             k.add_argument("--x", required=True, metavar="A:B:N", help="mount x from A to B in N steps (m)")
             k.add_argument("--y", metavar="A:B:N", help="mount y from A to B in N steps (m); default the problem's")
             k.add_argument("--planner", choices=("baseline", "optimized", "both"), default="optimized")
+            k.add_argument("--starts", choices=("auto", "single"), default="auto",
+                           help="auto (default): each chain begins at the best-screened basin (side, heading) and "
+                                "neighbours' solutions are propagated until none improves a point; single: the given "
+                                "platform path only, no propagation")
         else:
             k.add_argument("--weights", type=int, required=True, metavar="N", help="number of joint/wheel weightings")
         k.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
@@ -189,8 +200,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+RANGE_OPTIONS = ("--x", "--y")
+
+
+def attach_range_values(argv: list[str]) -> list[str]:
+    """``--x -0.2:0.2:5`` as ``--x=-0.2:0.2:5``: argparse takes a value that starts with a minus sign
+    (and is not a plain number) for an option and stops with "expected one argument"."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in RANGE_OPTIONS and i + 1 < len(argv):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(attach_range_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.run(args)
     except OmniWMRError as exc:

@@ -7,11 +7,13 @@ leaves the previous results as they were.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+from .errors import ReachError
 from .plan import Plan
 from .planners import baseline_plan
+from .planners.basins import automatic_platform
 from .planners.optimizer import Solution, optimize, resample
 from .problem import Problem
 from .report.comparison import comparison_markdown, comparison_plot
@@ -27,7 +29,7 @@ class PlannerResult:
     """One planner's plan, its summary (the ``summary.json`` content) and the solver's solution."""
 
     planner: str
-    plan: Plan
+    plan: Plan | None  # None: the planner could not plan (the summary says why)
     summary: dict
     solution: Solution | None = None
 
@@ -39,30 +41,53 @@ def results_directory(problem: Problem, out: str | Path | None = None) -> Path:
     return Path(problem.output_directory) if problem.output_directory else Path("results") / problem.name
 
 
+def baseline_problem(problem: Problem) -> tuple[Problem, str]:
+    """The problem the baseline plans and how its platform path came about: the given path, or (without
+    one) the best automatic placement. A :class:`ReachError` names the closest miss when none reaches."""
+    if problem.platform is not None:
+        return problem, problem.platform.describe()
+    placed = automatic_platform(problem)
+    return replace(problem, platform=placed.motion), placed.motion.describe()
+
+
 def run_baseline(problem: Problem) -> PlannerResult:
-    plan = baseline_plan(problem)
-    return PlannerResult("baseline", plan, plan_summary(plan, problem, "baseline"))
+    """The paper's method on the given platform path, or on the automatic placement without one."""
+    planned, path = baseline_problem(problem)
+    plan = baseline_plan(planned)
+    return PlannerResult("baseline", plan, plan_summary(plan, problem, "baseline", {"platform_path": path}))
 
 
-def run_optimizer(problem: Problem, initial: Plan, progress: bool = True, verbose: bool = False) -> PlannerResult:
-    """Optimize from ``initial`` (a baseline or any plan: a warm start); raises InfeasibleError."""
+def run_optimizer(problem: Problem, initial: Plan | None, progress: bool = True, verbose: bool = False) -> PlannerResult:
+    """Optimize over the basins, ``initial`` (the baseline on the given path, or any plan: a warm start)
+    being one of the starts; raises InfeasibleError."""
     sol = optimize(problem, initial, progress=progress, verbose=verbose)
     return PlannerResult("optimized", sol.plan, plan_summary(sol.plan, problem, "optimized", sol.info()), sol)
 
 
 def plan_problem(problem: Problem, planner: str = "both", warm_start: Plan | None = None, progress: bool = True,
                  verbose: bool = False) -> dict[str, PlannerResult]:
-    """Run the planners (no files written). The optimizer starts from ``warm_start`` or the baseline."""
+    """Run the planners (no files written). The optimizer starts from every basin ``solver.starts``
+    selects, among them ``warm_start`` or the baseline on the given path. When the given path cannot
+    reach the seam the optimizer still plans, and the baseline's result records why it could not."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
     results = {}
-    if planner in ("baseline", "both") or warm_start is None:
-        base = run_baseline(problem)
+    base = None
+    if planner in ("baseline", "both") or (warm_start is None and problem.platform is not None):
+        try:
+            base = run_baseline(problem)
+        except ReachError as exc:
+            if planner == "baseline":
+                raise
+            # the optimizer moves the platform, which is what it is for: plan without the baseline
+            reason = str(exc).split(": ", 1)[-1]
+            base = PlannerResult("baseline", None, {"problem": problem.name, "planner": "baseline", "feasible": False,
+                                                    "reason": reason})
         if planner in ("baseline", "both"):
             results["baseline"] = base
     if planner in ("optimized", "both"):
-        initial = warm_start if warm_start is not None else base.plan
-        results["optimized"] = run_optimizer(problem, initial, progress, verbose)
+        given = base.plan if base is not None and problem.platform is not None else None
+        results["optimized"] = run_optimizer(problem, warm_start if warm_start is not None else given, progress, verbose)
     return results
 
 
@@ -70,8 +95,10 @@ def write_planner(result: PlannerResult, problem: Problem, directory: Path, plot
                   export_rate: float | None = None) -> Path:
     """Write ``plan.csv``, ``summary.json``, the plots (and the resampled export) into ``directory``."""
     with atomic_directory(directory) as tmp:
-        result.plan.to_csv(tmp / "plan.csv")
         write_json(result.summary, tmp / "summary.json")
+        if result.plan is None:  # an infeasible baseline: its reason only
+            return directory
+        result.plan.to_csv(tmp / "plan.csv")
         if plots:
             plan_plots(result.plan, problem, tmp, result.planner)
         if export_rate and result.solution is not None:
@@ -102,4 +129,4 @@ def solve(problem: Problem, planner: str = "both", out: str | Path | None = None
     return results
 
 
-__all__ = ["PLANNERS", "PlannerResult", "plan_problem", "results_directory", "solve", "write_results"]
+__all__ = ["PLANNERS", "PlannerResult", "baseline_problem", "plan_problem", "results_directory", "solve", "write_results"]

@@ -87,7 +87,7 @@ def test_finds_the_gravity_optimal_posture():
 def zigzag_nlp():
     problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
     base = baseline_plan(problem)
-    return problem, base, build_nlp(problem, base)
+    return problem, base, build_nlp(problem)
 
 
 def test_optimized_beats_baseline_within_all_limits(zigzag_nlp):
@@ -108,7 +108,7 @@ def test_free_mount_no_worse_than_the_papers_two_positions(zigzag_nlp):
     fixed = [solve_nlp(nlp, x0, mount_offset=m, progress=False) for m in ((0.0, 0.0), (0.125, 0.0))]
     assert all(s.success for s in fixed)
     free_problem = problem.with_mount(problem.mount_offset, free=True)
-    free_nlp = build_nlp(free_problem, base)
+    free_nlp = build_nlp(free_problem)
     best = min(fixed, key=lambda s: s.objective)
     free = solve_nlp(free_nlp, best.x, warm=best, progress=False)
     assert free.success
@@ -147,13 +147,11 @@ def _case_with(changes: dict, name="infeasible"):
     return data
 
 
-@pytest.mark.parametrize("changes, binding", [
-    ({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0]}, "joint torque"),
-    ({"limits.keepout_clearance": 0.5, "solver.max_iter": 150}, "keep-out"),
-])
-def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys, changes, binding):
+def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys):
     path = tmp_path / "p.yaml"
-    path.write_text(yaml.safe_dump(_case_with(changes)))
+    # one start: the diagnosis is under test, not the basins (every start would run to max_iter)
+    path.write_text(yaml.safe_dump(_case_with({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0],
+                                               "solver.starts": "single"})))
     out = tmp_path / "results"
     (out / "optimized").mkdir(parents=True)
     marker = out / "optimized" / "plan.csv"
@@ -161,13 +159,29 @@ def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys,
     code = main(["solve", str(path), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert code == 3, err
-    assert binding in err and "binds at t =" in err or "limit" in err
+    assert "joint torque" in err and "binds" in err
     assert marker.read_text() == "previous results\n"
     assert not (out / "baseline").exists() and not (out / "comparison.md").exists()
 
 
+def test_workpiece_too_large_to_get_close_exits_2_naming_closest_miss(tmp_path, capsys):
+    """A keep-out of 0.5 m leaves no platform placement from which the arm reaches the seam: one line, the
+    placement that missed by the least, exit 2, nothing written."""
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(_case_with({"limits.keepout_clearance": 0.5})))
+    out = tmp_path / "results"
+    code = main(["solve", str(path), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "no platform placement reaches the seam; closest:" in err
+    # the closest miss is the x- side (the seam runs along it, 15-95 mm inside the workpiece's edge)
+    assert "beyond the x- side" in err and "out of reach by" in err
+    assert not out.exists()
+    assert main(["check", str(path)]) == 2
+
+
 def test_infeasible_raises_typed_error():
-    problem = problem_from_dict(_case_with({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0]}))
+    problem = problem_from_dict(_case_with({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0], "solver.starts": "single"}))
     with pytest.raises(InfeasibleError) as err:
         optimize(problem, baseline_plan(problem), progress=False)
     assert err.value.exit_code == 3

@@ -68,7 +68,11 @@ def test_killed_study_resumes_without_recomputing(serial, tmp_path):
     assert not (tmp_path / "points.csv").exists()  # no half-written table
     assert not list(tmp_path.glob("points/optimized/.*"))  # no half-written point either
     resumed = run_study(mount_study(PROBLEM, x=(0.0, 0.2, 5), out=tmp_path), workers=1, progress=False)
-    assert {p: p.stat().st_mtime_ns for p in done} == done  # finished points were not recomputed
+    # finished points were not recomputed, except where the propagation pass improved them, as it does
+    # in the uninterrupted run
+    propagated = {r["index"] for r in serial.rows if r.get("propagated")}
+    kept = {p: t for p, t in done.items() if int(p.stem) not in propagated}
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept
     assert numbers(resumed) == numbers(serial)
 
 

@@ -7,7 +7,25 @@ positive = gap, negative = overlap (minus the smallest push-out depth along the 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+
+@dataclass(frozen=True)
+class WorkpieceEdge:
+    """A side of the workpiece box: the box is ``normal · p <= offset``; the platform stands beyond it."""
+
+    name: str  # "x-", "x+", "y-", "y+"
+    normal: np.ndarray  # (2,) outward unit normal, world
+    offset: float  # m
+
+
+def workpiece_edges(workpiece) -> tuple[WorkpieceEdge, ...]:
+    """The four sides of the workpiece footprint (``workpiece.x``, ``workpiece.y``: world intervals, m)."""
+    x, y = workpiece.x, workpiece.y
+    return (WorkpieceEdge("x-", np.array([-1.0, 0.0]), -x[0]), WorkpieceEdge("x+", np.array([1.0, 0.0]), x[1]),
+            WorkpieceEdge("y-", np.array([0.0, -1.0]), -y[0]), WorkpieceEdge("y+", np.array([0.0, 1.0]), y[1]))
 
 
 def platform_corners(pose, footprint) -> np.ndarray:

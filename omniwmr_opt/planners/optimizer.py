@@ -30,7 +30,7 @@ from tqdm import tqdm
 from ..dynamics import dynamics_functions, evaluate_coupled
 from ..dynamics.kinematics import ArmGeometry
 from ..errors import InfeasibleError
-from ..paths.keepout import platform_corners
+from ..paths.keepout import platform_corners, workpiece_edges
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import output_grid, seam_targets
@@ -226,20 +226,19 @@ class _Progress(ca.Callback):
             self.bar = None
 
 
-def _keepout_side(problem: Problem, pose0) -> tuple[np.ndarray, float]:
+def keepout_side(problem: Problem, pose0) -> tuple[np.ndarray, float]:
     """The workpiece edge (outward normal n, offset d: the box is n·p <= d) the platform keeps to: the one
-    it is furthest beyond at the start of the initial guess."""
-    wp = problem.workpiece
-    edges = [(np.array([1.0, 0.0]), wp.x[1]), (np.array([-1.0, 0.0]), -wp.x[0]),
-             (np.array([0.0, 1.0]), wp.y[1]), (np.array([0.0, -1.0]), -wp.y[0])]
+    its footprint is furthest beyond at the pose ``pose0`` (x, y, yaw) where a start begins."""
+    edges = workpiece_edges(problem.workpiece)
     corners = platform_corners(pose0, problem.model.platform.footprint)[0]
-    gaps = [np.min(corners @ n) - d for n, d in edges]
-    return edges[int(np.argmax(gaps))]
+    gaps = [np.min(corners @ e.normal) - e.offset for e in edges]
+    best = edges[int(np.argmax(gaps))]
+    return best.normal, best.offset
 
 
-def build_nlp(problem: Problem, initial: Plan | None = None, n_intervals: int | None = None,
-              method: str | None = None, verbose: bool = False, jit: bool | None = None) -> CollocationNLP:
-    """Transcribe ``problem`` into an NLP (see module doc). ``initial`` fixes the keep-out side."""
+def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | None = None, verbose: bool = False,
+              jit: bool | None = None) -> CollocationNLP:
+    """Transcribe ``problem`` into an NLP (see module doc); the keep-out side is chosen per solve."""
     opts = problem.solver
     method_obj = transcription(method or opts.transcription)
     nodes = node_times(problem, n_intervals or opts.nodes)
@@ -332,15 +331,16 @@ def build_nlp(problem: Problem, initial: Plan | None = None, n_intervals: int | 
     n_min = lim.min_normal_load + LIMIT_MARGIN * abs(lim.min_normal_load) + 0.1
     add("wheel normal load", loads, n_min, np.inf, every, 4, ("FL", "FR", "RL", "RR"), "N")
 
-    pose0 = initial.q[0, :3] if initial is not None else np.append(problem.platform.start, problem.platform.yaw)
-    normal, offset_d = _keepout_side(problem, pose0)
+    # the workpiece edge the platform keeps beyond is an NLP parameter (outward normal, offset), so one
+    # NLP serves starts on every side of the workpiece
+    side = ca.MX.sym("keepout_side", 3)
     half = np.asarray(model.platform.footprint) / 2
     c, sn = ca.cos(q[2, :]), ca.sin(q[2, :])
     corner_gaps = []
     for cx, cy in ((half[0], half[1]), (-half[0], half[1]), (-half[0], -half[1]), (half[0], -half[1])):
         px = q[0, :] + c * cx - sn * cy
         py = q[1, :] + sn * cx + c * cy
-        corner_gaps.append(normal[0] * px + normal[1] * py - offset_d)
+        corner_gaps.append(side[0] * px + side[1] * py - side[2])
     add("platform keep-out", ca.vertcat(*corner_gaps), lim.keepout_clearance + CLEARANCE_MARGIN, np.inf, every, 4,
         ("corner FL", "corner RL", "corner RR", "corner FR"), "m")
 
@@ -380,7 +380,7 @@ def build_nlp(problem: Problem, initial: Plan | None = None, n_intervals: int | 
     bound("p_wheel", 0.0, 1.0 - LIMIT_MARGIN)
     bound("P", 0.0, 1.0 - LIMIT_MARGIN)
 
-    nlp = {"x": x, "p": weights, "f": objective, "g": ca.vertcat(*g)}
+    nlp = {"x": x, "p": ca.vertcat(weights, side), "f": objective, "g": ca.vertcat(*g)}
     n_g = sum(len(b) for b in lbg)
     lbg_a, ubg_a = np.concatenate(lbg), np.concatenate(ubg)
     reporter = _Progress("progress", (offset, n_g), lbg_a, ubg_a, opts.max_iter)
@@ -395,7 +395,7 @@ def build_nlp(problem: Problem, initial: Plan | None = None, n_intervals: int | 
                   "sb": "yes", "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2},
     }
     solver = ca.nlpsol("collocation", "ipopt", nlp, solver_opts)
-    constraints = ca.Function("g", [x], [nlp["g"]])  # g does not depend on the weights
+    constraints = ca.Function("g", [x, side], [nlp["g"]])  # g does not depend on the weights
     return CollocationNLP(problem, method_obj, nodes, times, solver, layout, offset, lbx, ubx, lbg_a, ubg_a,
                           tuple(blocks), constraints, reporter, nlp, solver_opts)
 
@@ -448,11 +448,16 @@ class Solution:
     mount_offset: np.ndarray
     nlp: CollocationNLP
     weights: np.ndarray  # (w_J, w_W) used
+    keepout: np.ndarray  # (n_x, n_y, d): the workpiece edge n·p <= d the platform kept beyond
+    starts: tuple = ()  # one report per start of a multi-start (see planners.basins)
 
     def info(self) -> dict:
-        return {"solver": {"status": self.status, "success": self.success, "iterations": self.iterations,
+        info = {"solver": {"status": self.status, "success": self.success, "iterations": self.iterations,
                            "time_s": self.solve_time, "objective": self.objective,
                            "transcription": self.nlp.method.name, "nodes": len(self.nlp.nodes) - 1}}
+        if self.starts:
+            info["starts"] = list(self.starts)
+        return info
 
 
 def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndarray:
@@ -491,11 +496,18 @@ def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solu
               progress: bool = True, label: str = "optimizing", weights=None) -> Solution:
     """Solve from ``x0`` (primal) or, with ``warm``, from a previous solution's primal and dual values.
     ``mount_offset`` fixes the mount there (None: the problem's choice); ``weights`` = (w_J, w_W)
-    overrides the problem's ``solver.weights``."""
+    overrides the problem's ``solver.weights``. The platform keeps beyond the workpiece edge it starts
+    beyond (the warm solution's edge, else the one at the first pose of ``x0``)."""
     lbx, ubx = nlp.mount_bounds(mount_offset)
     w = nlp.problem.solver.weights
-    p = np.array([w.joints, w.wheels] if weights is None else weights, float)
-    args = {"x0": np.clip(x0, lbx, ubx), "lbx": lbx, "ubx": ubx, "lbg": nlp.lbg, "ubg": nlp.ubg, "p": p}
+    p_w = np.array([w.joints, w.wheels] if weights is None else weights, float)
+    if warm is not None:
+        side = np.asarray(warm.keepout, float)
+    else:
+        normal, offset = keepout_side(nlp.problem, nlp.unpack(x0)["q"][:3, 0])
+        side = np.append(normal, offset)
+    args = {"x0": np.clip(x0, lbx, ubx), "lbx": lbx, "ubx": ubx, "lbg": nlp.lbg, "ubg": nlp.ubg,
+            "p": np.concatenate([p_w, side])}
     if warm is not None:
         lam_x = warm.lam_x.copy()
         sl = nlp.layout["mount"][0]
@@ -517,7 +529,7 @@ def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solu
     status = stats.get("return_status", "unknown")
     return Solution(plan, x, np.asarray(out["lam_x"]).ravel(), np.asarray(out["lam_g"]).ravel(),
                     float(out["f"]), status, status in SUCCESS, int(stats.get("iter_count", -1)), elapsed,
-                    values["mount"].copy(), nlp, p)
+                    values["mount"].copy(), nlp, p_w, side)
 
 
 def verify(nlp: CollocationNLP, values: dict, factor: int = 10) -> Plan:
@@ -539,9 +551,10 @@ def resample(sol: Solution, rate: float) -> Plan:
     return evaluate_motion(nlp.problem, t, q, v, a, values["mount"])
 
 
-def diagnose(nlp: CollocationNLP, x: np.ndarray, top: int = 3) -> list[str]:
-    """The most violated constraint blocks at ``x``, each with where on the seam it binds."""
-    g = np.asarray(nlp.constraints(x)).ravel()
+def diagnose(nlp: CollocationNLP, x: np.ndarray, keepout, top: int = 3) -> list[str]:
+    """The most violated constraint blocks at ``x`` (keep-out side ``keepout`` = (n_x, n_y, d)), each with
+    where on the seam it binds."""
+    g = np.asarray(nlp.constraints(x, keepout)).ravel()
     viol = np.maximum(nlp.lbg - g, g - nlp.ubg)
     viol = np.where(np.isfinite(viol), viol, 0.0)
     found = []
@@ -573,15 +586,20 @@ def diagnose(nlp: CollocationNLP, x: np.ndarray, top: int = 3) -> list[str]:
     return [text for _, text in found[:top]]
 
 
-def optimize(problem: Problem, initial: Plan, warm: Solution | None = None, nlp: CollocationNLP | None = None,
-             mount_offset=None, progress: bool = True, verbose: bool = False) -> Solution:
-    """Optimize ``problem`` from the plan ``initial`` (the baseline, usually); raise
-    :class:`InfeasibleError` with a diagnosis naming the binding constraint when IPOPT fails."""
-    nlp = nlp or build_nlp(problem, initial, verbose=verbose)
-    x0 = warm.x if warm is not None else initial_guess(nlp, initial, mount_offset)
-    sol = solve_nlp(nlp, x0, mount_offset, warm, progress)
+def optimize(problem: Problem, initial: Plan | None, warm: Solution | None = None, nlp: CollocationNLP | None = None,
+             progress: bool = True, verbose: bool = False) -> Solution:
+    """Optimize ``problem``: from ``warm`` (a previous solution) if given, else over the basins
+    ``solver.starts`` selects (:func:`.basins.multistart`), ``initial`` being the user's own plan (the
+    baseline on the given platform path; None when there is none). Raises :class:`InfeasibleError` with
+    a diagnosis naming the binding constraint when IPOPT fails."""
+    from .basins import multistart
+
+    nlp = nlp or build_nlp(problem, verbose=verbose)
+    if warm is None:
+        return multistart(problem, nlp, initial, progress)
+    sol = solve_nlp(nlp, warm.x, warm=warm, progress=progress)
     if not sol.success:
-        reasons = diagnose(nlp, sol.x)
+        reasons = diagnose(nlp, sol.x, sol.keepout)
         detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
         raise InfeasibleError(f"{problem.source or problem.name}: optimizer stopped with {sol.status} after "
                               f"{sol.iterations} iterations: {detail}")

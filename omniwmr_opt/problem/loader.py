@@ -61,6 +61,12 @@ class PlatformMotion:
     law: TimeLaw
     yaw: float  # rad
 
+    def describe(self) -> str:
+        if self.path is None:
+            return f"given: stationary at {self.start.tolist()} m, yaw {np.rad2deg(self.yaw):.1f} deg"
+        return (f"given: {self.path.n_segments}-segment path of {self.path.length * 1e3:.1f} mm, "
+                f"yaw {np.rad2deg(self.yaw):.1f} deg")
+
     def pose(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pose (x, y, yaw) and its first/second derivatives at times t: three (N, 3) arrays."""
         t = np.atleast_1d(np.asarray(t, float))
@@ -96,7 +102,7 @@ class Problem:
     surface_normal: np.ndarray  # (3,)
     torch: TorchSpec
     seam_law: TimeLaw
-    platform: PlatformMotion
+    platform: PlatformMotion | None  # None: no given path, the platform is placed automatically
     limits: Limits
     baseline_knots: int
     solver: SolverSection
@@ -178,7 +184,10 @@ def build_limits(spec, model: RobotModel) -> Limits:
     )
 
 
-def build_platform_motion(spec, duration: float) -> PlatformMotion:
+def build_platform_motion(spec, duration: float) -> PlatformMotion | None:
+    """The given platform motion; None when the file gives no path (automatic placement)."""
+    if spec.path is None:
+        return None
     yaw = angle_value(spec, "yaw", 0.0)
     start = np.array(spec.path[0], float)
     if spec.motion == "stationary":

@@ -173,11 +173,13 @@ class TimingSection(_Section):
 
 
 class PlatformSection(_Section):
-    """The platform's motion for the baseline planner (the optimizer chooses its own)."""
+    """The platform's motion for the baseline planner (the optimizer chooses its own). Without ``path``
+    the platform is placed automatically (a base path along the seam, clear of the workpiece)."""
 
     motion: Literal["stationary", "line", "polyline"] = "stationary"
-    path: list[Vec2] = Field(min_length=1, description="m, world x, y of the platform centre: 1 point if "
-                                                       "stationary, 2 for a line, >= 2 for a polyline")
+    path: list[Vec2] | None = Field(None, min_length=1,
+                                    description="m, world x, y of the platform centre: 1 point if stationary, 2 "
+                                                "for a line, >= 2 for a polyline; omit for automatic placement")
     yaw: float | None = Field(None, description="rad, constant heading (x forward)")
     yaw_deg: float | None = None
     max_speed: Positive = Field(0.5, description="m/s, cap for the platform's time law")
@@ -187,6 +189,11 @@ class PlatformSection(_Section):
     @model_validator(mode="after")
     def _check(self):
         _one_angle(self, "yaw", default=0.0)
+        if self.path is None:
+            if "motion" in self.model_fields_set or self.yaw is not None or self.yaw_deg is not None:
+                raise ValueError("motion and yaw describe a given path; give path too, or omit all three for "
+                                 "automatic placement")
+            return self
         need = {"stationary": (1, 1), "line": (2, 2), "polyline": (2, 10**6)}[self.motion]
         if not need[0] <= len(self.path) <= need[1]:
             want = "1 point" if self.motion == "stationary" else "2 points" if self.motion == "line" else ">= 2 points"
@@ -239,6 +246,11 @@ class SolverSection(_Section):
                                                    "learns to cancel gravity with inertia at the collocation points")
     max_iter: int = Field(500, ge=1)
     tol: Positive = 1e-6
+    starts: Literal["auto", "single"] | list[Literal["given", "front", "left", "right", "rear"]] = Field(
+        "auto", description="basins the optimizer starts from: 'auto' = the given platform path and an automatic "
+                            "placement for every side of the workpiece and heading (front, left, right, rear facing "
+                            "the work), screened by their static torques; 'single' = the given path only (else the "
+                            "best placement); or a list of those names")
     jit: bool = Field(False, description="compile the dynamics functions inside the NLP to C (measured by "
                                          "benchmarks/solve.py: IPOPT's linear algebra dominates)")
 
@@ -260,7 +272,7 @@ class ProblemFile(_Section):
     seam: SeamSpec
     torch: TorchSection = TorchSection()
     timing: TimingSection
-    platform: PlatformSection
+    platform: PlatformSection = PlatformSection()
     baseline: BaselineSection = BaselineSection()
     limits: LimitsSection = LimitsSection()
     solver: SolverSection = SolverSection()

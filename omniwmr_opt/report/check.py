@@ -5,14 +5,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics import torch_pitch, world_to_mount, wrist_reach
-from ..planners.baseline import seam_targets
+from ..errors import ReachError
 from ..paths.keepout import keepout_clearance
+from ..planners.baseline import baseline_plan, seam_targets
+from ..planners.basins import automatic_platform, candidate_starts, closest_miss
 from ..problem import Problem
 
 
 def reach_along_seam(problem: Problem, samples: int = 401) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times (s), arclengths (m) and the wrist's reach margin (m) along the seam, with the platform on
-    the baseline's path."""
+    the given path."""
     t = np.linspace(0.0, problem.duration, samples)
     tip, axis, s = seam_targets(problem, t)
     pose, _, _ = problem.platform.pose(t)
@@ -34,27 +36,39 @@ def describe_problem(problem: Problem) -> str:
         f"  torch: work {np.rad2deg(problem.torch.work_angle):.1f} deg, travel {np.rad2deg(problem.torch.travel_angle):.1f} deg, "
         f"elbow {problem.torch.elbow}",
     ]
-    if plat.path is None:
-        lines.append(f"  platform (baseline): stationary at {plat.start.tolist()} m, yaw {np.rad2deg(plat.yaw):.1f} deg")
-    else:
-        lines.append(f"  platform (baseline): {plat.path.n_segments}-segment path of {plat.path.length * 1e3:.1f} mm, "
-                     f"yaw {np.rad2deg(plat.yaw):.1f} deg")
     mount = f"  mount offset: {problem.mount_offset.tolist()} m"
     if problem.mount_free:
         b = problem.mount_bounds
         mount += f" (free for the optimizer within x {b[0].tolist()}, y {b[1].tolist()} m)"
     lines.append(mount)
-    t, s, margin = reach_along_seam(problem)
-    k = int(np.argmin(margin))
-    lines.append(f"  reach margin along the seam (baseline platform path): min {margin[k] * 1e3:.1f} mm at "
-                 f"s = {s[k] * 1e3:.1f} mm (t = {t[k]:.1f} s); required {problem.limits.reach_margin * 1e3:.1f} mm")
-    if margin[k] < problem.limits.reach_margin:
-        lines.append("  WARNING: the baseline planner cannot reach this seam with its platform path")
-    pose, _, _ = plat.pose(t)
-    wp = problem.workpiece
-    clear = keepout_clearance(pose, problem.model.platform.footprint, wp.x, wp.y)
-    lines.append(f"  keep-out: platform to workpiece min {clear.min() * 1e3:.1f} mm "
-                 f"(required {problem.limits.keepout_clearance * 1e3:.1f} mm)")
+    given = None
+    if plat is None:
+        lines.append("  platform: no path given; the baseline and the optimizer use automatic placement")
+    else:
+        lines.append(f"  platform (baseline): {plat.describe()}")
+        t, s, margin = reach_along_seam(problem)
+        k = int(np.argmin(margin))
+        lines.append(f"  reach margin along the seam (given platform path): min {margin[k] * 1e3:.1f} mm at "
+                     f"s = {s[k] * 1e3:.1f} mm (t = {t[k]:.1f} s); required {problem.limits.reach_margin * 1e3:.1f} mm")
+        pose, _, _ = plat.pose(t)
+        wp = problem.workpiece
+        clear = keepout_clearance(pose, problem.model.platform.footprint, wp.x, wp.y)
+        lines.append(f"  keep-out: platform to workpiece min {clear.min() * 1e3:.1f} mm "
+                     f"(required {problem.limits.keepout_clearance * 1e3:.1f} mm)")
+        try:
+            given = baseline_plan(problem)
+        except ReachError:
+            lines.append("  the baseline cannot reach this seam from the given path: solve will mark it infeasible, "
+                         "and the optimizer starts from automatic placements")
+    starts = candidate_starts(problem, given, selection=problem.solver.starts)
+    usable = [st for st in starts if st.feasible]
+    if not usable:
+        found = [st.placement for st in starts if st.placement is not None]
+        raise ReachError(f"{problem.source or problem.name}: {closest_miss(found)}")
+    if plat is None:
+        lines.append(f"  automatic placement for the baseline: {automatic_platform(problem).motion.describe()}")
+    lines.append(f"  optimizer starts ({problem.solver.starts}): {len(usable)} of {len(starts)} solved; "
+                 + ", ".join(f"{st.name} (static joint peak {100 * st.static_peak:.1f} %)" for st in usable))
     lines.append(f"  baseline knots: {problem.baseline_knots}; optimizer: {problem.solver.transcription}, "
                  f"{problem.solver.nodes} nodes")
     return "\n".join(lines)

@@ -14,8 +14,45 @@ def _pct(new: float, old: float) -> str:
     return f"{100 * (new / old - 1):+.1f} %"
 
 
+def starts_markdown(optimized: dict) -> list[str]:
+    """The multi-start's table: every basin tried, its screen and its outcome."""
+    starts = optimized.get("starts")
+    if not starts:
+        return []
+    lines = ["## Starts (basins)", "",
+             "| start | static joint peak | status | objective | joint peak | wheel peak | iterations | chosen |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in starts:
+        static = "—" if r.get("static_joint_peak") is None else f"{100 * r['static_joint_peak']:.2f} %"
+        if r.get("objective") is None:
+            lines.append(f"| {r['start']} | {static} | {r.get('reason') or r['status']} | | | | | |")
+            continue
+        lines.append(f"| {r['start']} | {static} | {r['status']} | {r['objective']:.5f} | {100 * r['peak_joint']:.2f} % | "
+                     f"{100 * r['peak_wheel']:.2f} % | {r['iterations']} | {'**yes**' if r.get('chosen') else ''} |")
+    return lines + [""]
+
+
+def optimized_only_markdown(problem_name: str, baseline: dict, optimized: dict) -> str:
+    """When the baseline could not plan: why, and the optimized plan's peaks."""
+    lines = [f"# {problem_name}: baseline vs optimized", "",
+             f"**Baseline infeasible**: {baseline.get('reason', 'no reason recorded')}. The optimizer moves the "
+             "platform, so it plans where the paper's method cannot.", "",
+             "| actuator | optimized peak [N·m] | optimized of limit |", "|---|---|---|"]
+    for group, names in (("joints", JOINTS), ("wheels", WHEELS)):
+        for n in names:
+            o = optimized[group][n]
+            lines.append(f"| {n} | {o['peak_torque_Nm']:.4f} | {100 * o['peak_torque_normalized']:.2f} % |")
+    lines += ["", f"Seam error max {1e3 * optimized['seam_error_m']['max']:.4f} mm; "
+              f"{len(optimized['limit_violations'])} limit violation(s); mount offset "
+              f"{[round(v, 4) for v in optimized['mount_offset_m']]} m.", ""]
+    return "\n".join(lines + starts_markdown(optimized))
+
+
 def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> str:
-    """Per actuator: peaks (N·m and of limit) and change; then seam error, energy, loads, mount, solver."""
+    """Per actuator: peaks (N·m and of limit) and change; then seam error, energy, loads, mount, solver,
+    and every start of the multi-start."""
+    if baseline.get("feasible") is False:
+        return optimized_only_markdown(problem_name, baseline, optimized)
     lines = [f"# {problem_name}: baseline vs optimized", "",
              "Produced by `omniwmr-opt solve`; peaks are on the verification grid (10× finer than the "
              "knots/nodes).", "",
@@ -48,11 +85,13 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
         f"{solver.get('time_s', float('nan')):.1f} s, {solver.get('transcription', '?')} with "
         f"{solver.get('nodes', '?')} intervals.", "",
     ]
+    if baseline.get("platform_path"):
+        lines += [f"Baseline platform path: {baseline['platform_path']}.", ""]
     for title, s in (("Baseline", baseline), ("Optimized", optimized)):
         for v in s["limit_violations"]:
             lines.append(f"- {title} violates: {v['text']}")
     lines.append("")
-    return "\n".join(lines)
+    return "\n".join(lines + starts_markdown(optimized))
 
 
 def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Path) -> Path:
@@ -65,11 +104,12 @@ def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Pa
 
     names = list(JOINTS) + list(WHEELS)
     groups = ["joints"] * len(JOINTS) + ["wheels"] * len(WHEELS)
-    b = [100 * baseline[g][n]["peak_torque_normalized"] for g, n in zip(groups, names)]
+    feasible = baseline.get("feasible") is not False
+    b = [100 * baseline[g][n]["peak_torque_normalized"] if feasible else 0.0 for g, n in zip(groups, names)]
     o = [100 * optimized[g][n]["peak_torque_normalized"] for g, n in zip(groups, names)]
     x = np.arange(len(names))
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.bar(x - 0.2, b, 0.4, label="baseline (paper's method)")
+    ax.bar(x - 0.2, b, 0.4, label="baseline (paper's method)" if feasible else "baseline: infeasible (see comparison.md)")
     ax.bar(x + 0.2, o, 0.4, label="optimized")
     ax.set_xticks(x, [f"{n}\n({'joint' if g == 'joints' else 'wheel'})" for g, n in zip(groups, names)])
     ax.set_ylabel("peak |torque| / limit [%]")

@@ -15,7 +15,24 @@ import numpy as np
 
 from ..problem import load_problem
 from ..report.output import atomic_directory
-from .engine import StudyPoint, Task, chunks, executor, write_points_csv
+from .engine import (
+    PROPAGATION_GAIN,
+    Seed,
+    StudyPoint,
+    Task,
+    chunks,
+    executor,
+    load_arrays,
+    point_files,
+    stored_row,
+    tried_seeds,
+    write_points_csv,
+)
+
+MAX_PROPAGATION_ROUNDS = 20  # a pass that has not settled by then is reported as such
+SEEDS_PER_POINT = 2  # the best-valued improving neighbours a point is re-solved from in one round
+INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak...
+Q1_STOP_MARGIN_DEG = 0.5  # ...unless the worse one has its base joint this close to a stop
 
 CRITERIA = {  # column, better, description
     "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
@@ -36,10 +53,11 @@ class Study:
     planners: tuple[str, ...]
     out: Path
     grid: tuple[np.ndarray, np.ndarray] | None = None  # mount study: the x and y values (m)
+    starts: str = "auto"  # "auto": chains begin at the best-screened basin, then basin propagation; "single"
 
     def tasks(self, planner: str) -> list[Task]:
         store = str(self.out / "points" / planner)
-        return [Task(self.problem_path, planner, c, store) for c in chunks(list(self.points))]
+        return [Task(self.problem_path, planner, c, store, self.starts) for c in chunks(list(self.points))]
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +100,7 @@ def parse_range(text: str, name: str) -> tuple[float, float, int]:
 
 
 def mount_study(problem_path: str | Path, x=(0.0, 0.0, 1), y=None, planner: str = "optimized",
-                out: str | Path | None = None) -> Study:
+                out: str | Path | None = None, starts: str = "auto") -> Study:
     """Mount-offset grid x × y (each (from, to, count), m, platform frame); default y: the problem's.
 
     Points are ordered serpentine (x forward on even rows, backward on odd) so that each warm-starts
@@ -101,7 +119,9 @@ def mount_study(problem_path: str | Path, x=(0.0, 0.0, 1), y=None, planner: str 
             k += 1
     planners = ("baseline", "optimized") if planner == "both" else (planner,)
     out = Path(out) if out is not None else Path("results") / problem.name / "study_mount"
-    return Study(str(problem_path), "mount", tuple(points), planners, out, (xs, ys))
+    if starts not in ("auto", "single"):
+        raise ValueError(f"--starts must be auto or single, got {starts!r}")
+    return Study(str(problem_path), "mount", tuple(points), planners, out, (xs, ys), starts)
 
 
 def pareto_study(problem_path: str | Path, n_weights: int, out: str | Path | None = None) -> Study:
@@ -117,11 +137,16 @@ def pareto_study(problem_path: str | Path, n_weights: int, out: str | Path | Non
 
 def run_study(study: Study, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True) -> StudyTable:
-    """Solve every point not yet stored, then write ``points.csv``, plots and ``README.md``."""
-    rows = []
+    """Solve every point not yet stored, propagate basins between neighbours (mount studies, unless
+    ``starts`` is single), then write ``points.csv``, plots and ``README.md``."""
+    rows, facts = [], {}
     with executor(workers, scheduler) as run:
         for planner in study.planners:
-            rows += [{"planner": planner, **r} for r in run(study.tasks(planner), progress)]
+            tasks = study.tasks(planner)
+            run(tasks, progress)
+            if planner == "optimized" and study.kind == "mount" and study.starts != "single":
+                facts = propagate(study, run, progress)
+            rows += [{"planner": planner, **r} for r in run(tasks, False)]  # stored rows: nothing re-solved
         if study.kind == "mount" and "optimized" in study.planners:
             rows += _free_optimum(study, rows, run)
     table = StudyTable(tuple(rows))
@@ -129,8 +154,71 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
     table.to_csv(study.out / "points.csv")
     with atomic_directory(study.out / "plots") as tmp:
         figures = _plots(study, table, tmp)
-    (study.out / "README.md").write_text(_readme(study, table, figures))
+    (study.out / "README.md").write_text(_readme(study, table, figures, facts))
     return table
+
+
+def grid_neighbours(study: Study) -> dict[int, list[int]]:
+    """Each grid point's neighbours along x and y (indices of ``study.points``)."""
+    xs, ys = study.grid
+    cell = {(int(np.argmin(np.abs(xs - p.mount[0]))), int(np.argmin(np.abs(ys - p.mount[1])))): p.index
+            for p in study.points}
+    return {idx: [cell[(i + di, j + dj)] for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)) if (i + di, j + dj) in cell]
+            for (i, j), idx in cell.items()}
+
+
+def propagate(study: Study, run, progress: bool = True) -> dict:
+    """Basin propagation: re-solve every point that a neighbour with a lower objective might improve,
+    warm from that neighbour's solution shifted to the point's mount, in rounds until no neighbour
+    improves any point. Each round's seeds are read from the store before it runs (so serial, pool and
+    Dask runs agree); every seed tried is recorded, so a resumed study does not retry it."""
+    store = study.out / "points" / "optimized"
+    neighbours = grid_neighbours(study)
+    changed, attempts, rounds = set(), 0, 0
+    for rounds in range(1, MAX_PROPAGATION_ROUNDS + 1):
+        rows = {p.index: stored_row(store, p.index) for p in study.points}
+        tasks = []
+        for point in study.points:
+            row = rows[point.index]
+            own = row["objective"] if row.get("success") else np.inf
+            tried = {(int(i), float(o)) for i, o in tried_seeds(store, point.index)}
+            better = [j for j in neighbours[point.index] if rows[j].get("success")
+                      and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
+                      and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
+            better = sorted(better, key=lambda j: rows[j]["objective"])[:SEEDS_PER_POINT]
+            if better:
+                seeds = tuple(Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1])) for j in better)
+                tasks.append(Task(study.problem_path, "optimized", (point,), str(store), study.starts, seeds))
+        if not tasks:
+            return {"rounds": rounds - 1, "attempts": attempts, "changed": len(changed), "settled": True}
+        attempts += sum(len(t.seeds) for t in tasks)
+        for r in run(tasks, progress):
+            if r["objective"] is not None and r["objective"] != rows[r["index"]].get("objective"):
+                changed.add(r["index"])
+    return {"rounds": rounds, "attempts": attempts, "changed": len(changed), "settled": False}
+
+
+def mirrored_pairs(table: StudyTable, planner: str = "optimized") -> list[dict]:
+    """Mount-study points whose mirror (−x, −y) is also on the grid: turning the platform by 180° maps one
+    onto the other with the same arm-base path in the world, so their joint peaks must agree — up to the
+    base joint's stops at ±155°, which are not symmetric about the turned platform."""
+    grid = [r for r in table.select(planner, success_only=True) if r.get("label") == "grid"]
+    pairs = []
+    for a in grid:
+        if a["mount_x"] < -1e-9 or (abs(a["mount_x"]) <= 1e-9 and a["mount_y"] <= 1e-9):
+            continue
+        b = next((r for r in grid if abs(r["mount_x"] + a["mount_x"]) < 1e-9 and abs(r["mount_y"] + a["mount_y"]) < 1e-9),
+                 None)
+        if b is None:
+            continue
+        pa, pb = a["peak_joint_norm"], b["peak_joint_norm"]
+        worse = a if pa > pb else b
+        diff = abs(pa - pb) / min(pa, pb)
+        at_stop = (worse.get("q1_stop_margin_deg") or np.inf) < Q1_STOP_MARGIN_DEG
+        pairs.append({"mount": (a["mount_x"], a["mount_y"]), "peak": pa, "mirror_peak": pb, "difference": diff,
+                      "q1_stop": at_stop,
+                      "verdict": "agree" if diff <= INVARIANCE_TOLERANCE else "q1 stop" if at_stop else "DISAGREE"})
+    return pairs
 
 
 def _free_optimum(study: Study, rows, run) -> list[dict]:
@@ -228,7 +316,24 @@ def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
     return names
 
 
-def _readme(study: Study, table: StudyTable, figures: list[str]) -> str:
+def _invariance_lines(table: StudyTable) -> list[str]:
+    pairs = mirrored_pairs(table)
+    if not pairs:
+        return []
+    lines = ["### Invariance check: mirrored mounts", "",
+             "Turning the platform by 180° maps the mount (x, y) onto (−x, −y) with the arm base on the same world "
+             f"path, so the two must give the same joint peak (within {100 * INVARIANCE_TOLERANCE:g} %), unless the "
+             f"worse one holds its base joint at a stop (within {Q1_STOP_MARGIN_DEG:g}° of ±155°: the stops are not "
+             "symmetric about a turned platform).", "",
+             "| mount x, y [m] | joint peak | mirror (−x, −y) | difference | verdict |", "|---|---|---|---|---|"]
+    for p in pairs:
+        lines.append(f"| {p['mount'][0]:.3f}, {p['mount'][1]:.3f} | {100 * p['peak']:.2f} % | {100 * p['mirror_peak']:.2f} % | "
+                     f"{100 * p['difference']:.2f} % | {p['verdict']} |")
+    bad = sum(p["verdict"] == "DISAGREE" for p in pairs)
+    return lines + ["", f"{len(pairs)} pairs, {bad} disagreeing without a joint stop to explain it.", ""]
+
+
+def _readme(study: Study, table: StudyTable, figures: list[str], facts: dict | None = None) -> str:
     name = Path(study.problem_path).stem
     lines = [f"# {name}: {'mount-offset' if study.kind == 'mount' else 'joint/wheel weight'} study", "",
              "Produced by `omniwmr-opt study` (see `results/README.md`); do not edit by hand. "
@@ -254,6 +359,17 @@ def _readme(study: Study, table: StudyTable, figures: list[str]) -> str:
                 lines += ["", f"Free-mount optimum (the optimizer choosing the offset too): x = {f['mount_x']:.3f} m, "
                           f"y = {f['mount_y']:.3f} m; largest joint peak {100 * f['peak_joint_norm']:.2f} %, "
                           f"wheel {100 * f['peak_wheel_norm']:.2f} % of limit."]
+            if planner == "optimized" and study.kind == "mount" and study.starts != "single":
+                changed = sum(1 for r in rows if r.get("propagated"))
+                store = study.out / "points" / "optimized"
+                tried = sum(len(tried_seeds(store, p.index)) for p in study.points)
+                lines += ["", f"Basin propagation: {changed} point(s) changed (re-solved warm from a neighbour's solution "
+                          f"and kept because the objective fell), {tried} neighbour start(s) tried"
+                          + (f", in {facts['rounds']} round(s) this run; "
+                             + ("no neighbour improves any point now." if facts["settled"] else "NOT settled.")
+                             if facts else ".")]
+            if planner == "optimized":
+                lines += [""] + _invariance_lines(table)
             grid = [r for r in rows if r.get("label") == "grid"]
             if len(grid) >= 2:
                 j = np.array([r["peak_joint_norm"] for r in grid])

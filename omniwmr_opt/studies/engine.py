@@ -25,11 +25,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OmniWMRError
+from ..planners.basins import rotation
 from ..plan import WHEELS
 from ..report.output import atomic_file
 from ..report.summary import JOINTS, plan_summary
 
 CHUNK = 4  # points per task; a chunk shares one warm-start chain
+# a neighbour's solution must lower a point's objective by this share to replace it (IPOPT's tolerance
+# makes smaller differences noise, and the pass must stop)
+PROPAGATION_GAIN = 1e-4
 
 
 @dataclass(frozen=True)
@@ -43,13 +47,27 @@ class StudyPoint:
 
 
 @dataclass(frozen=True)
+class Seed:
+    """A solved neighbour handed to a point of the propagation pass: its index, objective and the primal
+    and dual values to warm-start from (carried in the task, so a pass does not depend on the order in
+    which its tasks run or rewrite the store)."""
+
+    index: int
+    objective: float
+    arrays: dict  # x, lam_x, lam_g, mount, weights, keepout
+
+
+@dataclass(frozen=True)
 class Task:
-    """A chunk of points solved in sequence by one worker."""
+    """A chunk of points solved in sequence by one worker; with ``seeds``, one point re-solved from each
+    seed (the propagation pass) and kept only if that improves it."""
 
     problem_path: str
     planner: str
     points: tuple[StudyPoint, ...]
     store: str
+    starts: str = "auto"  # "auto": a chain begins at the best-screened basin; "single": at the given path
+    seeds: tuple[Seed, ...] = ()
 
 
 def chunks(points: list[StudyPoint], size: int = CHUNK) -> list[tuple[StudyPoint, ...]]:
@@ -73,8 +91,11 @@ def _context(problem_path: str):
     from ..problem import load_problem
 
     problem = load_problem(problem_path)
-    base = baseline_plan(problem)
-    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True), base)
+    try:
+        base = baseline_plan(problem) if problem.platform is not None else None
+    except OmniWMRError:
+        base = None  # the given path cannot reach: chains begin at automatic placements
+    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True))
 
 
 def _metrics(summary: dict) -> dict:
@@ -98,64 +119,77 @@ def _metrics(summary: dict) -> dict:
     return row
 
 
-def _rotated(angle, v) -> np.ndarray:
-    """The platform-frame vector ``v`` (2,) in the world at headings ``angle`` (N,) rad: (N, 2)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.column_stack([c * v[0] - s * v[1], s * v[0] + c * v[1]])
-
-
-def reoriented_start(problem, base, mount):
-    """The baseline's motion for an arm bolted at ``mount``: the arm base follows the baseline's base
-    path, and the platform takes the heading (baseline's + 0, ±90° or 180°) that keeps its footprint
-    furthest from the workpiece. An arm bolted at the rear is a front-bolted arm on a platform turned
-    round; starting it at the baseline's heading would drive the platform into the workpiece."""
-    from dataclasses import replace
-
-    from ..paths.keepout import keepout_clearance
-
-    m_old, m_new = problem.mount_offset, np.asarray(mount, float)
-    yaw = base.q[:, 2]
-    base_path = base.q[:, :2] + _rotated(yaw, m_old)
-    best, best_clear = None, -np.inf
-    wp = problem.workpiece
-    for turn in (0.0, np.pi / 2, -np.pi / 2, np.pi):
-        q = base.q.copy()
-        q[:, 2] = yaw + turn
-        q[:, :2] = base_path - _rotated(q[:, 2], m_new)
-        clear = keepout_clearance(q[:, :3], problem.model.platform.footprint, wp.x, wp.y).min()
-        if clear > best_clear + 1e-9:
-            best, best_clear = q, clear
-    # platform rates follow the base path's; the arm is re-solved by IK in initial_guess
-    return replace(base, q=best)
-
-
 def shifted_start(nlp, previous, mount) -> np.ndarray:
     """A neighbour's solution moved to another mount offset: the platform shifted by −R(yaw)·Δm, so the
     arm's base, and with it the whole arm motion and the torch path, stay where they were."""
     values = nlp.unpack(previous.x)
     delta = np.asarray(mount, float) - values["mount"]
-    values["q"][:2] -= _rotated(values["q"][2], delta).T
+    values["q"][:2] -= np.einsum("nij,j->in", rotation(values["q"][2]), delta)
     values["mount"] = np.asarray(mount, float)
     return nlp.pack(values)
 
 
-def _solve_optimized(problem, base, nlp, point: StudyPoint, previous):
+def cold_start(problem, base, mount, starts: str):
+    """The start a chain begins from at ``mount`` (None: the problem's, free): the best-screened basin
+    (``auto``) or the given path (``single``; the best placement when it has none)."""
+    from ..planners.basins import candidate_starts
+
+    fixed = problem if mount is None else problem.with_mount(mount, free=False)
+    found = candidate_starts(fixed, base, selection="single" if starts == "single" else "auto")
+    usable = [s for s in found if s.feasible]
+    if not usable:
+        raise OmniWMRError("no start reaches the seam: " + "; ".join(f"{s.name}: {s.reason}" for s in found[:2]))
+    return usable[0]
+
+
+def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, starts: str, seeds=()):
+    """Solve a point: cold from the chain's start, warm from the previous point, or (with ``seeds``) warm
+    from each seed shifted to this point's mount, keeping the best (``previous`` is then the point's own
+    stored solution, which a seed must beat)."""
+    from ..planners.basins import solution_key
     from ..planners.optimizer import initial_guess, solve_nlp
 
-    start = time.perf_counter()
+    t0 = time.perf_counter()
     mount = None if point.mount is None else np.asarray(point.mount, float)
-    if previous is None:
-        start_plan = base if mount is None else reoriented_start(problem, base, mount)
-        x0 = initial_guess(nlp, start_plan, mount if mount is not None else problem.mount_offset)
+    start_name = None
+    if seeds:
+        tried = []
+        for seed in seeds:
+            warm = stored_solution(seed.arrays, nlp)
+            x0 = warm.x if mount is None else shifted_start(nlp, warm, mount)
+            tried.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights),
+                          seed.index))
+        sol, start_name = min(tried, key=lambda t: solution_key(t[0]))
+        start_name = f"propagated from point {start_name}"
+    elif previous is None:
+        start = cold_start(problem, base, mount, starts)
+        x0 = initial_guess(nlp, start.plan, start.mount_offset)
         sol = solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights)
+        start_name = start.name
     else:
         x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
         sol = solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights)
     summary = plan_summary(sol.plan, problem, "optimized")
     row = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
-           "solve_time_s": time.perf_counter() - start, "objective": sol.objective}
+           "solve_time_s": time.perf_counter() - t0, "objective": sol.objective,
+           "heading_deg": float(np.rad2deg(np.mean(sol.plan.q[:, 2]))), "start": start_name}
     row.update(_metrics(summary))
+    row["q1_stop_margin_deg"] = float(np.rad2deg(np.min(np.abs(
+        sol.plan.q[:, 3:4] - problem.limits.joint_position[0][None, :]))))
     return row, sol
+
+
+def stored_solution(arrays: dict, nlp):
+    """A :class:`Solution` (for warm starts only: no plan) from stored primal/dual arrays."""
+    from ..planners.optimizer import Solution
+
+    return Solution(None, arrays["x"], arrays["lam_x"], arrays["lam_g"], float(arrays["objective"]), "stored", True, 0,
+                    0.0, arrays["mount"], nlp, arrays["weights"], arrays["keepout"])
+
+
+def load_arrays(npz_path: Path) -> dict:
+    with np.load(npz_path) as z:
+        return {k: z[k] for k in z.files}
 
 
 def _solve_baseline(problem, point: StudyPoint):
@@ -175,10 +209,10 @@ def _solve_baseline(problem, point: StudyPoint):
 
 def run_task(task: Task) -> list[dict]:
     """Solve a chunk (in this process), storing each point as it is done; returns the chunk's rows."""
-    from ..planners.optimizer import Solution
-
     store = Path(task.store)
     store.mkdir(parents=True, exist_ok=True)
+    if task.seeds:
+        return [_propagate_point(task, store)]
     stored = [stored_row(store, p.index) for p in task.points]
     if all(r is not None for r in stored):  # nothing left to solve: no NLP to build
         return stored
@@ -189,9 +223,7 @@ def run_task(task: Task) -> list[dict]:
         if done is not None:
             rows.append(done)
             if task.planner == "optimized" and npz_path.exists():
-                with np.load(npz_path) as z:
-                    previous = Solution(None, z["x"], z["lam_x"], z["lam_g"], float(z["objective"]), "stored",
-                                        True, 0, 0.0, z["mount"], nlp, z["weights"])
+                previous = stored_solution(load_arrays(npz_path), nlp)
             continue
         # None (an empty cell) where a value does not apply; NaN would not compare equal to itself
         base_row = {"index": point.index, "label": point.label,
@@ -202,18 +234,54 @@ def run_task(task: Task) -> list[dict]:
         if task.planner == "baseline":
             row = {**base_row, **_solve_baseline(problem, point)}
         else:
-            result, sol = _solve_optimized(problem, base, nlp, point, previous)
+            result, sol = _solve_optimized(problem, base, nlp, point, previous, task.starts)
             row = {**base_row, **result, "mount_x": float(sol.mount_offset[0]), "mount_y": float(sol.mount_offset[1])}
             # a failed solve is a poor start for its neighbour: restart the chain cold
             previous = sol if sol.success else None
             if sol.success:
-                atomic_file(npz_path, lambda tmp, s=sol: np.savez(
-                    str(tmp), x=s.x, lam_x=s.lam_x, lam_g=s.lam_g, objective=s.objective,
-                    mount=s.mount_offset, weights=s.weights))
-        row = {k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in row.items()}
-        atomic_file(json_path, lambda tmp, r=row: tmp.write_text(json.dumps(r)))
-        rows.append(row)
+                _store_solution(npz_path, sol)
+        rows.append(_store_row(json_path, row))
     return rows
+
+
+def _store_solution(npz_path: Path, sol) -> None:
+    atomic_file(npz_path, lambda tmp: np.savez(str(tmp), x=sol.x, lam_x=sol.lam_x, lam_g=sol.lam_g,
+                                               objective=sol.objective, mount=sol.mount_offset, weights=sol.weights,
+                                               keepout=sol.keepout))
+
+
+def _store_row(json_path: Path, row: dict) -> dict:
+    row = {k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in row.items()}
+    atomic_file(json_path, lambda tmp: tmp.write_text(json.dumps(row)))
+    return row
+
+
+def tried_seeds(store: Path, index: int) -> list[list]:
+    """The seeds (neighbour index, its objective then) the propagation pass has tried on a point."""
+    path = store / f"{index:05d}.tried.json"
+    return json.loads(path.read_text()) if path.exists() else []
+
+
+def _propagate_point(task: Task, store: Path) -> dict:
+    """Re-solve the task's one point from each of its seeds; store the best if it beats the point's own
+    solution (by ``PROPAGATION_GAIN``). The seeds tried are recorded beside the point (``.tried.json``),
+    so a resumed study does not try them again; the point itself is rewritten only when it improves."""
+    point = task.points[0]
+    json_path, npz_path = point_files(store, point.index)
+    row = stored_row(store, point.index)
+    problem, base, nlp = _context(task.problem_path)
+    result, sol = _solve_optimized(problem, base, nlp, point, None, task.starts, task.seeds)
+    own = row.get("objective")
+    improves = sol.success and result["violations"] == 0 and (
+        not row.get("success") or own is None or sol.objective < own - PROPAGATION_GAIN * abs(own))
+    if improves:
+        _store_solution(npz_path, sol)
+        row = _store_row(json_path, {**row, **result, "mount_x": float(sol.mount_offset[0]),
+                                     "mount_y": float(sol.mount_offset[1]),
+                                     "propagated": int(row.get("propagated") or 0) + 1})
+    tried = tried_seeds(store, point.index) + [[s.index, s.objective] for s in task.seeds]
+    atomic_file(store / f"{point.index:05d}.tried.json", lambda tmp: tmp.write_text(json.dumps(tried)))
+    return row
 
 
 @contextmanager
@@ -289,4 +357,5 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
     return atomic_file(path, write)
 
 
-__all__ = ["CHUNK", "StudyPoint", "Task", "chunks", "executor", "run_task", "stored_row", "write_points_csv"]
+__all__ = ["CHUNK", "PROPAGATION_GAIN", "Seed", "StudyPoint", "Task", "chunks", "executor", "load_arrays",
+           "point_files", "run_task", "stored_row", "tried_seeds", "write_points_csv"]
