@@ -57,11 +57,17 @@ def run_baseline(problem: Problem) -> PlannerResult:
     return PlannerResult("baseline", plan, plan_summary(plan, problem, "baseline", {"platform_path": path}))
 
 
-def run_optimizer(problem: Problem, initial: Plan | None, progress: bool = True, verbose: bool = False) -> PlannerResult:
+def run_optimizer(problem: Problem, initial: Plan | None, progress: bool = True, verbose: bool = False,
+                  given_failure: str | None = None) -> PlannerResult:
     """Optimize over the basins, ``initial`` (the baseline on the given path, or any plan: a warm start)
-    being one of the starts; raises InfeasibleError."""
+    being one of the starts; ``given_failure`` says why the given path is no start (listed as skipped).
+    Raises InfeasibleError."""
     sol = optimize(problem, initial, progress=progress, verbose=verbose)
-    return PlannerResult("optimized", sol.plan, plan_summary(sol.plan, problem, "optimized", sol.info()), sol)
+    info = sol.info()
+    if given_failure is not None:
+        info["starts"] = [{"start": "given", "static_joint_peak": None, "status": "skipped", "reason": given_failure,
+                           "chosen": False}] + info.get("starts", [])
+    return PlannerResult("optimized", sol.plan, plan_summary(sol.plan, problem, "optimized", info), sol)
 
 
 def plan_problem(problem: Problem, planner: str = "both", warm_start: Plan | None = None, progress: bool = True,
@@ -87,7 +93,9 @@ def plan_problem(problem: Problem, planner: str = "both", warm_start: Plan | Non
             results["baseline"] = base
     if planner in ("optimized", "both"):
         given = base.plan if base is not None and problem.platform is not None else None
-        results["optimized"] = run_optimizer(problem, warm_start if warm_start is not None else given, progress, verbose)
+        failure = base.summary.get("reason") if base is not None and base.plan is None else None
+        results["optimized"] = run_optimizer(problem, warm_start if warm_start is not None else given, progress, verbose,
+                                             failure if warm_start is None else None)
     return results
 
 

@@ -111,7 +111,8 @@ class CollocationNLP:
     lbg: np.ndarray
     ubg: np.ndarray
     blocks: tuple
-    constraints: ca.Function  # x -> g, for diagnosis
+    constraints: ca.Function  # (x, keep-out side) -> g, for diagnosis and screening starts
+    objective: ca.Function  # (x, p = (w_J, w_W, keep-out side)) -> f
     reporter: object = field(default=None, repr=False)
     _nlp: dict = field(default_factory=dict, repr=False)
     _options: dict = field(default_factory=dict, repr=False)
@@ -129,6 +130,16 @@ class CollocationNLP:
     @property
     def duration(self) -> float:
         return float(self.nodes[-1] - self.nodes[0])
+
+    def assess(self, x, keepout, weights, mount_offset=None) -> tuple[float, float]:
+        """Objective and largest constraint violation (in the constraints' own scaled units, bounds on the
+        variables included) of the primal point ``x`` with the mount fixed at ``mount_offset``."""
+        lbx, ubx = self.mount_bounds(mount_offset)
+        x = np.asarray(x, float)
+        g = np.asarray(self.constraints(x, keepout)).ravel()
+        viol = np.concatenate([self.lbg - g, g - self.ubg, lbx - x, x - ubx])
+        f = float(self.objective(x, np.concatenate([np.asarray(weights, float), np.asarray(keepout, float)])))
+        return f, float(np.max(viol[np.isfinite(viol)], initial=0.0))
 
     def unpack(self, x) -> dict:
         """Variables in physical units (v in m/s or rad/s, a in m/s² or rad/s²), as copies: editing them
@@ -396,8 +407,9 @@ def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | No
     }
     solver = ca.nlpsol("collocation", "ipopt", nlp, solver_opts)
     constraints = ca.Function("g", [x, side], [nlp["g"]])  # g does not depend on the weights
+    objective_fn = ca.Function("f", [x, nlp["p"]], [objective])
     return CollocationNLP(problem, method_obj, nodes, times, solver, layout, offset, lbx, ubx, lbg_a, ubg_a,
-                          tuple(blocks), constraints, reporter, nlp, solver_opts)
+                          tuple(blocks), constraints, objective_fn, reporter, nlp, solver_opts)
 
 
 def _torch_error_directions(tangent: np.ndarray, target_axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

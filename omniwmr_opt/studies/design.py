@@ -18,6 +18,9 @@ from ..report.output import atomic_directory
 from .engine import (
     PROPAGATION_GAIN,
     Seed,
+    worker_context,
+    shifted_start,
+    stored_solution,
     StudyPoint,
     Task,
     chunks,
@@ -31,8 +34,7 @@ from .engine import (
 
 MAX_PROPAGATION_ROUNDS = 20  # a pass that has not settled by then is reported as such
 SEEDS_PER_POINT = 2  # the best-valued improving neighbours a point is re-solved from in one round
-INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak...
-Q1_STOP_MARGIN_DEG = 0.5  # ...unless the worse one has its base joint this close to a stop
+INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak
 
 CRITERIA = {  # column, better, description
     "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
@@ -168,13 +170,17 @@ def grid_neighbours(study: Study) -> dict[int, list[int]]:
 
 
 def propagate(study: Study, run, progress: bool = True) -> dict:
-    """Basin propagation: re-solve every point that a neighbour with a lower objective might improve,
-    warm from that neighbour's solution shifted to the point's mount, in rounds until no neighbour
-    improves any point. Each round's seeds are read from the store before it runs (so serial, pool and
-    Dask runs agree); every seed tried is recorded, so a resumed study does not retry it."""
+    """Basin propagation: re-solve every point that a neighbour's solution, shifted to the point's mount,
+    would improve, warm from it, in rounds until no neighbour improves any point. "Would improve": the
+    shifted solution is feasible at the point and its objective lower by ``PROPAGATION_GAIN``, or the
+    neighbour lies in another basin (heading or keep-out side) with a lower objective (its shifted
+    solution may need repair, which only a solve can tell). Each round reads its seeds from the store
+    before it runs (so serial, pool and Dask runs agree); every seed tried is recorded, so a resumed
+    study does not retry it."""
     store = study.out / "points" / "optimized"
-    neighbours = grid_neighbours(study)
+    neighbours, mirrors = grid_neighbours(study), grid_mirrors(study)
     changed, attempts, rounds = set(), 0, 0
+    nlp = None
     for rounds in range(1, MAX_PROPAGATION_ROUNDS + 1):
         rows = {p.index: stored_row(store, p.index) for p in study.points}
         tasks = []
@@ -182,13 +188,26 @@ def propagate(study: Study, run, progress: bool = True) -> dict:
             row = rows[point.index]
             own = row["objective"] if row.get("success") else np.inf
             tried = {(int(i), float(o)) for i, o in tried_seeds(store, point.index)}
-            better = [j for j in neighbours[point.index] if rows[j].get("success")
-                      and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
-                      and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
-            better = sorted(better, key=lambda j: rows[j]["objective"])[:SEEDS_PER_POINT]
-            if better:
-                seeds = tuple(Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1])) for j in better)
-                tasks.append(Task(study.problem_path, "optimized", (point,), str(store), study.starts, seeds))
+            lower = [j for j in neighbours[point.index] if rows[j].get("success")
+                     and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
+                     and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
+            seeds = []
+            for j in sorted(lower, key=lambda j: rows[j]["objective"]):
+                arrays = load_arrays(point_files(store, j)[1])
+                if row.get("success") and _same_basin(row, rows[j], store, point.index, arrays):
+                    if nlp is None:
+                        nlp = worker_context(study.problem_path)[2]
+                    if not _shift_improves(nlp, arrays, point, own):
+                        continue
+                seeds.append(Seed(j, rows[j]["objective"], arrays, rows[j].get("basin")))
+                if len(seeds) == SEEDS_PER_POINT:
+                    break
+            m = mirrors.get(point.index)
+            if not seeds and m is not None and _mirror_may_improve(row, rows[m], tried, m):
+                seeds.append(Seed(m, rows[m]["objective"], load_arrays(point_files(store, m)[1]), rows[m].get("basin"),
+                                  mirror=True))
+            if seeds:
+                tasks.append(Task(study.problem_path, "optimized", (point,), str(store), study.starts, tuple(seeds)))
         if not tasks:
             return {"rounds": rounds - 1, "attempts": attempts, "changed": len(changed), "settled": True}
         attempts += sum(len(t.seeds) for t in tasks)
@@ -198,10 +217,51 @@ def propagate(study: Study, run, progress: bool = True) -> dict:
     return {"rounds": rounds, "attempts": attempts, "changed": len(changed), "settled": False}
 
 
-def mirrored_pairs(table: StudyTable, planner: str = "optimized") -> list[dict]:
+def grid_mirrors(study: Study) -> dict[int, int]:
+    """Each grid point's mirror (−x, −y) on the grid, where there is one (not the point itself)."""
+    at = {(round(p.mount[0], 9), round(p.mount[1], 9)): p.index for p in study.points}
+    return {p.index: at[key] for p in study.points
+            if (key := (round(-p.mount[0], 9) + 0.0, round(-p.mount[1], 9) + 0.0)) in at and at[key] != p.index}
+
+
+def _mirror_may_improve(row: dict, mirror: dict, tried: set, m: int) -> bool:
+    """Whether to solve a point from its mirror turned round: the pair fails the invariance check (joint
+    peaks apart by more than ``INVARIANCE_TOLERANCE``, this point the worse) and that start is untried."""
+    if not (row.get("success") and mirror.get("success")) or (m, mirror["objective"]) in tried:
+        return False
+    return row["peak_joint_norm"] > mirror["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE)
+
+
+BASIN_HEADING_DEG = 45.0  # mean platform headings further apart than this are different basins
+
+
+def _same_basin(row: dict, other: dict, store: Path, index: int, other_arrays: dict) -> bool:
+    """Whether two solved points are in one basin: the same keep-out side and mean heading within
+    ``BASIN_HEADING_DEG``."""
+    turn = (row["heading_deg"] - other["heading_deg"] + 180.0) % 360.0 - 180.0
+    own = load_arrays(point_files(store, index)[1])
+    return abs(turn) < BASIN_HEADING_DEG and np.allclose(own["keepout"], other_arrays["keepout"])
+
+
+SHIFT_FEASIBILITY = 1e-6  # largest constraint violation (scaled units) of a shifted solution taken as feasible
+
+
+def _shift_improves(nlp, arrays: dict, point: StudyPoint, own: float) -> bool:
+    """Whether a neighbour's solution, shifted to ``point``'s mount, is feasible there with an objective
+    lower than ``own`` by ``PROPAGATION_GAIN`` (no solve: one evaluation of the NLP's functions)."""
+    seed = stored_solution(arrays, nlp)
+    x0 = shifted_start(nlp, seed, point.mount)
+    w = nlp.problem.solver.weights
+    weights = (w.joints, w.wheels) if point.weights is None else point.weights
+    f, violation = nlp.assess(x0, arrays["keepout"], weights, point.mount)
+    return violation <= SHIFT_FEASIBILITY and f < own - PROPAGATION_GAIN * abs(own)
+
+
+def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> list[dict]:
     """Mount-study points whose mirror (−x, −y) is also on the grid: turning the platform by 180° maps one
-    onto the other with the same arm-base path in the world, so their joint peaks must agree — up to the
-    base joint's stops at ±155°, which are not symmetric about the turned platform."""
+    onto the other with the same arm-base path in the world, so their joint peaks must agree — where the
+    better plan turned round keeps the base joint within its stops ``limits_q1`` (rad, (low, high)): the
+    ±155° stops are not symmetric about a turned platform."""
     grid = [r for r in table.select(planner, success_only=True) if r.get("label") == "grid"]
     pairs = []
     for a in grid:
@@ -214,10 +274,22 @@ def mirrored_pairs(table: StudyTable, planner: str = "optimized") -> list[dict]:
         pa, pb = a["peak_joint_norm"], b["peak_joint_norm"]
         worse = a if pa > pb else b
         diff = abs(pa - pb) / min(pa, pb)
-        at_stop = (worse.get("q1_stop_margin_deg") or np.inf) < Q1_STOP_MARGIN_DEG
+        # the symmetry holds only where the better plan, turned round, keeps its base joint inside the
+        # stops (its q1 shifted by 180° either way); where it does not, the worse point must be at least as
+        # good as a solve from that turned-round plan (which IPOPT repairs at the stop)
+        better = b if worse is a else a
+        stops = np.rad2deg(limits_q1)
+        image_fits = any(stops[0] <= better["q1_min_deg"] + shift and better["q1_max_deg"] + shift <= stops[1]
+                         for shift in (-180.0, 180.0))
+        tried = worse.get("mirror_attempt") or {}
+        from_mirror = str(worse.get("start", "")).startswith("mirrored from")
+        verified = from_mirror or (tried.get("peak_joint_norm") is not None
+                                   and worse["peak_joint_norm"] <= tried["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE))
+        verdict = ("agree" if diff <= INVARIANCE_TOLERANCE else "q1 stop" if not image_fits and verified
+                   else "DISAGREE")
         pairs.append({"mount": (a["mount_x"], a["mount_y"]), "peak": pa, "mirror_peak": pb, "difference": diff,
-                      "q1_stop": at_stop,
-                      "verdict": "agree" if diff <= INVARIANCE_TOLERANCE else "q1 stop" if at_stop else "DISAGREE"})
+                      "q1_stop": not image_fits, "mirror_attempt_peak": tried.get("peak_joint_norm"),
+                      "from_mirror": from_mirror, "verdict": verdict})
     return pairs
 
 
@@ -316,19 +388,26 @@ def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
     return names
 
 
-def _invariance_lines(table: StudyTable) -> list[str]:
-    pairs = mirrored_pairs(table)
+def _invariance_lines(table: StudyTable, limits_q1) -> list[str]:
+    pairs = mirrored_pairs(table, limits_q1)
     if not pairs:
         return []
     lines = ["### Invariance check: mirrored mounts", "",
              "Turning the platform by 180° maps the mount (x, y) onto (−x, −y) with the arm base on the same world "
-             f"path, so the two must give the same joint peak (within {100 * INVARIANCE_TOLERANCE:g} %), unless the "
-             f"worse one holds its base joint at a stop (within {Q1_STOP_MARGIN_DEG:g}° of ±155°: the stops are not "
-             "symmetric about a turned platform).", "",
-             "| mount x, y [m] | joint peak | mirror (−x, −y) | difference | verdict |", "|---|---|---|---|---|"]
+             f"path, so the two must give the same joint peak (within {100 * INVARIANCE_TOLERANCE:g} %) wherever the "
+             "better plan, turned round, keeps the base joint inside its ±155° stops; where it does not (its q1 "
+             "shifted by 180° leaves them) the verdict is *q1 stop*: the stops are not symmetric about a turned "
+             "platform, and the mirror image is not a feasible plan.", "",
+             "*q1 stop* also requires the worse point to be no worse than a solve from the better plan turned round "
+             "(IPOPT repairs it at the stop): the last column says what that start gave (*kept*: it was lower, and is "
+             "the point's value).", "",
+             "| mount x, y [m] | joint peak | mirror (−x, −y) | difference | verdict | turned-round start gave |",
+             "|---|---|---|---|---|---|"]
     for p in pairs:
+        attempt = "kept" if p["from_mirror"] else "" if p["mirror_attempt_peak"] is None else \
+            f"{100 * p['mirror_attempt_peak']:.2f} %"
         lines.append(f"| {p['mount'][0]:.3f}, {p['mount'][1]:.3f} | {100 * p['peak']:.2f} % | {100 * p['mirror_peak']:.2f} % | "
-                     f"{100 * p['difference']:.2f} % | {p['verdict']} |")
+                     f"{100 * p['difference']:.2f} % | {p['verdict']} | {attempt} |")
     bad = sum(p["verdict"] == "DISAGREE" for p in pairs)
     return lines + ["", f"{len(pairs)} pairs, {bad} disagreeing without a joint stop to explain it.", ""]
 
@@ -369,7 +448,7 @@ def _readme(study: Study, table: StudyTable, figures: list[str], facts: dict | N
                              + ("no neighbour improves any point now." if facts["settled"] else "NOT settled.")
                              if facts else ".")]
             if planner == "optimized":
-                lines += [""] + _invariance_lines(table)
+                lines += [""] + _invariance_lines(table, load_problem(study.problem_path).limits.joint_position[0])
             grid = [r for r in rows if r.get("label") == "grid"]
             if len(grid) >= 2:
                 j = np.array([r["peak_joint_norm"] for r in grid])

@@ -31,9 +31,9 @@ from ..report.output import atomic_file
 from ..report.summary import JOINTS, plan_summary
 
 CHUNK = 4  # points per task; a chunk shares one warm-start chain
-# a neighbour's solution must lower a point's objective by this share to replace it (IPOPT's tolerance
-# makes smaller differences noise, and the pass must stop)
-PROPAGATION_GAIN = 1e-4
+# a neighbour's solution must lower a point's objective by this share to be tried and to replace it:
+# warm chains that stop at IPOPT's acceptable level differ by ~1e-4, noise for a design answer
+PROPAGATION_GAIN = 1e-3
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,8 @@ class Seed:
     index: int
     objective: float
     arrays: dict  # x, lam_x, lam_g, mount, weights, keepout
+    basin: str | None = None  # the neighbour's basin (the start its chain began from)
+    mirror: bool = False  # the point's mirror (−x, −y), turned round (mirrored_start), not a neighbour
 
 
 @dataclass(frozen=True)
@@ -84,7 +86,7 @@ def stored_row(store: Path, index: int) -> dict | None:
 
 
 @lru_cache(maxsize=4)
-def _context(problem_path: str):
+def worker_context(problem_path: str):
     """Per-process cache: the problem, its baseline plan and its NLP (built once per worker)."""
     from ..planners import baseline_plan
     from ..planners.optimizer import build_nlp
@@ -129,6 +131,20 @@ def shifted_start(nlp, previous, mount) -> np.ndarray:
     return nlp.pack(values)
 
 
+def mirrored_start(nlp, solution) -> np.ndarray:
+    """A solution for the mount (x, y) as a primal start for (−x, −y): the same platform position with the
+    platform turned by 180° and the base joint turned back by 180° (so the arm base and the whole arm
+    stay where they were in the world), the wheels' roles swapped (FL↔RR, FR↔RL). The base joint's
+    stops are not symmetric about the turned platform, so the start may lie outside them."""
+    values = nlp.unpack(solution.x)
+    values["q"][2] += np.pi
+    q1 = values["q"][3]
+    values["q"][3] = q1 - np.pi * np.sign(np.mean(q1) if np.mean(q1) != 0 else 1.0)
+    values["mount"] = -values["mount"]
+    values["p_wheel"] = values["p_wheel"][[3, 2, 1, 0]]
+    return nlp.pack(values)
+
+
 def cold_start(problem, base, mount, starts: str):
     """The start a chain begins from at ``mount`` (None: the problem's, free): the best-screened basin
     (``auto``) or the given path (``single``; the best placement when it has none)."""
@@ -142,41 +158,48 @@ def cold_start(problem, base, mount, starts: str):
     return usable[0]
 
 
-def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, starts: str, seeds=()):
-    """Solve a point: cold from the chain's start, warm from the previous point, or (with ``seeds``) warm
-    from each seed shifted to this point's mount, keeping the best (``previous`` is then the point's own
-    stored solution, which a seed must beat)."""
+def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str | None, starts: str, seeds=()):
+    """Solve a point and name its basin: with ``seeds``, warm from each seed shifted to this point's
+    mount; else warm from the previous point of the chain (in ``basin``) and, where the point's
+    best-screened basin is another one (``auto``) or the chain begins, cold from that basin's start.
+    The best solution is kept: a chain follows the better basin across the boundary between two."""
     from ..planners.basins import solution_key
     from ..planners.optimizer import initial_guess, solve_nlp
 
     t0 = time.perf_counter()
     mount = None if point.mount is None else np.asarray(point.mount, float)
-    start_name = None
-    if seeds:
-        tried = []
-        for seed in seeds:
-            warm = stored_solution(seed.arrays, nlp)
-            x0 = warm.x if mount is None else shifted_start(nlp, warm, mount)
-            tried.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights),
-                          seed.index))
-        sol, start_name = min(tried, key=lambda t: solution_key(t[0]))
-        start_name = f"propagated from point {start_name}"
-    elif previous is None:
-        start = cold_start(problem, base, mount, starts)
-        x0 = initial_guess(nlp, start.plan, start.mount_offset)
-        sol = solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights)
-        start_name = start.name
-    else:
+    found = []  # (solution, basin, how it started)
+    for seed in seeds:
+        warm = stored_solution(seed.arrays, nlp)
+        if seed.mirror:  # a turned-round start: no multipliers fit it, solve it cold
+            found.append((solve_nlp(nlp, mirrored_start(nlp, warm), mount_offset=mount, progress=False,
+                                    weights=point.weights), f"{seed.basin} turned round",
+                          f"mirrored from point {seed.index}"))
+            continue
+        x0 = warm.x if mount is None else shifted_start(nlp, warm, mount)
+        found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights),
+                      seed.basin, f"propagated from point {seed.index}"))
+    if not seeds and previous is not None:
         x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
-        sol = solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights)
+        found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights),
+                      basin, "warm from the previous point"))
+    if not seeds and (previous is None or starts == "auto"):
+        start = cold_start(problem, base, mount, starts)
+        if previous is None or start.name != basin:
+            x0 = initial_guess(nlp, start.plan, start.mount_offset)
+            found.append((solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights),
+                          start.name, f"cold from {start.name}"))
+    sol, basin, how = min(found, key=lambda f: solution_key(f[0]))
     summary = plan_summary(sol.plan, problem, "optimized")
     row = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
            "solve_time_s": time.perf_counter() - t0, "objective": sol.objective,
-           "heading_deg": float(np.rad2deg(np.mean(sol.plan.q[:, 2]))), "start": start_name}
+           "heading_deg": float(np.rad2deg(np.mean(sol.plan.q[:, 2]))), "basin": basin, "start": how,
+           "starts_solved": len(found)}
     row.update(_metrics(summary))
-    row["q1_stop_margin_deg"] = float(np.rad2deg(np.min(np.abs(
-        sol.plan.q[:, 3:4] - problem.limits.joint_position[0][None, :]))))
-    return row, sol
+    q1 = sol.plan.q[:, 3]
+    row["q1_stop_margin_deg"] = float(np.rad2deg(np.min(np.abs(q1[:, None] - problem.limits.joint_position[0][None, :]))))
+    row["q1_min_deg"], row["q1_max_deg"] = float(np.rad2deg(q1.min())), float(np.rad2deg(q1.max()))
+    return row, sol, basin
 
 
 def stored_solution(arrays: dict, nlp):
@@ -193,11 +216,13 @@ def load_arrays(npz_path: Path) -> dict:
 
 
 def _solve_baseline(problem, point: StudyPoint):
+    """The paper's method at the point's mount, on the given platform path or the automatic placement."""
     from ..planners import baseline_plan
+    from ..solve import baseline_problem
 
     start = time.perf_counter()
     try:
-        plan = baseline_plan(problem.with_mount(point.mount))
+        plan = baseline_plan(baseline_problem(problem.with_mount(point.mount))[0])
     except OmniWMRError as exc:
         return {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
                 "objective": None, "message": str(exc).split(": ", 1)[-1][:200]}
@@ -216,14 +241,14 @@ def run_task(task: Task) -> list[dict]:
     stored = [stored_row(store, p.index) for p in task.points]
     if all(r is not None for r in stored):  # nothing left to solve: no NLP to build
         return stored
-    problem, base, nlp = _context(task.problem_path)
-    rows, previous = [], None
+    problem, base, nlp = worker_context(task.problem_path)
+    rows, previous, basin = [], None, None
     for point, done in zip(task.points, stored):
         json_path, npz_path = point_files(store, point.index)
         if done is not None:
             rows.append(done)
             if task.planner == "optimized" and npz_path.exists():
-                previous = stored_solution(load_arrays(npz_path), nlp)
+                previous, basin = stored_solution(load_arrays(npz_path), nlp), done.get("basin")
             continue
         # None (an empty cell) where a value does not apply; NaN would not compare equal to itself
         base_row = {"index": point.index, "label": point.label,
@@ -234,11 +259,17 @@ def run_task(task: Task) -> list[dict]:
         if task.planner == "baseline":
             row = {**base_row, **_solve_baseline(problem, point)}
         else:
-            result, sol = _solve_optimized(problem, base, nlp, point, previous, task.starts)
-            row = {**base_row, **result, "mount_x": float(sol.mount_offset[0]), "mount_y": float(sol.mount_offset[1])}
+            try:
+                result, sol, basin = _solve_optimized(problem, base, nlp, point, previous, basin, task.starts)
+            except OmniWMRError as exc:  # no start reaches the seam from this mount: a point of the study all the same
+                result, sol = {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
+                               "objective": None, "message": str(exc)[:300]}, None
+            row = {**base_row, **result}
+            if sol is not None:
+                row.update(mount_x=float(sol.mount_offset[0]), mount_y=float(sol.mount_offset[1]))
             # a failed solve is a poor start for its neighbour: restart the chain cold
-            previous = sol if sol.success else None
-            if sol.success:
+            previous = sol if sol is not None and sol.success else None
+            if previous is not None:
                 _store_solution(npz_path, sol)
         rows.append(_store_row(json_path, row))
     return rows
@@ -269,8 +300,8 @@ def _propagate_point(task: Task, store: Path) -> dict:
     point = task.points[0]
     json_path, npz_path = point_files(store, point.index)
     row = stored_row(store, point.index)
-    problem, base, nlp = _context(task.problem_path)
-    result, sol = _solve_optimized(problem, base, nlp, point, None, task.starts, task.seeds)
+    problem, base, nlp = worker_context(task.problem_path)
+    result, sol, _ = _solve_optimized(problem, base, nlp, point, None, None, task.starts, task.seeds)
     own = row.get("objective")
     improves = sol.success and result["violations"] == 0 and (
         not row.get("success") or own is None or sol.objective < own - PROPAGATION_GAIN * abs(own))
@@ -278,7 +309,13 @@ def _propagate_point(task: Task, store: Path) -> dict:
         _store_solution(npz_path, sol)
         row = _store_row(json_path, {**row, **result, "mount_x": float(sol.mount_offset[0]),
                                      "mount_y": float(sol.mount_offset[1]),
-                                     "propagated": int(row.get("propagated") or 0) + 1})
+                                     "propagated": int(row.get("propagated") or 0) + 1,
+                                     "objective_before_propagation": row.get("objective_before_propagation", own)})
+    elif any(s.mirror for s in task.seeds):
+        # the mirror basin, tried and worse: what it gave, for the study's invariance check
+        row = _store_row(json_path, {**row, "mirror_attempt": {
+            "objective": result["objective"], "peak_joint_norm": result["peak_joint_norm"],
+            "q1_stop_margin_deg": result["q1_stop_margin_deg"], "status": result["status"]}})
     tried = tried_seeds(store, point.index) + [[s.index, s.objective] for s in task.seeds]
     atomic_file(store / f"{point.index:05d}.tried.json", lambda tmp: tmp.write_text(json.dumps(tried)))
     return row
@@ -358,4 +395,5 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
 
 
 __all__ = ["CHUNK", "PROPAGATION_GAIN", "Seed", "StudyPoint", "Task", "chunks", "executor", "load_arrays",
-           "point_files", "run_task", "stored_row", "tried_seeds", "write_points_csv"]
+           "mirrored_start", "point_files", "run_task", "shifted_start", "stored_row", "stored_solution", "tried_seeds",
+           "write_points_csv"]
