@@ -90,9 +90,11 @@ def test_self_intersection_names_segments(tmp_path, capsys):
 
 
 def test_unreachable_seam_names_point_and_distance(tmp_path, capsys):
+    """The paper's method alone cannot leave its given path: it names the seam point and the distance.
+    (With the optimizer, which moves the platform, such a problem still plans: see test_basins.)"""
     path = mutated(tmp_path, set_in(["seam"], {"type": "line", "start": [0.485, -0.22], "end": [0.70, 0.22]}))
     out = tmp_path / "results"
-    assert main(["solve", str(path), "--out", str(out)]) == 2
+    assert main(["solve", str(path), "--planner", "baseline", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "seam point at s =" in err and "mm beyond the arm's reach" in err and "targets out of reach" in err
     assert not out.exists()

@@ -91,16 +91,19 @@ def given_start(problem: Problem, given: Plan, mount=None) -> Start:
     return Start("given", mount, float(cost.max()), plan)
 
 
-def placed_start(problem: Problem, placement: Placement) -> Start:
-    """A start on an automatic placement: the paper's method (IK at knots, cubic splines) on its path."""
+def placed_start(placement: Placement) -> Start:
+    """A start on an automatic placement; its plan is made when it is solved (:func:`start_plan`)."""
     if not placement.feasible:
         return Start(placement.name, placement.mount_offset, np.inf, None, False, placement.reason, placement)
-    try:
-        plan = baseline_plan(replace(problem, platform=placement.motion, mount_offset=placement.mount_offset))
-    except ReachError as exc:
-        return Start(placement.name, placement.mount_offset, np.inf, None, False, str(exc).split(": ", 1)[-1],
-                     placement)
-    return Start(placement.name, placement.mount_offset, placement.static_peak, plan, True, "", placement)
+    return Start(placement.name, placement.mount_offset, placement.static_peak, None, True, "", placement)
+
+
+def start_plan(problem: Problem, start: Start) -> Plan:
+    """The plan a start begins from: the given one, or the paper's method (IK at the knots, cubic splines)
+    on the placed path (the placement reached every knot with the reach margin, so the IK does too)."""
+    if start.plan is not None:
+        return start.plan
+    return baseline_plan(replace(problem, platform=start.placement.motion, mount_offset=start.mount_offset))
 
 
 def heading_mount(problem: Problem, heading: str, mount) -> np.ndarray:
@@ -127,7 +130,7 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
                          f"{', '.join(HEADINGS)}")
     starts = [given_start(problem, given, mount)] if given is not None and "given" in names else []
     for heading in (n for n in names if n in HEADINGS):
-        starts += [placed_start(problem, p) for p in placements(problem, heading_mount(problem, heading, mount), (heading,))]
+        starts += [placed_start(p) for p in placements(problem, heading_mount(problem, heading, mount), (heading,))]
     ranked = sorted(starts, key=lambda s: (not s.feasible, s.static_peak))
     if selection == "single":
         usable = [s for s in ranked if s.feasible]
@@ -177,7 +180,7 @@ def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = T
     for st in starts:
         row = st.report()
         if st.feasible:
-            x0 = initial_guess(nlp, st.plan, st.mount_offset)
+            x0 = initial_guess(nlp, start_plan(nlp.problem, st), st.mount_offset)
             fixed = st.mount_offset if polish else mount_offset
             sol = solve_nlp(nlp, x0, fixed, progress=progress, label=f"start {st.name}", weights=weights)
             iterations = sol.iterations
@@ -221,4 +224,4 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True)
 
 
 __all__ = ["SCREEN_RATIO", "Start", "arm_base_path", "automatic_platform", "candidate_starts", "closest_miss", "given_start",
-           "heading_mount", "multistart", "placed_start", "rotation", "solution_key", "solve_starts"]
+           "heading_mount", "multistart", "placed_start", "rotation", "solution_key", "solve_starts", "start_plan"]

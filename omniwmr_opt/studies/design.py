@@ -18,9 +18,6 @@ from ..report.output import atomic_directory
 from .engine import (
     PROPAGATION_GAIN,
     Seed,
-    worker_context,
-    shifted_start,
-    stored_solution,
     StudyPoint,
     Task,
     chunks,
@@ -33,8 +30,9 @@ from .engine import (
 )
 
 MAX_PROPAGATION_ROUNDS = 20  # a pass that has not settled by then is reported as such
-SEEDS_PER_POINT = 2  # the best-valued improving neighbours a point is re-solved from in one round
-INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak
+SEEDS_PER_POINT = 1  # the best-valued improving neighbours a point is re-solved from in one round
+INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak...
+Q1_STOP_MARGIN_DEG = 0.5  # ...or the worse hold its base joint this close to a stop (deg)
 
 CRITERIA = {  # column, better, description
     "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
@@ -170,42 +168,33 @@ def grid_neighbours(study: Study) -> dict[int, list[int]]:
 
 
 def propagate(study: Study, run, progress: bool = True) -> dict:
-    """Basin propagation: re-solve every point that a neighbour's solution, shifted to the point's mount,
-    would improve, warm from it, in rounds until no neighbour improves any point. "Would improve": the
-    shifted solution is feasible at the point and its objective lower by ``PROPAGATION_GAIN``, or the
-    neighbour lies in another basin (heading or keep-out side) with a lower objective (its shifted
-    solution may need repair, which only a solve can tell). Each round reads its seeds from the store
-    before it runs (so serial, pool and Dask runs agree); every seed tried is recorded, so a resumed
-    study does not retry it."""
+    """Basin propagation: offer every point its best neighbour with a lower objective (by
+    ``PROPAGATION_GAIN``) whose solution it has not tried, in rounds until no neighbour improves any point;
+    the worker re-solves the point from it where the shifted solution would improve it
+    (:func:`.engine.seed_worth_solving`), and from its mirror turned round where the mirrored pair
+    disagrees. Each round reads its seeds from the store before it runs (so serial, pool and Dask runs
+    agree); every seed tried is recorded, so a resumed study does not retry it."""
     store = study.out / "points" / "optimized"
     neighbours, mirrors = grid_neighbours(study), grid_mirrors(study)
     changed, attempts, rounds = set(), 0, 0
-    nlp = None
     for rounds in range(1, MAX_PROPAGATION_ROUNDS + 1):
         rows = {p.index: stored_row(store, p.index) for p in study.points}
         tasks = []
         for point in study.points:
             row = rows[point.index]
             own = row["objective"] if row.get("success") else np.inf
-            tried = {(int(i), float(o)) for i, o in tried_seeds(store, point.index)}
+            tried = {(int(t[0]), float(t[1])) for t in tried_seeds(store, point.index)}
             lower = [j for j in neighbours[point.index] if rows[j].get("success")
                      and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
                      and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
-            seeds = []
-            for j in sorted(lower, key=lambda j: rows[j]["objective"]):
-                arrays = load_arrays(point_files(store, j)[1])
-                if row.get("success") and _same_basin(row, rows[j], store, point.index, arrays):
-                    if nlp is None:
-                        nlp = worker_context(study.problem_path)[2]
-                    if not _shift_improves(nlp, arrays, point, own):
-                        continue
-                seeds.append(Seed(j, rows[j]["objective"], arrays, rows[j].get("basin")))
-                if len(seeds) == SEEDS_PER_POINT:
-                    break
+            # the worker decides whether a seed is worth a solve (it has the NLP): the best one per round
+            seeds = [Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1]), rows[j].get("basin"),
+                          rows[j].get("heading_deg", 0.0))
+                     for j in sorted(lower, key=lambda j: rows[j]["objective"])[:SEEDS_PER_POINT]]
             m = mirrors.get(point.index)
             if not seeds and m is not None and _mirror_may_improve(row, rows[m], tried, m):
                 seeds.append(Seed(m, rows[m]["objective"], load_arrays(point_files(store, m)[1]), rows[m].get("basin"),
-                                  mirror=True))
+                                  rows[m].get("heading_deg", 0.0), mirror=True))
             if seeds:
                 tasks.append(Task(study.problem_path, "optimized", (point,), str(store), study.starts, tuple(seeds)))
         if not tasks:
@@ -226,35 +215,13 @@ def grid_mirrors(study: Study) -> dict[int, int]:
 
 def _mirror_may_improve(row: dict, mirror: dict, tried: set, m: int) -> bool:
     """Whether to solve a point from its mirror turned round: the pair fails the invariance check (joint
-    peaks apart by more than ``INVARIANCE_TOLERANCE``, this point the worse) and that start is untried."""
+    peaks apart by more than ``INVARIANCE_TOLERANCE``, this point the worse), the point is free of the
+    base joint's stops (one held at a stop is limited by it, which explains the difference) and that start
+    is untried."""
     if not (row.get("success") and mirror.get("success")) or (m, mirror["objective"]) in tried:
         return False
-    return row["peak_joint_norm"] > mirror["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE)
-
-
-BASIN_HEADING_DEG = 45.0  # mean platform headings further apart than this are different basins
-
-
-def _same_basin(row: dict, other: dict, store: Path, index: int, other_arrays: dict) -> bool:
-    """Whether two solved points are in one basin: the same keep-out side and mean heading within
-    ``BASIN_HEADING_DEG``."""
-    turn = (row["heading_deg"] - other["heading_deg"] + 180.0) % 360.0 - 180.0
-    own = load_arrays(point_files(store, index)[1])
-    return abs(turn) < BASIN_HEADING_DEG and np.allclose(own["keepout"], other_arrays["keepout"])
-
-
-SHIFT_FEASIBILITY = 1e-6  # largest constraint violation (scaled units) of a shifted solution taken as feasible
-
-
-def _shift_improves(nlp, arrays: dict, point: StudyPoint, own: float) -> bool:
-    """Whether a neighbour's solution, shifted to ``point``'s mount, is feasible there with an objective
-    lower than ``own`` by ``PROPAGATION_GAIN`` (no solve: one evaluation of the NLP's functions)."""
-    seed = stored_solution(arrays, nlp)
-    x0 = shifted_start(nlp, seed, point.mount)
-    w = nlp.problem.solver.weights
-    weights = (w.joints, w.wheels) if point.weights is None else point.weights
-    f, violation = nlp.assess(x0, arrays["keepout"], weights, point.mount)
-    return violation <= SHIFT_FEASIBILITY and f < own - PROPAGATION_GAIN * abs(own)
+    return (row["peak_joint_norm"] > mirror["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE)
+            and row["q1_stop_margin_deg"] >= Q1_STOP_MARGIN_DEG)
 
 
 def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> list[dict]:
@@ -283,8 +250,9 @@ def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> 
                          for shift in (-180.0, 180.0))
         tried = worse.get("mirror_attempt") or {}
         from_mirror = str(worse.get("start", "")).startswith("mirrored from")
-        verified = from_mirror or (tried.get("peak_joint_norm") is not None
-                                   and worse["peak_joint_norm"] <= tried["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE))
+        at_stop = worse["q1_stop_margin_deg"] < Q1_STOP_MARGIN_DEG
+        verified = at_stop or from_mirror or (tried.get("peak_joint_norm") is not None and
+                                              worse["peak_joint_norm"] <= tried["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE))
         verdict = ("agree" if diff <= INVARIANCE_TOLERANCE else "q1 stop" if not image_fits and verified
                    else "DISAGREE")
         pairs.append({"mount": (a["mount_x"], a["mount_y"]), "peak": pa, "mirror_peak": pb, "difference": diff,
@@ -398,7 +366,8 @@ def _invariance_lines(table: StudyTable, limits_q1) -> list[str]:
              "better plan, turned round, keeps the base joint inside its ±155° stops; where it does not (its q1 "
              "shifted by 180° leaves them) the verdict is *q1 stop*: the stops are not symmetric about a turned "
              "platform, and the mirror image is not a feasible plan.", "",
-             "*q1 stop* also requires the worse point to be no worse than a solve from the better plan turned round "
+             f"*q1 stop* also requires the worse point to hold its base joint at a stop (within {Q1_STOP_MARGIN_DEG:g}°: "
+             "the stop limits it) or, when it does not, to be no worse than a solve from the better plan turned round "
              "(IPOPT repairs it at the stop): the last column says what that start gave (*kept*: it was lower, and is "
              "the point's value).", "",
              "| mount x, y [m] | joint peak | mirror (−x, −y) | difference | verdict | turned-round start gave |",

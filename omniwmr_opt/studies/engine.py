@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OmniWMRError
+from ..paths.keepout import keepout_clearance
 from ..planners.basins import rotation
 from ..plan import WHEELS
 from ..report.output import atomic_file
@@ -56,6 +57,7 @@ class Seed:
     objective: float
     arrays: dict  # x, lam_x, lam_g, mount, weights, keepout
     basin: str | None = None  # the neighbour's basin (the start its chain began from)
+    heading_deg: float = 0.0  # the neighbour's mean platform heading
     mirror: bool = False  # the point's mirror (−x, −y), turned round (mirrored_start), not a neighbour
 
 
@@ -163,7 +165,7 @@ def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str
     mount; else warm from the previous point of the chain (in ``basin``) and, where the point's
     best-screened basin is another one (``auto``) or the chain begins, cold from that basin's start.
     The best solution is kept: a chain follows the better basin across the boundary between two."""
-    from ..planners.basins import solution_key
+    from ..planners.basins import solution_key, start_plan
     from ..planners.optimizer import initial_guess, solve_nlp
 
     t0 = time.perf_counter()
@@ -186,7 +188,7 @@ def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str
     if not seeds and (previous is None or starts == "auto"):
         start = cold_start(problem, base, mount, starts)
         if previous is None or start.name != basin:
-            x0 = initial_guess(nlp, start.plan, start.mount_offset)
+            x0 = initial_guess(nlp, start_plan(problem, start), start.mount_offset)
             found.append((solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights),
                           start.name, f"cold from {start.name}"))
     sol, basin, how = min(found, key=lambda f: solution_key(f[0]))
@@ -287,8 +289,61 @@ def _store_row(json_path: Path, row: dict) -> dict:
     return row
 
 
+BASIN_HEADING_DEG = 45.0  # mean platform headings further apart than this are different basins
+
+
+def _same_basin(row: dict, own: dict, seed: Seed) -> bool:
+    """Whether a point (its row and stored arrays) and a seed are in one basin: the same keep-out side
+    and mean heading within ``BASIN_HEADING_DEG``."""
+    turn = (row["heading_deg"] - seed.heading_deg + 180.0) % 360.0 - 180.0
+    return abs(turn) < BASIN_HEADING_DEG and np.allclose(own["keepout"], seed.arrays["keepout"])
+
+
+# a neighbour in another basin is tried only if its solution, shifted to the point, intrudes into the
+# keep-out by at most this (m): on the case 2 study none of 16 starts that intruded by 0.12-0.20 m (the
+# platform turned sideways, its mount moved 0.12 m across) improved its point, 4 of the 10 within
+# 0.04 m did (one, a rear-facing platform with its mount moved 0.04 m, by 10 %)
+MAX_REPAIR = 0.05
+
+
+def _keepout_deficit(nlp, arrays: dict, point: StudyPoint) -> float:
+    """How far (m) a neighbour's solution, shifted to ``point``'s mount, comes inside the keep-out."""
+    q = nlp.unpack(shifted_start(nlp, stored_solution(arrays, nlp), point.mount))["q"]
+    problem = nlp.problem
+    wp = problem.workpiece
+    clearance = keepout_clearance(q[:3].T, problem.model.platform.footprint, wp.x, wp.y).min()
+    return float(problem.limits.keepout_clearance - clearance)
+
+
+SHIFT_FEASIBILITY = 1e-6  # largest constraint violation (scaled units) of a shifted solution taken as feasible
+
+
+def _shift_improves(nlp, arrays: dict, point: StudyPoint, own: float) -> bool:
+    """Whether a neighbour's solution, shifted to ``point``'s mount, is feasible there with an objective
+    lower than ``own`` by ``PROPAGATION_GAIN`` (no solve: one evaluation of the NLP's functions)."""
+    seed = stored_solution(arrays, nlp)
+    x0 = shifted_start(nlp, seed, point.mount)
+    w = nlp.problem.solver.weights
+    weights = (w.joints, w.wheels) if point.weights is None else point.weights
+    f, violation = nlp.assess(x0, arrays["keepout"], weights, point.mount)
+    return violation <= SHIFT_FEASIBILITY and f < own - PROPAGATION_GAIN * abs(own)
+
+
+def seed_worth_solving(nlp, row: dict, own: dict | None, seed: Seed, point: StudyPoint) -> bool:
+    """Whether a neighbour's solution, shifted to ``point``, would improve it: in the point's own basin,
+    when the shifted solution is already feasible with a lower objective (else it only retraces the
+    point's own descent); in another basin, when its shifted platform needs little repair (at most
+    ``MAX_REPAIR`` into the keep-out). A point without a solution takes any seed."""
+    if seed.mirror or own is None or not row.get("success"):
+        return True
+    if _same_basin(row, own, seed):
+        return _shift_improves(nlp, seed.arrays, point, row["objective"])
+    return _keepout_deficit(nlp, seed.arrays, point) <= MAX_REPAIR
+
+
 def tried_seeds(store: Path, index: int) -> list[list]:
-    """The seeds (neighbour index, its objective then) the propagation pass has tried on a point."""
+    """The seeds the propagation pass has tried on a point: [neighbour index, its objective then, solve
+    time of the attempt (s)]."""
     path = store / f"{index:05d}.tried.json"
     return json.loads(path.read_text()) if path.exists() else []
 
@@ -298,10 +353,27 @@ def _propagate_point(task: Task, store: Path) -> dict:
     solution (by ``PROPAGATION_GAIN``). The seeds tried are recorded beside the point (``.tried.json``),
     so a resumed study does not try them again; the point itself is rewritten only when it improves."""
     point = task.points[0]
-    json_path, npz_path = point_files(store, point.index)
+    npz_path = point_files(store, point.index)[1]
     row = stored_row(store, point.index)
     problem, base, nlp = worker_context(task.problem_path)
-    result, sol, _ = _solve_optimized(problem, base, nlp, point, None, None, task.starts, task.seeds)
+    own_arrays = load_arrays(npz_path) if npz_path.exists() else None
+    keep = [seed_worth_solving(nlp, row, own_arrays, s, point) for s in task.seeds]
+    worth = tuple(s for s, k in zip(task.seeds, keep) if k)
+    result, sol = (_solve_optimized(problem, base, nlp, point, None, None, task.starts, worth)[:2] if worth
+                   else (None, None))
+    # recorded after the point itself, so a study killed in between tries the seed again
+    tried = tried_seeds(store, point.index) + [[s.index, s.objective, result["solve_time_s"] if k else 0.0]
+                                               for s, k in zip(task.seeds, keep)]
+    row = _store_improvement(store, point, row, result, sol, worth)
+    atomic_file(store / f"{point.index:05d}.tried.json", lambda tmp: tmp.write_text(json.dumps(tried)))
+    return row
+
+
+def _store_improvement(store: Path, point: StudyPoint, row: dict, result, sol, seeds) -> dict:
+    """Store a propagation solve if it improves the point; record a mirror attempt that did not."""
+    json_path, npz_path = point_files(store, point.index)
+    if sol is None:
+        return row
     own = row.get("objective")
     improves = sol.success and result["violations"] == 0 and (
         not row.get("success") or own is None or sol.objective < own - PROPAGATION_GAIN * abs(own))
@@ -311,13 +383,11 @@ def _propagate_point(task: Task, store: Path) -> dict:
                                      "mount_y": float(sol.mount_offset[1]),
                                      "propagated": int(row.get("propagated") or 0) + 1,
                                      "objective_before_propagation": row.get("objective_before_propagation", own)})
-    elif any(s.mirror for s in task.seeds):
+    elif any(s.mirror for s in seeds):
         # the mirror basin, tried and worse: what it gave, for the study's invariance check
         row = _store_row(json_path, {**row, "mirror_attempt": {
             "objective": result["objective"], "peak_joint_norm": result["peak_joint_norm"],
             "q1_stop_margin_deg": result["q1_stop_margin_deg"], "status": result["status"]}})
-    tried = tried_seeds(store, point.index) + [[s.index, s.objective] for s in task.seeds]
-    atomic_file(store / f"{point.index:05d}.tried.json", lambda tmp: tmp.write_text(json.dumps(tried)))
     return row
 
 
@@ -395,5 +465,5 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
 
 
 __all__ = ["CHUNK", "PROPAGATION_GAIN", "Seed", "StudyPoint", "Task", "chunks", "executor", "load_arrays",
-           "mirrored_start", "point_files", "run_task", "shifted_start", "stored_row", "stored_solution", "tried_seeds",
-           "write_points_csv"]
+           "mirrored_start", "point_files", "run_task", "seed_worth_solving", "shifted_start", "stored_row",
+           "stored_solution", "tried_seeds", "write_points_csv"]
