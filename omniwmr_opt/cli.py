@@ -72,10 +72,14 @@ def cmd_solve(args) -> int:
         if "solver" in s:
             sv = s["solver"]
             print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s")
-        for st in s.get("starts", ()):
-            outcome = (f"objective {st['objective']:.5f}, joints {st['peak_joint']:.4f}, {st['status']}"
-                       if st.get("objective") is not None else st.get("reason") or st["status"])
-            print(f"  start {st['start']}: {outcome}{'  <- chosen' if st.get('chosen') else ''}")
+        starts = s.get("starts", ())
+        for st in (st for st in starts if st.get("objective") is not None):
+            print(f"  start {st['start']}: objective {st['objective']:.5f}, joints {st['peak_joint']:.4f}, "
+                  f"{st['status']}{'  <- chosen' if st.get('chosen') else ''}")
+        skipped = [st for st in starts if st.get("objective") is None]
+        if skipped:
+            print(f"  {len(skipped)} start(s) skipped (out of reach, inside the keep-out or pruned by the screen; "
+                  f"reasons in summary.json and comparison.md)")
         for v in s["limit_violations"]:
             print(f"  violation: {v['text']}")
     print(f"results in {results_directory(problem, args.out)}")

@@ -76,7 +76,7 @@ class StudyTable:
     def best(self, criterion: str, planner: str | None = None) -> dict:
         """The successful point that is best by ``criterion`` (a key of CRITERIA)."""
         better, _ = CRITERIA[criterion]
-        rows = [r for r in self.select(planner, success_only=True) if r.get("label") != "free"]
+        rows = [r for r in self.select(planner, success_only=True) if r.get("label") not in ("free", "free-start")]
         if not rows:
             raise ValueError("no successful point in the study")
         return better(rows, key=lambda r: r[criterion])
@@ -262,18 +262,27 @@ def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> 
 
 
 def _free_optimum(study: Study, rows, run) -> list[dict]:
-    """The optimizer's own choice of mount, warm-started from the best grid point (for the heat maps), on
-    the study's workers, which have the NLP built already."""
-    ok = [r for r in rows if r["planner"] == "optimized" and r.get("success")]
+    """The optimizer's own choice of mount (for the heat maps): the mount freed, warm, from the best grid
+    point of every basin the grid holds (the best point overall need not be in the basin of the free
+    optimum: a side mount on case 2 frees to a lower peak than the best front mount), on the study's
+    workers, which have the NLP built already. The best is labelled ``free``, the others ``free-start``."""
+    ok = [r for r in rows if r["planner"] == "optimized" and r.get("success") and r.get("label") == "grid"]
     if not ok:
         return []
-    best = min(ok, key=lambda r: r["objective"])
-    seed = next(p for p in study.points if p.index == best["index"])
-    free = StudyPoint(len(study.points), None, None, "free")
+    best_per_basin = {}
+    for r in sorted(ok, key=lambda r: r["objective"]):
+        best_per_basin.setdefault(r.get("basin"), r)
     store = study.out / "points" / "optimized"
-    task = Task(study.problem_path, "optimized", (seed, free), str(store))
-    row = next((r for r in run([task], progress=False) if r["index"] == free.index), None)
-    return [{"planner": "optimized", **row}] if row else []
+    tasks = []
+    for k, r in enumerate(sorted(best_per_basin.values(), key=lambda r: r["index"])):
+        seed = next(p for p in study.points if p.index == r["index"])
+        tasks.append(Task(study.problem_path, "optimized", (seed, StudyPoint(len(study.points) + k, None, None, "free")),
+                          str(store), study.starts))
+    free_indices = {t.points[1].index for t in tasks}
+    found = [r for r in run(tasks, progress=False) if r["index"] in free_indices]
+    solved = [r for r in found if r.get("success")]
+    chosen = min(solved, key=lambda r: r["objective"])["index"] if solved else None
+    return [{"planner": "optimized", **r, "label": "free" if r["index"] == chosen else "free-start"} for r in found]
 
 
 def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
