@@ -1,5 +1,8 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 from omniwmr_opt.model import default_robot_model
 
@@ -24,3 +27,19 @@ def random_states(rng, model, n):
     qd = rng.normal(0, 1, (n, 8))
     qdd = rng.normal(0, 2, (n, 8))
     return q, qd, qdd
+
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def problem_data(name: str, changes: dict) -> dict:
+    """The mapping of ``problems/<name>.yaml`` with ``changes`` applied ({"a.b.c": value}, creating
+    sections as needed)."""
+    data = yaml.safe_load((PROBLEMS / f"{name}.yaml").read_text())
+    for path, value in changes.items():
+        d = data
+        keys = path.split(".")
+        for k in keys[:-1]:
+            d = d.setdefault(k, {})
+        d[keys[-1]] = value
+    return data

@@ -16,19 +16,10 @@ from omniwmr_opt.planners.placement import STANDOFF_STEP, place_platform, placem
 from omniwmr_opt.problem import load_problem, problem_from_dict
 from omniwmr_opt.studies.design import mirrored_pairs, mount_study, run_study
 
+from .conftest import problem_data
+
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
-
-
-def _yaml_with(name: str, changes: dict) -> dict:
-    data = yaml.safe_load((PROBLEMS / f"{name}.yaml").read_text())
-    for path, value in changes.items():
-        d = data
-        keys = path.split(".")
-        for k in keys[:-1]:
-            d = d.setdefault(k, {})
-        d[keys[-1]] = value
-    return data
 
 
 def test_placement_along_a_straight_edge_is_the_best_constant_standoff():
@@ -80,7 +71,7 @@ def test_problem_without_platform_path_solves_on_the_seam(tmp_path):
 def test_unreachable_given_path_marks_the_baseline_and_the_optimizer_plans(tmp_path, capsys):
     """The given platform stands 0.3 m too far back: the paper's method cannot weld from there, the
     optimizer (which moves the platform) can; solve exits 0 and comparison.md says why the baseline fails."""
-    data = _yaml_with("case2_zigzag_offset", {"platform": {"motion": "stationary", "path": [[-0.45, 0.0]]},
+    data = problem_data("case2_zigzag_offset", {"platform": {"motion": "stationary", "path": [[-0.45, 0.0]]},
                                               "solver.starts": ["given", "front"], "solver.nodes": 30})
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -103,7 +94,7 @@ def _check(path, capsys) -> str:
 
 
 def test_seam_above_the_arm_exits_2_naming_the_closest_miss(tmp_path, capsys):
-    data = _yaml_with("long_seam_auto_platform", {"workpiece.height": 1.2})
+    data = problem_data("long_seam_auto_platform", {"workpiece.height": 1.2})
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump(data))
     out = tmp_path / "out"
@@ -127,7 +118,7 @@ def symmetric_study(tmp_path_factory):
     by 180° is an exact symmetry of the whole problem (the real ±155° stops are not symmetric about a
     turned platform)."""
     limits = [[-200, 200], [-35, 130], [-130, 130], [-130, 130], [-570, 570]]
-    data = _yaml_with("case2_zigzag_offset", {"limits.joint_position_deg": limits, "solver.nodes": 24})
+    data = problem_data("case2_zigzag_offset", {"limits.joint_position_deg": limits, "solver.nodes": 24})
     tmp = tmp_path_factory.mktemp("symmetric")
     path = tmp / "case2_symmetric.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -151,7 +142,7 @@ def test_mirrored_mounts_with_the_real_stops_are_explained(tmp_path):
     round. The front/rear pair (±0.22, 0) differs by the stop alone, not by a basin the study missed
     (single-basin chains reported 0.19 there, 60 % above the front's 0.114)."""
     path = tmp_path / "case2.yaml"
-    path.write_text(yaml.safe_dump(_yaml_with("case2_zigzag_offset", {"solver.nodes": 24})))
+    path.write_text(yaml.safe_dump(problem_data("case2_zigzag_offset", {"solver.nodes": 24})))
     table = run_study(mount_study(path, x=(-0.22, 0.22, 5), out=tmp_path / "study"), workers=2, progress=False)
     pairs = mirrored_pairs(table, np.deg2rad([-155.0, 155.0]))
     assert len(pairs) == 2 and all(p["verdict"] != "DISAGREE" for p in pairs), pairs
@@ -164,7 +155,7 @@ def test_free_mount_codesign_is_as_good_as_the_grid_and_every_heading(tmp_path):
     """The co-design answer beats (within 0.5 %) the best point of a whole-deck grid and every start
     (side and heading) at the two competing mounts: the arm at the front, and at the side."""
     path = tmp_path / "free.yaml"
-    path.write_text(yaml.safe_dump(_yaml_with("case2_zigzag_free_mount", {"solver.nodes": 24})))
+    path.write_text(yaml.safe_dump(problem_data("case2_zigzag_free_mount", {"solver.nodes": 24})))
     problem = load_problem(path)
     nlp = build_nlp(problem)
     free = optimize(problem, None, nlp=nlp, progress=False)
@@ -182,7 +173,7 @@ def test_free_mount_codesign_is_as_good_as_the_grid_and_every_heading(tmp_path):
 
 
 def test_starts_setting_is_validated():
-    data = _yaml_with("case2_zigzag_offset", {"solver.starts": ["given", "sideways"]})
+    data = problem_data("case2_zigzag_offset", {"solver.starts": ["given", "sideways"]})
     with pytest.raises(Exception) as err:
         problem_from_dict(data, "p.yaml")
     assert "solver.starts" in str(err.value)

@@ -23,6 +23,8 @@ from omniwmr_opt.planners.transcription import HermiteSimpson, Trapezoidal
 from omniwmr_opt.problem import load_problem, problem_from_dict
 from omniwmr_opt.report.summary import plan_summary
 
+from .conftest import problem_data
+
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
 
@@ -136,15 +138,7 @@ def test_export_resamples_on_the_transcription_interpolant(zigzag_nlp):
 
 
 def _case_with(changes: dict, name="infeasible"):
-    data = yaml.safe_load((PROBLEMS / "case1_straight_440.yaml").read_text())
-    for path, value in changes.items():
-        d = data
-        keys = path.split(".")
-        for k in keys[:-1]:
-            d = d.setdefault(k, {})
-        d[keys[-1]] = value
-    data["name"] = name
-    return data
+    return {**problem_data("case1_straight_440", changes), "name": name}
 
 
 def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys):

@@ -150,6 +150,15 @@ def closest_miss(found: list[Placement]) -> str:
     return "no platform placement reaches the seam" + (f"; closest: {near.reason}" if near is not None else "")
 
 
+def require_usable(problem: Problem, starts: list[Start]) -> list[Start]:
+    """``starts``, if any can be solved; else a :class:`ReachError` naming the closest miss."""
+    if not any(s.feasible for s in starts):
+        found = [s.placement for s in starts if s.placement is not None]
+        reason = closest_miss(found) if found else "; ".join(f"{s.name}: {s.reason}" for s in starts)
+        raise ReachError(f"{problem.source or problem.name}: {reason}")
+    return starts
+
+
 def automatic_platform(problem: Problem) -> Placement:
     """The best feasible placement (lowest static peak, any side and heading) for the problem's own mount;
     a :class:`ReachError` naming the closest miss when there is none."""
@@ -209,11 +218,7 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True)
     diagnosis of the one that came closest) or when no start can reach the seam."""
     from .optimizer import diagnose
 
-    starts = candidate_starts(problem, given, selection=problem.solver.starts)
-    if not any(s.feasible for s in starts):
-        found = [s.placement for s in starts if s.placement is not None]
-        reason = closest_miss(found) if found else "; ".join(f"{s.name}: {s.reason}" for s in starts)
-        raise ReachError(f"{problem.source or problem.name}: {reason}")
+    starts = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
     sol, reports = solve_starts(nlp, starts, progress=progress)
     if not sol.success:
         reasons = diagnose(nlp, sol.x, sol.keepout)
@@ -223,5 +228,6 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True)
     return replace(sol, starts=tuple(reports))
 
 
-__all__ = ["SCREEN_RATIO", "Start", "arm_base_path", "automatic_platform", "candidate_starts", "closest_miss", "given_start",
-           "heading_mount", "multistart", "placed_start", "rotation", "solution_key", "solve_starts", "start_plan"]
+__all__ = ["SCREEN_RATIO", "Start", "arm_base_path", "automatic_platform", "candidate_starts", "closest_miss",
+           "given_start", "heading_mount", "multistart", "placed_start", "require_usable", "rotation", "solution_key",
+           "solve_starts", "start_plan"]

@@ -8,7 +8,7 @@ from ..dynamics import torch_pitch, world_to_mount, wrist_reach
 from ..errors import ReachError
 from ..paths.keepout import keepout_clearance
 from ..planners.baseline import baseline_plan, seam_targets
-from ..planners.basins import automatic_platform, candidate_starts, closest_miss
+from ..planners.basins import automatic_platform, candidate_starts, require_usable
 from ..problem import Problem
 
 
@@ -60,11 +60,8 @@ def describe_problem(problem: Problem) -> str:
         except ReachError:
             lines.append("  the baseline cannot reach this seam from the given path: solve will mark it infeasible, "
                          "and the optimizer starts from automatic placements")
-    starts = candidate_starts(problem, given, selection=problem.solver.starts)
+    starts = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
     usable = [st for st in starts if st.feasible]
-    if not usable:
-        found = [st.placement for st in starts if st.placement is not None]
-        raise ReachError(f"{problem.source or problem.name}: {closest_miss(found)}")
     if plat is None:
         lines.append(f"  automatic placement for the baseline: {automatic_platform(problem).motion.describe()}")
     lines.append(f"  optimizer starts ({problem.solver.starts}): {len(usable)} of {len(starts)} solved; "
