@@ -168,8 +168,14 @@ def test_workpiece_too_large_to_get_close_exits_2_naming_closest_miss(tmp_path, 
     err = capsys.readouterr().err.strip()
     assert code == 2, err
     assert len(err.splitlines()) == 1 and "no platform placement reaches the seam; closest:" in err
-    # the closest miss is the x- side (the seam runs along it, 15-95 mm inside the workpiece's edge)
-    assert "beyond the x- side" in err and "out of reach by" in err
+    # the line names the placement that missed by the least, of all sides and headings
+    from omniwmr_opt.planners.placement import placements
+
+    problem = load_problem(path)
+    nearest = min(placements(problem, problem.mount_offset), key=lambda p: p.miss)
+    assert not nearest.feasible and nearest.miss > 0.1
+    assert f"beyond the {nearest.edge.name} side with heading {nearest.heading}" in err
+    assert f"out of reach by {nearest.miss * 1e3:.1f} mm" in err
     assert not out.exists()
     assert main(["check", str(path)]) == 2
 

@@ -30,7 +30,6 @@ from .engine import (
 )
 
 MAX_PROPAGATION_ROUNDS = 20  # a pass that has not settled by then is reported as such
-SEEDS_PER_POINT = 1  # the best-valued improving neighbours a point is re-solved from in one round
 INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak...
 Q1_STOP_MARGIN_DEG = 0.5  # ...or the worse hold its base joint this close to a stop (deg)
 
@@ -168,9 +167,9 @@ def grid_neighbours(study: Study) -> dict[int, list[int]]:
 
 
 def propagate(study: Study, run, progress: bool = True) -> dict:
-    """Basin propagation: offer every point its best neighbour with a lower objective (by
-    ``PROPAGATION_GAIN``) whose solution it has not tried, in rounds until no neighbour improves any point;
-    the worker re-solves the point from it where the shifted solution would improve it
+    """Basin propagation: offer every point the neighbours with a lower objective (by
+    ``PROPAGATION_GAIN``) whose solutions it has not tried, in rounds until no neighbour improves any
+    point; the worker re-solves the point from the best one whose shifted solution would improve it
     (:func:`.engine.seed_worth_solving`), and from its mirror turned round where the mirrored pair
     disagrees. Each round reads its seeds from the store before it runs (so serial, pool and Dask runs
     agree); every seed tried is recorded, so a resumed study does not retry it."""
@@ -187,12 +186,12 @@ def propagate(study: Study, run, progress: bool = True) -> dict:
             lower = [j for j in neighbours[point.index] if rows[j].get("success")
                      and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
                      and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
-            # the worker decides whether a seed is worth a solve (it has the NLP): the best one per round
+            # every candidate, best first: the worker (which has the NLP) solves the best one worth a solve
             seeds = [Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1]), rows[j].get("basin"),
                           rows[j].get("heading_deg", 0.0))
-                     for j in sorted(lower, key=lambda j: rows[j]["objective"])[:SEEDS_PER_POINT]]
+                     for j in sorted(lower, key=lambda j: rows[j]["objective"])]
             m = mirrors.get(point.index)
-            if not seeds and m is not None and _mirror_may_improve(row, rows[m], tried, m):
+            if m is not None and _mirror_may_improve(row, rows[m], tried, m):
                 seeds.append(Seed(m, rows[m]["objective"], load_arrays(point_files(store, m)[1]), rows[m].get("basin"),
                                   rows[m].get("heading_deg", 0.0), mirror=True))
             if seeds:
@@ -419,9 +418,11 @@ def _readme(study: Study, table: StudyTable, figures: list[str], facts: dict | N
             if planner == "optimized" and study.kind == "mount" and study.starts != "single":
                 changed = sum(1 for r in rows if r.get("propagated"))
                 store = study.out / "points" / "optimized"
-                tried = sum(len(tried_seeds(store, p.index)) for p in study.points)
-                lines += ["", f"Basin propagation: {changed} point(s) changed (re-solved warm from a neighbour's solution "
-                          f"and kept because the objective fell), {tried} neighbour start(s) tried"
+                tried = [t for p in study.points for t in tried_seeds(store, p.index)]
+                solved = sum(1 for t in tried if len(t) > 2 and t[2] > 0)
+                lines += ["", f"Basin propagation: {changed} point(s) changed (re-solved from a neighbour's solution, or "
+                          f"the mirror's turned round, and kept because the objective fell); {len(tried)} such starts "
+                          f"judged, {solved} of them worth a solve"
                           + (f", in {facts['rounds']} round(s) this run; "
                              + ("no neighbour improves any point now." if facts["settled"] else "NOT settled.")
                              if facts else ".")]
