@@ -167,12 +167,13 @@ def grid_neighbours(study: Study) -> dict[int, list[int]]:
 
 
 def propagate(study: Study, run, progress: bool = True) -> dict:
-    """Basin propagation: offer every point the neighbours with a lower objective (by
-    ``PROPAGATION_GAIN``) whose solutions it has not tried, in rounds until no neighbour improves any
-    point; the worker re-solves the point from the best one whose shifted solution would improve it
-    (:func:`.engine.seed_worth_solving`), and from its mirror turned round where the mirrored pair
-    disagrees. Each round reads its seeds from the store before it runs (so serial, pool and Dask runs
-    agree); every seed tried is recorded, so a resumed study does not retry it."""
+    """Basin propagation: offer every point its best neighbour with a lower objective (by
+    ``PROPAGATION_GAIN``) whose solution it has not tried, in rounds until no neighbour improves any point;
+    the worker re-solves the point from it where the shifted solution would improve it
+    (:func:`.engine.seed_worth_solving`), and, once no neighbour is left to offer, from its mirror
+    turned round where the mirrored pair disagrees. Each round reads its seeds from the store before it
+    runs (so serial, pool and Dask runs agree); every seed tried is recorded, so a resumed study does not
+    retry it."""
     store = study.out / "points" / "optimized"
     neighbours, mirrors = grid_neighbours(study), grid_mirrors(study)
     changed, attempts, rounds = set(), 0, 0
@@ -186,12 +187,14 @@ def propagate(study: Study, run, progress: bool = True) -> dict:
             lower = [j for j in neighbours[point.index] if rows[j].get("success")
                      and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
                      and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
-            # every candidate, best first: the worker (which has the NLP) solves the best one worth a solve
+            # the best one: the worker (which has the NLP) decides whether it is worth a solve. Offering every
+            # lower neighbour at once, and the mirror beside them, measured slower (1.86 x single-basin
+            # against 1.51-1.54): the mirror was re-solved each time its objective fell
             seeds = [Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1]), rows[j].get("basin"),
                           rows[j].get("heading_deg", 0.0))
-                     for j in sorted(lower, key=lambda j: rows[j]["objective"])]
+                     for j in sorted(lower, key=lambda j: rows[j]["objective"])[:1]]
             m = mirrors.get(point.index)
-            if m is not None and _mirror_may_improve(row, rows[m], tried, m):
+            if not seeds and m is not None and _mirror_may_improve(row, rows[m], tried, m):
                 seeds.append(Seed(m, rows[m]["objective"], load_arrays(point_files(store, m)[1]), rows[m].get("basin"),
                                   rows[m].get("heading_deg", 0.0), mirror=True))
             if seeds:

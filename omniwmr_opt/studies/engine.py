@@ -357,11 +357,8 @@ def _propagate_point(task: Task, store: Path) -> dict:
     row = stored_row(store, point.index)
     problem, base, nlp = worker_context(task.problem_path)
     own_arrays = load_arrays(npz_path) if npz_path.exists() else None
-    # the best neighbour worth a solve (seeds come best first) and the mirror, if it is offered and worth it;
-    # the seeds judged not worth a solve are recorded as tried, worthy ones left over are offered again
     keep = [seed_worth_solving(nlp, row, own_arrays, s, point) for s in task.seeds]
-    worth = [s for s, k in zip(task.seeds, keep) if k]
-    solved = tuple([s for s in worth if not s.mirror][:1] + [s for s in worth if s.mirror])
+    solved = tuple(s for s, k in zip(task.seeds, keep) if k)
     result, sol = (_solve_optimized(problem, base, nlp, point, None, None, task.starts, solved)[:2] if solved
                    else (None, None))
     # recorded after the point itself, so a study killed in between tries the seed again
