@@ -265,18 +265,24 @@ def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> 
 
 def _free_optimum(study: Study, rows, run) -> list[dict]:
     """The optimizer's own choice of mount (for the heat maps): the mount freed, warm, from the best grid
-    point of every basin the grid holds (the best point overall need not be in the basin of the free
+    point of each family of basins the grid holds (the best point overall need not be in the basin of the free
     optimum: a side mount on case 2 frees to a lower peak than the best front mount), on the study's
     workers, which have the NLP built already. The best is labelled ``free``, the others ``free-start``."""
     ok = [r for r in rows if r["planner"] == "optimized" and r.get("success") and r.get("label") == "grid"]
     if not ok:
         return []
-    best_per_basin = {}
+    # one polish per family of basins that a free mount can connect: a side of the workpiece and the
+    # heading's axis (front/rear, or left/right: with the mount free, turning the platform round is the
+    # mount mirrored). Polishing every basin cost 1.84 x the single-basin study on case 2 against 1.5 x.
+    best_per_family = {}
     for r in sorted(ok, key=lambda r: r["objective"]):
-        best_per_basin.setdefault(r.get("basin"), r)
+        side = str(r.get("basin") or "").split(" ")[0]
+        axis = int(round(r.get("heading_deg", 0.0) / 90.0)) % 2
+        best_per_family.setdefault((side, axis), r)
+    seeds = list(best_per_family.values())
     store = study.out / "points" / "optimized"
     tasks = []
-    for k, r in enumerate(sorted(best_per_basin.values(), key=lambda r: r["index"])):
+    for k, r in enumerate(sorted(seeds, key=lambda r: r["index"])):
         seed = next(p for p in study.points if p.index == r["index"])
         tasks.append(Task(study.problem_path, "optimized", (seed, StudyPoint(len(study.points) + k, None, None, "free")),
                           str(store), study.starts))
