@@ -141,7 +141,7 @@ def mirrored_start(nlp, solution) -> np.ndarray:
     values = nlp.unpack(solution.x)
     values["q"][2] += np.pi
     q1 = values["q"][3]
-    values["q"][3] = q1 - np.pi * np.sign(np.mean(q1) if np.mean(q1) != 0 else 1.0)
+    values["q"][3] = q1 - (np.pi if np.mean(q1) >= 0 else -np.pi)  # the turn that stays nearer the stops' middle
     values["mount"] = -values["mount"]
     values["p_wheel"] = values["p_wheel"][[3, 2, 1, 0]]
     return nlp.pack(values)
@@ -150,14 +150,11 @@ def mirrored_start(nlp, solution) -> np.ndarray:
 def cold_start(problem, base, mount, starts: str):
     """The start a chain begins from at ``mount`` (None: the problem's, free): the best-screened basin
     (``auto``) or the given path (``single``; the best placement when it has none)."""
-    from ..planners.basins import candidate_starts
+    from ..planners.basins import candidate_starts, require_usable
 
     fixed = problem if mount is None else problem.with_mount(mount, free=False)
-    found = candidate_starts(fixed, base, selection="single" if starts == "single" else "auto")
-    usable = [s for s in found if s.feasible]
-    if not usable:
-        raise OmniWMRError("no start reaches the seam: " + "; ".join(f"{s.name}: {s.reason}" for s in found[:2]))
-    return usable[0]
+    found = require_usable(fixed, candidate_starts(fixed, base, selection="single" if starts == "single" else "auto"))
+    return next(s for s in found if s.feasible)
 
 
 def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str | None, starts: str, seeds=()):
