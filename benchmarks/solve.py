@@ -1,58 +1,116 @@
-"""Optimizer cost against the number of collocation intervals, and the effect of code generation,
-measured in one run on ``case2_zigzag_offset``.
+"""Optimizer cost against the number of collocation intervals on ``case2_zigzag_offset``, this checkout
+beside another revision, measured in one run.
 
-    python benchmarks/solve.py [--nodes 50 100 200 400]
+    python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV]
 
-Prints build time, solve time and iterations for each N, the ratio t(400)/t(100) (target <= 5: the KKT
-system is banded, so the cost should grow about linearly) and, at N = 100, the solve with the dynamics
-JIT-compiled to C against the expanded-SX default.
+For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
+this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
+and, from the verified fine-grid plan, the torque objective w_J (P_J + ρ mean p_j) + w_W (P_W + ρ mean
+p_w) (comparable across revisions, whose regularization terms differ), the largest joint and wheel
+peaks and the seam error. With ``--against REV`` (a git revision: ``0035a89``, ``HEAD~3``) the same
+measurement runs on REV in a temporary worktree, and the ratios REV / this are printed. Targets
+(issue 10): at N = 100 build + solve >= 3x faster than 0035a89, torque objective within 0.5 %, seam
+error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import os
+import sys
+import tempfile
 import time
 from pathlib import Path
 
-from omniwmr_opt.planners import baseline_plan
-from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
-from omniwmr_opt.problem import load_problem
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
 
-PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "case2_zigzag_offset.yaml"
+PROBLEM = "problems/case2_zigzag_offset.yaml"
+PEAK_SPREAD = 0.1
 
 
-def run(problem, base, nodes: int, jit: bool = False):
-    start = time.perf_counter()
-    nlp = build_nlp(problem, n_intervals=nodes, jit=jit)
-    built = time.perf_counter() - start
-    sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
-    return built, sol
+def measure(problem_path: Path, nodes: list[int]) -> None:
+    """Worker: one row per N, for whichever ``omniwmr_opt`` is imported."""
+    import numpy as np
+
+    import omniwmr_opt
+    from omniwmr_opt.planners import baseline_plan
+    from omniwmr_opt.planners.baseline import seam_targets
+    from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
+    from omniwmr_opt.problem import load_problem
+
+    problem = load_problem(problem_path)
+    base = baseline_plan(problem)
+    params = inspect.signature(build_nlp).parameters
+    kwargs = {"initial": base} if "initial" in params else {}
+    has_cache = "cache" in params
+    w, lim = problem.solver.weights, problem.limits
+    for n in nodes:
+        start = time.perf_counter()
+        nlp = build_nlp(problem, n_intervals=n, **kwargs, **({"cache": False} if has_cache else {}))
+        built = time.perf_counter() - start
+        cached = None
+        if has_cache:
+            with tempfile.TemporaryDirectory() as tmp:
+                os.environ["OMNIWMR_OPT_CACHE"] = tmp
+                build_nlp(problem, n_intervals=n)  # stores the entry
+                start = time.perf_counter()
+                nlp = build_nlp(problem, n_intervals=n)
+                cached = time.perf_counter() - start
+                del os.environ["OMNIWMR_OPT_CACHE"]
+        sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+        plan = sol.plan
+        pj = np.abs(plan.tau_arm).max(0) / lim.joint_torque
+        pw = np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
+        seam = np.linalg.norm(plan.ee - seam_targets(problem, plan.t)[0], axis=1).max()
+        emit({"nodes": n, "build": built, "cached": cached, "solve": sol.solve_time, "iterations": sol.iterations,
+              "status": sol.status, "objective": sol.objective,
+              "torque_objective": w.joints * (pj.max() + PEAK_SPREAD * pj.mean())
+              + w.wheels * (pw.max() + PEAK_SPREAD * pw.mean()),
+              "peak_joint": pj.max(), "peak_wheel": pw.max(), "seam_mm": seam * 1e3,
+              "package": str(Path(omniwmr_opt.__file__).parent)})
+
+
+def table(name: str, rows: list[dict]) -> None:
+    print(f"\n{name}")
+    print(f"{'N':>5s} {'build':>7s} {'cached':>7s} {'solve':>7s} {'total':>7s} {'iter':>5s} {'objective':>10s} "
+          f"{'torque obj':>10s} {'joint':>7s} {'wheel':>7s} {'seam mm':>8s}  status")
+    for r in rows:
+        cached = f"{r['cached']:7.2f}" if r["cached"] is not None else f"{'-':>7s}"
+        print(f"{r['nodes']:5d} {r['build']:7.2f} {cached} {r['solve']:7.2f} {r['build'] + r['solve']:7.2f} "
+              f"{r['iterations']:5d} {r['objective']:10.5f} {r['torque_objective']:10.5f} {r['peak_joint']:7.4f} "
+              f"{r['peak_wheel']:7.4f} {r['seam_mm']:8.4f}  {r['status']}")
+    by_n = {r["nodes"]: r["build"] + r["solve"] for r in rows}
+    if 100 in by_n and 400 in by_n:
+        print(f"t(400)/t(100) = {by_n[400] / by_n[100]:.2f} (build + solve; target <= 4)")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 200, 400])
+    ap.add_argument("--against", metavar="REV", help="git revision to measure beside this checkout")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    problem = load_problem(PROBLEM)
-    base = baseline_plan(problem)
-    print(f"problem: {problem.name}; transcription {problem.solver.transcription}")
-    print(f"{'N':>5s} {'build [s]':>10s} {'solve [s]':>10s} {'iterations':>11s} {'s/iteration':>12s} "
-          f"{'objective':>10s}  status")
-    times = {}
-    for n in args.nodes:
-        built, sol = run(problem, base, n)
-        times[n] = sol.solve_time
-        print(f"{n:5d} {built:10.2f} {sol.solve_time:10.2f} {sol.iterations:11d} "
-              f"{sol.solve_time / max(sol.iterations, 1):12.4f} {sol.objective:10.5f}  {sol.status}")
-    if 100 in times and 400 in times:
-        print(f"t(400)/t(100) = {times[400] / times[100]:.2f} (target <= 5)")
-    built, sol = run(problem, base, 100, jit=True)
-    ref = times.get(100)
-    if ref is None:
-        _, ref_sol = run(problem, base, 100)
-        ref = ref_sol.solve_time
-    print(f"code generation (dynamics JIT-compiled, N = 100): build {built:.1f} s, solve {sol.solve_time:.2f} s, "
-          f"{sol.iterations} iterations; speed-up of the solve vs expanded SX: {ref / sol.solve_time:.2f}x")
+    if args.worker:
+        measure(args.problem, args.nodes)
+        return
+    nodes = [str(n) for n in args.nodes]
+    here = run_worker(Path(__file__), ["--nodes", *nodes], ROOT)
+    table(f"this checkout ({current_name()})", here)
+    if not args.against:
+        return
+    with worktree(args.against) as tree:
+        there = run_worker(Path(__file__), ["--nodes", *nodes, "--problem", str(tree / PROBLEM)], tree)
+    rev = revision_name(args.against)
+    table(f"revision {rev}", there)
+    print(f"\nratios {rev} / this checkout (above 1: this checkout is faster or lower)")
+    print(f"{'N':>5s} {'build':>7s} {'solve':>7s} {'total':>7s} {'iter':>6s} {'torque obj':>11s}")
+    for a, b in zip(there, here):
+        print(f"{a['nodes']:5d} {a['build'] / b['build']:7.2f} {a['solve'] / b['solve']:7.2f} "
+              f"{(a['build'] + a['solve']) / (b['build'] + b['solve']):7.2f} {a['iterations'] / b['iterations']:6.2f} "
+              f"{a['torque_objective'] / b['torque_objective']:11.4f}")
 
 
 if __name__ == "__main__":

@@ -10,11 +10,18 @@ most 1.5) and how many points the basin-aware study found lower.
 
 ``sweep``: a 21-point 1-D sweep (x from -0.2 to 0.2 m) against 21 independent cold solves; the sweep
 reuses one NLP per worker and warm-starts each point from its neighbour (target: at most a third).
+With ``--against REV`` the same sweep also runs on git revision REV (a temporary worktree) in the same
+run, and the wall-time ratio REV / this checkout is printed with the largest difference in joint peak
+over the 21 points (target against 0035a89: at least 2x faster, same points).
+
+    python benchmarks/study.py --part sweep --against 0035a89
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,12 +31,17 @@ from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
 from omniwmr_opt.problem import load_problem
 from omniwmr_opt.studies.design import mount_study, run_study
 
-PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "case2_zigzag_offset.yaml"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
+
+PROBLEM = ROOT / "problems" / "case2_zigzag_offset.yaml"
 
 
-def timed_study(starts: str, x, y, workers: int):
+def timed_study(starts: str | None, x, y, workers: int, problem: Path = PROBLEM):
+    """Wall time and table of a mount study (``starts`` None: the revision's own default)."""
     with tempfile.TemporaryDirectory() as tmp:
-        study = mount_study(PROBLEM, x=x, y=y, out=Path(tmp), starts=starts)
+        extra = {"starts": starts} if starts and "starts" in inspect.signature(mount_study).parameters else {}
+        study = mount_study(problem, x=x, y=y, out=Path(tmp), **extra)
         start = time.perf_counter()
         table = run_study(study, workers=workers, progress=False)
         return time.perf_counter() - start, table
@@ -54,33 +66,61 @@ def basins(workers: int) -> None:
     print(f"basin-aware / single-basin = {t_auto / t_single:.3f} (target <= 1.5)")
 
 
-def sweep(workers: int, points: int = 21) -> None:
+def sweep_measure(workers: int, problem_path: Path, points: int = 21) -> None:
+    """Worker: one cold solve and the sweep, for whichever ``omniwmr_opt`` is imported."""
     start = time.perf_counter()
-    problem = load_problem(PROBLEM)
+    problem = load_problem(problem_path)
     base = baseline_plan(problem)
     nlp = build_nlp(problem)
     sol = solve_nlp(nlp, initial_guess(nlp, base, (0.0, 0.0)), mount_offset=(0.0, 0.0), progress=False)
     cold = time.perf_counter() - start
-    print(f"one cold solve (load, baseline, build NLP, solve from the baseline): {cold:.1f} s, "
-          f"{sol.iterations} iterations, {sol.status}")
-    t, table = timed_study("auto", (-0.2, 0.2, points), None, workers)
-    grid = [r for r in table.rows if r["label"] == "grid"]
-    iters = [r["iterations"] for r in grid]
-    ok = sum(r["success"] for r in grid)
-    print(f"{points}-point sweep on {workers} workers (incl. propagation and the free-mount optimum): {t:.1f} s; "
-          f"{ok}/{len(grid)} solved; iterations per point: mean {sum(iters) / len(iters):.0f}, max {max(iters)}")
-    print(f"sweep / ({points} x cold solve) = {t / (points * cold):.3f} (target <= 0.333)")
+    t, table = timed_study(None, (-0.2, 0.2, points), None, workers, problem_path)
+    grid = sorted((r for r in table.rows if r["label"] == "grid"), key=lambda r: r["mount_x"])
+    emit({"cold": cold, "cold_iterations": sol.iterations, "cold_status": sol.status, "sweep": t,
+          "solved": sum(bool(r["success"]) for r in grid), "points": len(grid),
+          "iterations": [int(r["iterations"]) for r in grid], "x": [r["mount_x"] for r in grid],
+          "peak_joint": [r["peak_joint_norm"] for r in grid]})
+
+
+def sweep_report(name: str, r: dict) -> None:
+    it = r["iterations"]
+    print(f"{name}: one cold solve (load, baseline, build, solve) {r['cold']:.1f} s, {r['cold_iterations']} iterations, "
+          f"{r['cold_status']}; {r['points']}-point sweep (incl. propagation and the free-mount optimum) "
+          f"{r['sweep']:.1f} s, {r['solved']}/{r['points']} solved, iterations per point mean {sum(it) / len(it):.0f}, "
+          f"max {max(it)}; sweep / ({r['points']} x cold solve) = {r['sweep'] / (r['points'] * r['cold']):.3f}")
+
+
+def sweep(workers: int, against: str | None) -> None:
+    here = run_worker(Path(__file__), ["--part", "sweep", "--workers", str(workers)], ROOT)[0]
+    sweep_report(f"this checkout ({current_name()})", here)
+    if not against:
+        return
+    with worktree(against) as tree:
+        there = run_worker(Path(__file__), ["--part", "sweep", "--workers", str(workers), "--problem",
+                                            str(tree / "problems" / PROBLEM.name)], tree)[0]
+    rev = revision_name(against)
+    sweep_report(f"revision {rev}", there)
+    diff = max(abs(a - b) for a, b in zip(here["peak_joint"], there["peak_joint"]))
+    lower = sum(a < b - 1e-4 for a, b in zip(here["peak_joint"], there["peak_joint"]))
+    print(f"sweep time {rev} / this checkout = {there['sweep'] / here['sweep']:.2f} (target >= 2); largest joint-peak "
+          f"difference over the points {diff:.4f} of the limit; {lower} point(s) lower here")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--part", choices=("basins", "sweep", "both"), default="basins")
+    ap.add_argument("--against", metavar="REV", help="git revision to run the sweep on beside this checkout")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--problem", type=Path, default=PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        sweep_measure(args.workers, args.problem)
+        return
     if args.part in ("basins", "both"):
         basins(args.workers)
     if args.part in ("sweep", "both"):
-        sweep(args.workers)
+        sweep(args.workers, args.against)
 
 
 if __name__ == "__main__":

@@ -71,7 +71,8 @@ def cmd_solve(args) -> int:
               f"{len(s['limit_violations'])} limit violation(s)")
         if "solver" in s:
             sv = s["solver"]
-            print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s")
+            print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s; NLP built in "
+                  f"{sv['build_time_s']:.2f} s (cache {sv['cache']})")
         starts = s.get("starts", ())
         for st in (st for st in starts if st.get("objective") is not None):
             print(f"  start {st['start']}: objective {st['objective']:.5f}, joints {st['peak_joint']:.4f}, "
@@ -119,6 +120,19 @@ def cmd_study(args) -> int:
     table = run_study(study, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
     ok = sum(1 for r in table.rows if r.get("success"))
     print(f"{len(table.rows)} points ({ok} solved) -> {study.out / 'points.csv'}; summary in {study.out / 'README.md'}")
+    return 0
+
+
+def cmd_cache(args) -> int:
+    from .planners import nlp_cache
+
+    if args.action == "clear":
+        folder, size = nlp_cache.clear()
+        print(f"cleared {folder} ({size / 1e6:.1f} MB)" if folder else "the NLP cache is off (OMNIWMR_OPT_CACHE=off)")
+        return 0
+    folder, entries, size = nlp_cache.usage()
+    print(f"NLP cache: {folder}: {entries} problem structure(s), {size / 1e6:.1f} MB" if folder
+          else "the NLP cache is off (OMNIWMR_OPT_CACHE=off)")
     return 0
 
 
@@ -186,6 +200,10 @@ def build_parser() -> argparse.ArgumentParser:
         k.add_argument("--out", help="study folder (default results/<name>/study_<kind>)")
         k.add_argument("--quiet", action="store_true", help="no progress bar")
         k.set_defaults(run=cmd_study)
+
+    p = sub.add_parser("cache", help="where the built-NLP cache is and how big (info), or empty it (clear)")
+    p.add_argument("action", choices=("info", "clear"), nargs="?", default="info")
+    p.set_defaults(run=cmd_cache)
 
     p = sub.add_parser("schema", help="print (or write) the JSON Schema of problem files")
     p.add_argument("-o", "--output", help="file to write (default: standard output)")

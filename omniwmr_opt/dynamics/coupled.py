@@ -95,9 +95,10 @@ class DynamicsFunctions:
     decomposition: ca.Function
 
 
-def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool = True):
+def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool = True, sign_speed=None):
     """SX expressions of the full coupled evaluation (the outputs of ``DynamicsFunctions.coupled``),
-    plus ``wheel_parts`` (dict of the wheel-torque parts). ``include_arm=False``: the bare platform."""
+    plus ``wheel_parts`` (dict of the wheel-torque parts). ``include_arm=False``: the bare platform.
+    ``sign_speed`` (rad/s) overrides the rolling-resistance sign smoothing (see mecanum)."""
     plat = model.platform
     tau_arm, f_ground, n_ground = rnea(model, q, qd, qdd, mount, include_arm=include_arm)
     planar = ca.vertcat(f_ground[0], f_ground[1], n_ground[2])
@@ -106,7 +107,7 @@ def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool 
     twist_rate = mecanum.platform_twist_rate(q[2], qd[PLATFORM], qdd[PLATFORM])
     omega = mecanum.wheel_speeds(plat, twist)
     omega_dot = mecanum.wheel_speeds(plat, twist_rate)
-    parts = mecanum.wheel_torque_parts(plat, planar, omega, omega_dot, loads)
+    parts = mecanum.wheel_torque_parts(plat, planar, omega, omega_dot, loads, sign_speed)
     tcp, _ = tool_pose(model, q, mount)
     return {
         "tau_arm": tau_arm, "tau_wheel": sum(parts.values()), "omega_wheel": omega, "normal_loads": loads,

@@ -71,17 +71,20 @@ def normal_loads(platform: Platform, ground_force, ground_moment):
 WHEEL_TORQUE_PARTS = ("traction", "spin_inertia", "rolling_resistance", "viscous")
 
 
-def wheel_torque_parts(platform: Platform, planar_wrench, wheel_speed, wheel_acceleration, loads) -> dict:
+def wheel_torque_parts(platform: Platform, planar_wrench, wheel_speed, wheel_acceleration, loads,
+                       sign_speed=None) -> dict:
     """The four parts of each wheel's motor torque (N·m), named as WHEEL_TORQUE_PARTS.
 
     Rolling resistance is C_rr · N_i · r per wheel, signed with a smooth tanh(ω/ω_s) so it vanishes on
-    a wheel at rest (a stationary platform needs only the traction that holds it).
+    a wheel at rest (a stationary platform needs only the traction that holds it). ω_s (rad/s) is the
+    platform's ``smooth_sign_speed`` unless ``sign_speed`` (a number or a symbol) overrides it.
     """
     r = platform.wheel_radius
+    omega_s = platform.smooth_sign_speed if sign_speed is None else sign_speed
     return {
         "traction": traction_torques(platform, planar_wrench),
         "spin_inertia": platform.wheel_spin_inertia * wheel_acceleration,
-        "rolling_resistance": platform.rolling_resistance * loads * r * ca.tanh(wheel_speed / platform.smooth_sign_speed),
+        "rolling_resistance": platform.rolling_resistance * loads * r * ca.tanh(wheel_speed / omega_s),
         "viscous": platform.viscous_damping * wheel_speed,
     }
 

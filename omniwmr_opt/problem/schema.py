@@ -242,8 +242,11 @@ class SolverSection(_Section):
                                                       "the 10x verification grid must stay within 0.1 mm")
     angle_tolerance_deg: Positive = Field(5.0, description="deg, torch work/travel angle error")
     weights: WeightsSection = WeightsSection()
-    smoothness: NonNegative = Field(1.0, description="weight σ of (1/T)∫|q̈|²dt; with much less the optimizer "
-                                                   "learns to cancel gravity with inertia at the collocation points")
+    smoothness: NonNegative = Field(1000.0, description="weight σ of (1/T)∫|q̈|²dt (q̈ in rad/s² and m/s²) [E]: it "
+                                                      "makes the optimum unique; with σ = 1 the optimizer cancels "
+                                                      "gravity with inertia at the collocation points, the verified "
+                                                      "peaks are 1 % worse and IPOPT needs 2-4x the iterations on a "
+                                                      "flat optimum (benchmarks/solve.py)")
     max_iter: int = Field(500, ge=1)
     tol: Positive = 1e-6
     starts: Literal["auto", "single"] | list[Literal["given", "front", "left", "right", "rear"]] = Field(
@@ -251,8 +254,6 @@ class SolverSection(_Section):
                             "placement for every side of the workpiece and heading (front, left, right, rear facing "
                             "the work), screened by their static torques; 'single' = the given path only (else the "
                             "best placement); or a list of those names")
-    jit: bool = Field(False, description="compile the dynamics functions inside the NLP to C (measured by "
-                                         "benchmarks/solve.py: IPOPT's linear algebra dominates)")
 
 
 class OutputSection(_Section):

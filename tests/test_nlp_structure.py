@@ -1,0 +1,127 @@
+"""The NLP's hand-assembled derivatives and its on-disk cache."""
+
+import numpy as np
+import casadi as ca
+import pytest
+
+from omniwmr_opt.planners import baseline_plan
+from omniwmr_opt.planners.nlp import build_nlp
+from omniwmr_opt.planners.optimizer import initial_guess, keepout_side, solve_nlp
+from omniwmr_opt.problem import load_problem, problem_from_dict
+
+from .conftest import PROBLEMS, problem_data
+
+
+@pytest.fixture(scope="module")
+def small():
+    problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
+    nlp = build_nlp(problem, n_intervals=12, cache=False)
+    return problem, nlp
+
+
+def test_assembled_jacobian_and_hessian_equal_casadis_own(small, rng):
+    """The block-assembled Jacobian and Lagrangian Hessian are CasADi's AD of the same oracle, entry by
+    entry, at a random point with random multipliers (a scatter into the wrong row, a dropped shared
+    variable or a missed objective term would show)."""
+    problem, nlp = small
+    f = nlp.functions
+    x_sym, p_sym = ca.SX.sym("x", nlp.n_x), ca.SX.sym("p", 6)
+    obj, g = f["nlp"].expand()(x_sym, p_sym)
+    lam_f, lam_g = ca.SX.sym("lf"), ca.SX.sym("lg", g.shape[0])
+    ref_jac = ca.Function("rj", [x_sym, p_sym], [ca.jacobian(g, x_sym)])
+    ref_hess = ca.Function("rh", [x_sym, p_sym, lam_f, lam_g],
+                           [ca.triu(ca.hessian(lam_f * obj + ca.dot(lam_g, g), x_sym)[0])])
+    x0 = initial_guess(nlp, baseline_plan(problem))
+    x = x0 + 1e-2 * rng.normal(size=nlp.n_x) * np.maximum(np.abs(x0), 1e-2)
+    side = np.r_[keepout_side(problem, x0[:3])[0], 0.3]
+    p = nlp.parameters((0.7, 1.3), side, 0.02)
+    lf, lg = 0.9, rng.normal(size=g.shape[0])
+    jac = np.asarray(ca.densify(f["jac_g"](x, p)[1]))
+    np.testing.assert_allclose(jac, np.asarray(ca.densify(ref_jac(x, p))), rtol=1e-9, atol=1e-9)
+    hess = np.asarray(ca.densify(f["hess_lag"](x, p, lf, lg)))
+    ref = np.asarray(ca.densify(ref_hess(x, p, lf, lg)))
+    assert np.abs(ref).max() > 1.0  # the check sees real curvature
+    np.testing.assert_allclose(hess, ref, rtol=1e-8, atol=1e-8 * np.abs(ref).max())
+    # the objective's own curvature is orders of magnitude below the constraints': compare it alone
+    hess_f = np.asarray(ca.densify(f["hess_lag"](x, p, 1.0, np.zeros_like(lg))))
+    ref_f = np.asarray(ca.densify(ref_hess(x, p, 1.0, np.zeros_like(lg))))
+    assert np.abs(ref_f).max() > 0
+    np.testing.assert_allclose(hess_f, ref_f, rtol=1e-10, atol=1e-12 * np.abs(ref_f).max())
+    grad = np.asarray(f["grad_f"](x, p)[1]).ravel()
+    np.testing.assert_allclose(grad, np.asarray(ca.Function("rg", [x_sym, p_sym], [ca.gradient(obj, x_sym)])(x, p)).ravel(),
+                               rtol=1e-10, atol=1e-12)
+
+
+def test_cache_reuses_a_structure_and_rebuilds_a_new_one(tmp_path, monkeypatch):
+    """Second build of the same problem, and of one with other limits and mount: loaded (hit) and
+    numerically the same functions; another grid or another seam: built anew (miss)."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
+    first = build_nlp(problem, n_intervals=12)
+    second = build_nlp(problem, n_intervals=12)
+    changed = problem_from_dict(problem_data("case2_zigzag_offset", {"limits.keepout_clearance": 0.05,
+                                                                     "mount.offset": [0.0, 0.05]}))
+    third = build_nlp(changed, n_intervals=12)
+    assert (first.cache, second.cache, third.cache) == ("miss", "hit", "hit")
+    assert not np.array_equal(third.lbg, first.lbg)  # the bounds are the new problem's own
+    other_grid = build_nlp(problem, n_intervals=14)
+    seam = problem_from_dict(problem_data("case2_zigzag_offset", {"seam.points": [[0.34, -0.25], [0.42, 0.0]]}))
+    other_seam = build_nlp(seam, n_intervals=12)
+    assert (other_grid.cache, other_seam.cache) == ("miss", "miss")
+    x = np.linspace(-1, 1, first.n_x)
+    p = first.parameters((1.0, 1.0), (-1.0, 0.0, -0.325))
+    for name in ("jac_g", "hess_lag"):
+        args = (x, p) if name == "jac_g" else (x, p, 1.0, np.ones(len(first.lbg)))
+        a, b = first.functions[name].call(list(args)), second.functions[name].call(list(args))
+        np.testing.assert_array_equal(np.asarray(ca.densify(a[-1])), np.asarray(ca.densify(b[-1])))
+    assert len(list(tmp_path.iterdir())) == 3
+
+
+def test_solution_reports_build_facts(small):
+    problem, nlp = small
+    sol = solve_nlp(nlp, initial_guess(nlp, baseline_plan(problem)), progress=False)
+    facts = sol.info()["solver"]
+    assert facts["cache"] == "off" and 0 < facts["build_time_s"] < 60
+
+
+DETERMINISM_SCRIPT = r"""
+import json, sys
+import numpy as np
+from omniwmr_opt.planners import baseline_plan
+from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
+from omniwmr_opt.problem import load_problem
+problem = load_problem(sys.argv[1])
+nlp = build_nlp(problem)
+x0 = initial_guess(nlp, baseline_plan(problem))
+x0 = x0 * (1.0 + float(sys.argv[2]) * np.cos(np.arange(len(x0))))  # a last-digit difference in the start
+sol = solve_nlp(nlp, x0, progress=False)
+lim = problem.limits
+print(json.dumps({"status": sol.status, "iterations": sol.iterations,
+                  "tau_arm": (sol.plan.tau_arm / lim.joint_torque).tolist(),
+                  "tau_wheel": (sol.plan.tau_wheel / lim.wheel_torque).tolist()}))
+"""
+
+
+def test_same_plan_from_a_perturbed_start_and_other_thread_settings(tmp_path):
+    """Determinism we promise: the quick start's problem solved in two processes, one with a start
+    differing in the last digits (1e-13 relative, what another machine's baseline gives) and other BLAS /
+    OpenMP thread settings, gives torques that agree within 0.5 % of each limit at every sample of the
+    fine verification grid (before the smoothness weight was raised, such a difference moved wheel
+    peaks by 4-14 %)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    problem = PROBLEMS / "case2_zigzag_offset.yaml"
+    runs = []
+    for perturbation, threads in ((0.0, "1"), (1e-13, "2")):
+        env = {**os.environ, "OMP_NUM_THREADS": threads, "OPENBLAS_NUM_THREADS": threads,
+               "OMNIWMR_OPT_CACHE": str(tmp_path)}
+        out = subprocess.run([sys.executable, "-c", DETERMINISM_SCRIPT, str(problem), repr(perturbation)], env=env,
+                             check=True, capture_output=True, text=True).stdout
+        runs.append(json.loads(out.splitlines()[-1]))
+    a, b = runs
+    assert a["status"] == b["status"] == "Solve_Succeeded"
+    for key in ("tau_arm", "tau_wheel"):
+        assert np.abs(np.array(a[key]) - np.array(b[key])).max() < 0.005
