@@ -1,6 +1,6 @@
 """On-disk cache of the collocation NLP's symbolic functions (CasADi's own serialization).
 
-An entry holds the oracle and its exact derivatives (``Function.save``), in a folder named by a hash of
+An entry holds the oracle and its exact derivatives (CasADi's ``FileSerializer``), in a folder named by a hash of
 everything the functions are built from: the model, the time grid and transcription, the seam targets
 and torch directions, the scalings (tolerances, torque limits) and the objective's constants, together
 with a fingerprint of the code that builds them and the CasADi version. Bounds (limits, a fixed mount)
@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 FUNCTIONS = ("nlp", "grad_f", "jac_g", "hess_lag")
+FILE = "functions.casadi"
 # the modules whose code shapes the symbolic functions: a change to any of them invalidates the cache
 SOURCES = ("planners/nlp.py", "planners/structured.py", "planners/transcription.py", "planners/baseline.py",
            "dynamics/coupled.py", "dynamics/rigid_body.py", "dynamics/mecanum.py", "dynamics/kinematics.py",
@@ -77,17 +78,20 @@ def functions(key: str, build) -> tuple[dict, str]:
     if root is None:
         return build(), "off"
     folder = root / key
-    if all((folder / f"{name}.casadi").is_file() for name in FUNCTIONS):
+    if (folder / FILE).is_file():
         try:
-            return {name: ca.Function.load(str(folder / f"{name}.casadi")) for name in FUNCTIONS}, "hit"
+            loaded = ca.FileDeserializer(str(folder / FILE)).unpack()
+            return dict(zip(FUNCTIONS, loaded)), "hit"
         except RuntimeError:  # a damaged entry: rebuild it
             shutil.rmtree(folder, ignore_errors=True)
     built = build()
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
-        for name in FUNCTIONS:
-            built[name].save(str(tmp / f"{name}.casadi"))
+        # one stream for all four: the per-point functions they share are stored (and loaded) once
+        writer = ca.FileSerializer(str(tmp / FILE))
+        writer.pack([built[name] for name in FUNCTIONS])
+        del writer  # flushes and closes the file
         try:
             tmp.rename(folder)  # atomic: parallel workers building the same entry cannot mix files
         except OSError:

@@ -85,13 +85,14 @@ def nlp_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, affine_rows: np.ndar
         jac_blocks.append((pb, jac_fn))
         hess_blocks.append((pb, hess_fn))
 
-    jac_sp, jac_gather = _scatter(n_g, n_x, np.concatenate(jac_rows), np.concatenate(jac_cols))
+    jac_sp, jac_order = _scatter(n_g, n_x, np.concatenate(jac_rows), np.concatenate(jac_cols), gather=False)
     n_aff = len(r_aff)
     values = [ca.DM(np.asarray(j_aff.nonzeros()))] if n_aff else []
     for pb, jac_fn in jac_blocks:
         y = _local(x, pb.block)
         values.append(ca.vec(jac_fn.map(pb.block.n_points)(y, ca.DM(pb.block.constants), p)))
-    jac_g = ca.MX(jac_sp, ca.mtimes(jac_gather, ca.vertcat(*values)))
+    # every Jacobian entry comes from exactly one source: a permutation, not a sum
+    jac_g = ca.MX(jac_sp, ca.vertcat(*values)[jac_order.tolist()])
 
     # Hessian of the Lagrangian (upper triangle): lam_f times the objective's constant Hessian, plus
     # every point's Hessian of its multiplier-weighted rows
@@ -118,9 +119,10 @@ def _local(x: ca.MX, block: PointBlock) -> ca.MX:
     return ca.reshape(x[block.index.ravel(order="F").tolist()], block.index.shape[0], block.n_points)
 
 
-def _scatter(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
+def _scatter(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, gather: bool = True):
     """The sparsity holding the entries (rows, cols), and the 0/1 matrix that sums each entry's value
-    (in the given order) into its nonzero of that sparsity (column-major, as CasADi stores them)."""
+    (in the given order) into its nonzero of that sparsity (column-major, as CasADi stores them); with
+    ``gather=False``, for entries that never repeat, the entry each nonzero takes instead."""
     order = np.lexsort((rows, cols))
     key = cols[order].astype(np.int64) * n_rows + rows[order]
     first = np.r_[True, key[1:] != key[:-1]]
@@ -130,5 +132,9 @@ def _scatter(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray) -> tu
     u_rows, u_cols = rows[order][first], cols[order][first]
     colind = np.searchsorted(u_cols, np.arange(n_cols + 1), side="left")
     sp = ca.Sparsity(n_rows, n_cols, colind.tolist(), u_rows.tolist())
+    if not gather:
+        if not first.all():
+            raise ValueError("repeated entries need the summing matrix")
+        return sp, order
     gather = ca.DM.triplet(nz.tolist(), list(range(len(rows))), ca.DM.ones(len(rows)), int(first.sum()), len(rows))
     return sp, gather
