@@ -102,8 +102,10 @@ def sweep(workers: int, against: str | None) -> None:
     sweep_report(f"revision {rev}", there)
     diff = max(abs(a - b) for a, b in zip(here["peak_joint"], there["peak_joint"]))
     lower = sum(a < b - 1e-4 for a, b in zip(here["peak_joint"], there["peak_joint"]))
+    higher = sum(a > b + 1e-4 for a, b in zip(here["peak_joint"], there["peak_joint"]))
     print(f"sweep time {rev} / this checkout = {there['sweep'] / here['sweep']:.2f} (target >= 2); largest joint-peak "
-          f"difference over the points {diff:.4f} of the limit; {lower} point(s) lower here")
+          f"difference over the points {diff:.4f} of the limit; {lower} point(s) lower here, {higher} higher "
+          f"(by more than 1e-4 of the limit)")
 
 
 def main() -> None:
