@@ -125,3 +125,16 @@ def test_same_plan_from_a_perturbed_start_and_other_thread_settings(tmp_path):
     assert a["status"] == b["status"] == "Solve_Succeeded"
     for key in ("tau_arm", "tau_wheel"):
         assert np.abs(np.array(a[key]) - np.array(b[key])).max() < 0.005
+
+
+def test_cache_command_reports_and_clears(tmp_path, monkeypatch, capsys):
+    from omniwmr_opt.cli import main
+
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "nlp"))
+    build_nlp(load_problem(PROBLEMS / "case2_zigzag_offset.yaml"), n_intervals=12)
+    assert main(["cache"]) == 0
+    assert "1 problem structure(s)" in capsys.readouterr().out
+    assert main(["cache", "clear"]) == 0
+    assert not (tmp_path / "nlp").exists()
+    rebuilt = build_nlp(load_problem(PROBLEMS / "case2_zigzag_offset.yaml"), n_intervals=12)
+    assert rebuilt.cache == "miss"
