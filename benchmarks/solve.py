@@ -27,7 +27,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
 
 PROBLEM = "problems/case2_zigzag_offset.yaml"
-PEAK_SPREAD = 0.1
 
 
 def measure(problem_path: Path, nodes: list[int]) -> None:
@@ -37,7 +36,7 @@ def measure(problem_path: Path, nodes: list[int]) -> None:
     import omniwmr_opt
     from omniwmr_opt.planners import baseline_plan
     from omniwmr_opt.planners.baseline import seam_targets
-    from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
+    from omniwmr_opt.planners.optimizer import PEAK_SPREAD, build_nlp, initial_guess, solve_nlp
     from omniwmr_opt.problem import load_problem
 
     problem = load_problem(problem_path)

@@ -135,10 +135,6 @@ class CollocationNLP:
             self._solvers[warm] = (solver, reporter)
         return self._solvers[warm]
 
-    def warm_solver(self) -> ca.Function:
-        """The IPOPT solver with warm-start settings (primal and dual start, small barrier)."""
-        return self.solver(warm=True)[0]
-
     @property
     def duration(self) -> float:
         return float(self.nodes[-1] - self.nodes[0])
@@ -152,9 +148,6 @@ class CollocationNLP:
     def constraints(self, x, keepout) -> np.ndarray:
         """g(x) with the platform kept beyond edge ``keepout`` = (n_x, n_y, d), physical smoothing."""
         return np.asarray(self.functions["nlp"](x, self.parameters((0.0, 0.0), keepout))[1]).ravel()
-
-    def objective(self, x, weights, keepout) -> float:
-        return float(self.functions["nlp"](x, self.parameters(weights, keepout))[0])
 
     def assess(self, x, keepout, weights, mount_offset=None) -> tuple[float, float]:
         """Objective and largest constraint violation (in the constraints' own scaled units, bounds on the
@@ -227,13 +220,13 @@ def _welding_points(problem: Problem, times: np.ndarray) -> np.ndarray:
     return np.flatnonzero(~np.isin(np.round(times, 12), np.round(corner_times, 12)))
 
 
-# The constraint blocks in g order: name, source ("affine", or the point function and output that
-# produce it), labels, unit. Bounds and sizes come from _constraint_bounds.
+# the outputs of the point function "main", in order (see _point_functions)
 MAIN_OUTPUTS = ("tip", "joint", "wheel", "omega", "loads", "keepout")
 
 
 def _constraint_blocks(problem: Problem, method, nodes, times) -> list[dict]:
-    """Every constraint block in g order, with its rows' bounds (numpy only: no symbols)."""
+    """Every constraint block in g order (numpy only: no symbols): name, source ("affine", or the point
+    function and output that produce it), the points it holds at, its rows' bounds, labels and unit."""
     opts, lim = problem.solver, problem.limits
     n_pts = len(times)
     every = np.arange(n_pts)
@@ -355,14 +348,12 @@ def _point_blocks(problem: Problem, layout: dict, times: np.ndarray, fns: dict) 
         return s.start + 8 * points[None, :] + np.arange(rows)[:, None]
 
     def shared(name, points):
-        s, shape = layout[name]
+        s, _ = layout[name]
         return np.repeat(np.arange(s.start, s.stop)[:, None], len(points), axis=1)
 
-    target, target_axis, s = seam_targets(problem, times)
+    target, welding, travel, across = _seam_constants(problem, times)
     main_index = np.vstack([column("q", 8, k), column("v", 8, k), column("a", 8, k), shared("mount", k),
                             shared("p_joint", k), shared("p_wheel", k)])
-    welding = _welding_points(problem, times)
-    travel, across = _torch_error_directions(problem.seam.tangent(s)[welding], target_axis[welding])
     angle_index = np.vstack([column("q", 8, welding), shared("mount", welding)])
     return {"main": PointBlock(fns["main"], main_index, target.T.copy()),
             "angle": PointBlock(fns["angle"], angle_index, np.vstack([travel.T, across.T]))}
@@ -449,14 +440,21 @@ def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | No
 
 def _structure_key(problem: Problem, method, nodes, times) -> str:
     """Cache key: every number the symbolic functions are built from (not bounds, not parameters)."""
-    target, target_axis, s = seam_targets(problem, times)
-    welding = _welding_points(problem, times)
-    travel, across = _torch_error_directions(problem.seam.tangent(s)[welding], target_axis[welding])
+    target, welding, travel, across = _seam_constants(problem, times)
     opts, lim = problem.solver, problem.limits
     return nlp_cache.structure_key(
         repr(problem.model), method.name, nodes, target, travel, across, welding, opts.seam_tolerance,
         opts.angle_tolerance_deg, opts.smoothness, problem.torch.roll, lim.joint_torque, lim.wheel_torque,
         PEAK_SPREAD, ROLL_REGULARIZATION)
+
+
+def _seam_constants(problem: Problem, times) -> tuple[np.ndarray, ...]:
+    """The per-point data of the point functions: scheduled torch tips (N, 3, m), the welding points
+    (off the corners), and there the travel and across directions (unit, world)."""
+    target, target_axis, s = seam_targets(problem, times)
+    welding = _welding_points(problem, times)
+    travel, across = _torch_error_directions(problem.seam.tangent(s)[welding], target_axis[welding])
+    return target, welding, travel, across
 
 
 def _torch_error_directions(tangent: np.ndarray, target_axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
