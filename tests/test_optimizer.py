@@ -1,13 +1,16 @@
 """The direct-collocation optimizer: transcriptions, a known optimum, gains, mount co-design, failures."""
 
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from scipy.interpolate import CubicHermiteSpline
 
 from omniwmr_opt.cli import main
-from omniwmr_opt.dynamics import arm_ik, dynamics_functions
+from omniwmr_opt.dynamics import arm_ik, dynamics_functions, evaluate_coupled
+from omniwmr_opt.model import default_robot_model
 from omniwmr_opt.errors import InfeasibleError, ReachError
 from omniwmr_opt.planners import baseline_plan
 from omniwmr_opt.planners.optimizer import (
@@ -92,9 +95,16 @@ def zigzag_nlp():
     return problem, base, build_nlp(problem)
 
 
-def test_optimized_beats_baseline_within_all_limits(zigzag_nlp):
+@pytest.fixture(scope="module")
+def zigzag_cold(zigzag_nlp):
+    """The cold solve from the baseline that several tests inspect."""
     problem, base, nlp = zigzag_nlp
-    sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+    return solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+
+
+def test_optimized_beats_baseline_within_all_limits(zigzag_nlp, zigzag_cold):
+    problem, base, nlp = zigzag_nlp
+    sol = zigzag_cold
     assert sol.success
     b, o = plan_summary(base, problem, "baseline"), plan_summary(sol.plan, problem, "optimized")
     assert o["peak_joint_torque_normalized"] <= b["peak_joint_torque_normalized"]
@@ -114,38 +124,73 @@ def test_free_mount_no_worse_than_the_papers_two_positions(zigzag_nlp):
     best = min(fixed, key=lambda s: s.objective)
     free = solve_nlp(free_nlp, best.x, warm=best, progress=False)
     assert free.success
-    assert free.objective <= best.objective + 1e-6
+    # The seam lies ahead of the platform: freeing the mount moves the arm forward, past both fixed
+    # points (measured: x = 0.22 m, the deck's front bound), and the objective drops by more than 10 %
+    # (measured 21 %: 0.173 against 0.219). A free mount that is silently held fixed stays at 0.125 m.
+    for fixed_mount in ((0.0, 0.0), (0.125, 0.0)):
+        assert np.hypot(*(free.mount_offset - fixed_mount)) > 0.05
+    assert free.objective <= 0.9 * best.objective
     bounds = free_problem.mount_bounds
     assert np.all(free.mount_offset >= bounds[:, 0] - 1e-9) and np.all(free.mount_offset <= bounds[:, 1] + 1e-9)
 
 
-def test_warm_start_needs_fewer_iterations(zigzag_nlp):
+def test_warm_start_needs_fewer_iterations(zigzag_nlp, zigzag_cold):
     problem, base, nlp = zigzag_nlp
-    cold = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+    cold = zigzag_cold
     warm = solve_nlp(nlp, cold.x, warm=cold, progress=False)
     assert warm.success and warm.iterations < cold.iterations / 2
     assert warm.objective == pytest.approx(cold.objective, rel=1e-4)
 
 
-def test_export_resamples_on_the_transcription_interpolant(zigzag_nlp):
+def test_export_resamples_on_the_transcription_interpolant(zigzag_nlp, zigzag_cold):
+    """Between the nodes the export follows Hermite–Simpson's own interpolant, rebuilt here with SciPy
+    from the solution's values: q and v cubic Hermite from (q, v) and (v, a) at the nodes, a the
+    quadratic through each interval's ends and midpoint; its torques are the dynamics at those states."""
     problem, base, nlp = zigzag_nlp
-    sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+    sol = zigzag_cold
     out = resample(sol, 20.0)
     np.testing.assert_allclose(np.diff(out.t), 0.05, atol=1e-9)
-    common = np.isin(np.round(sol.plan.t, 9), np.round(out.t, 9))
-    shared = np.isin(np.round(out.t, 9), np.round(sol.plan.t, 9))
-    np.testing.assert_allclose(out.q[shared], sol.plan.q[common], atol=1e-12)
+    assert out.t[0] == nlp.nodes[0] and out.t[-1] == pytest.approx(nlp.nodes[-1], abs=0.05)
+    values = nlp.unpack(sol.x)
+    q, v, a = values["q"].T, values["v"].T, values["a"].T  # (points, 8)
+    nodes, k = nlp.nodes, nlp.method.node_index(len(nlp.nodes))
+    off_node = np.min(np.abs(out.t[:, None] - nodes[None, :]), axis=1) > 1e-3
+    assert off_node.sum() > len(out.t) // 2
+    t = out.t[off_node]
+    np.testing.assert_allclose(out.q[off_node], CubicHermiteSpline(nodes, q[k], v[k])(t), atol=1e-9)
+    np.testing.assert_allclose(out.qd[off_node], CubicHermiteSpline(nodes, v[k], a[k])(t), atol=1e-9)
+    i = np.clip(np.searchsorted(nodes, t, side="right") - 1, 0, len(nodes) - 2)
+    acc = np.array([lagrange_quadratic(nodes[j], nodes[j + 1], a[2 * j], a[2 * j + 1], a[2 * j + 2], tt)
+                    for j, tt in zip(i, t)])
+    np.testing.assert_allclose(out.qdd[off_node], acc, atol=1e-9)
+    dyn = evaluate_coupled(problem.model, out.q, out.qd, out.qdd, sol.mount_offset)
+    np.testing.assert_allclose(out.tau_arm, dyn["tau_arm"], atol=1e-9)
+    np.testing.assert_allclose(out.tau_wheel, dyn["tau_wheel"], atol=1e-9)
+
+
+def lagrange_quadratic(t0, t1, y0, ym, y1, t):
+    """The quadratic through (t0, y0), ((t0+t1)/2, ym), (t1, y1) at t, by solving its Vandermonde system."""
+    tm = 0.5 * (t0 + t1)
+    coef = np.linalg.solve(np.vander([t0 - tm, 0.0, t1 - tm], 3), np.vstack([y0, ym, y1]))
+    return (np.vander([t - tm], 3) @ coef)[0]
 
 
 def _case_with(changes: dict, name="infeasible"):
     return {**problem_data("case1_straight_440", changes), "name": name}
 
 
+def _shoulder_too_weak() -> dict:
+    """Case 1a with the shoulder (q2) limited to 1.5 N·m, below the gravity torque of any posture that
+    reaches the seam (about 3.4 N·m): the only infeasible limit. One start and 200 iterations: the
+    diagnosis is under test, not the basins (every start would run to max_iter)."""
+    limits = [float(t) for t in default_robot_model().arm.torque_limits]
+    limits[1] = 1.5
+    return _case_with({"limits.joint_torque": limits, "solver.starts": "single", "solver.max_iter": 200})
+
+
 def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys):
     path = tmp_path / "p.yaml"
-    # one start: the diagnosis is under test, not the basins (every start would run to max_iter)
-    path.write_text(yaml.safe_dump(_case_with({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0],
-                                               "solver.starts": "single"})))
+    path.write_text(yaml.safe_dump(_shoulder_too_weak()))
     out = tmp_path / "results"
     (out / "optimized").mkdir(parents=True)
     marker = out / "optimized" / "plan.csv"
@@ -153,7 +198,14 @@ def test_infeasible_problem_diagnosed_exit_3_results_untouched(tmp_path, capsys)
     code = main(["solve", str(path), "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert code == 3, err
-    assert "joint torque" in err and "binds" in err
+    reasons = err.split("from every start: ", 1)[1].strip().split("; ")
+    # the most violated constraint is the shoulder's torque, and no other joint's torque is blamed
+    assert reasons[0].startswith("joint torque q2"), reasons
+    assert all(r.startswith("joint torque q2") for r in reasons if r.startswith("joint torque")), reasons
+    needs = [r for r in reasons if "binds at its limit" in r]
+    assert needs, reasons
+    needed, limit = re.search(r"needs ([\d.]+) N·m, limit ([\d.]+) N·m", needs[0]).groups()
+    assert float(limit) == 1.5 and float(needed) > 2.0
     assert marker.read_text() == "previous results\n"
     assert not (out / "baseline").exists() and not (out / "comparison.md").exists()
 
@@ -181,7 +233,7 @@ def test_workpiece_too_large_to_get_close_exits_2_naming_closest_miss(tmp_path, 
 
 
 def test_infeasible_raises_typed_error():
-    problem = problem_from_dict(_case_with({"limits.joint_torque": [1.0, 1.0, 1.0, 1.0, 1.0], "solver.starts": "single"}))
+    problem = problem_from_dict({**_shoulder_too_weak(), "solver": {"starts": "single", "max_iter": 20}})
     with pytest.raises(InfeasibleError) as err:
         optimize(problem, baseline_plan(problem), progress=False)
     assert err.value.exit_code == 3

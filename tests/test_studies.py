@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from omniwmr_opt.planners.optimizer import optimize
+from omniwmr_opt.problem import load_problem
 from omniwmr_opt.studies.design import mount_study, pareto_study, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,6 +36,17 @@ def test_serial_study_is_complete_and_physical(serial):
     free = next(r for r in serial.rows if r["label"] == "free")
     assert free["objective"] <= min(r["objective"] for r in grid) + 1e-7
     np.testing.assert_allclose(sorted(r["mount_x"] for r in grid), np.linspace(0.0, 0.2, 5), atol=1e-12)
+
+
+def test_chained_study_point_matches_a_cold_solve(serial):
+    """A point reached along the warm chain is as good as the point solved on its own, with every basin:
+    a chain stuck on the branch it came from measured 0.1362 at x = 0.1 m, where a cold solve gives 0.1206
+    (a 13 % gap). Tolerance 0.5 % of the objective, the solver's own spread between starts being 0.02 %."""
+    point = next(r for r in serial.rows if r["label"] == "grid" and abs(r["mount_x"] - 0.1) < 1e-9)
+    problem = load_problem(PROBLEM).with_mount((point["mount_x"], point["mount_y"]))
+    cold = optimize(problem, None, progress=False)  # the given path cannot reach from every mount: placed
+    assert cold.success
+    assert point["objective"] == pytest.approx(cold.objective, rel=5e-3)
 
 
 def test_process_pool_gives_identical_points(serial, tmp_path):
