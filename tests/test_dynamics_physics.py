@@ -2,15 +2,19 @@
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from omniwmr_opt.dynamics import (
+    COUPLED_OUTPUTS,
     PAPER_TERMS,
     dynamics_functions,
     evaluate_coupled,
     torque_decomposition,
 )
+from omniwmr_opt.dynamics import batch
 from omniwmr_opt.dynamics.mecanum import traction_torques, wheel_matrix
+from omniwmr_opt.urdf import robot_urdf
 
 from .conftest import random_states
 
@@ -110,6 +114,103 @@ def test_decomposition_adds_up_to_total(model, rng):
     np.testing.assert_array_equal(parts["gravity"][:, :3], 0.0)
 
 
+def pinocchio_model(model, mount):
+    """Pinocchio's model of the exported URDF (as in test_pinocchio_reference)."""
+    pm = pin.buildModelFromXML(robot_urdf(model, mount))
+    pm.gravity.linear[:] = [0.0, 0.0, -model.gravity]
+    return pm, pm.createData()
+
+
+def pinocchio_q(q):
+    """Pinocchio's configuration: the continuous yaw joint is stored as (cos, sin)."""
+    return np.concatenate([q[:2], [np.cos(q[2]), np.sin(q[2])], q[3:]])
+
+
+def to_platform_frame(yaw, generalized):
+    """Rotate the world force rows (x, y) of an 8-vector into the platform frame."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    g = np.array(generalized, dtype=float)
+    g[0], g[1] = c * generalized[0] + s * generalized[1], -s * generalized[0] + c * generalized[1]
+    return g
+
+
+def test_coupling_part_vanishes_with_the_platform_at_rest(model, rng):
+    """Platform still (q̇_p = q̈_p = 0): the arm's joints feel exactly the fixed-base arm, so the
+    coupling part of every arm row is zero; the platform rows, on which the bare platform (at rest)
+    needs nothing, carry the arm's whole reaction in the coupling part."""
+    q, qd, qdd = random_states(rng, model, 100)
+    qd[:, :3] = 0.0
+    qdd[:, :3] = 0.0
+    mount = np.array([0.05, 0.1])
+    parts = torque_decomposition(model, q, qd, qdd, mount)
+    scale = np.abs(parts["inertia"][:, 3:]).max()
+    assert scale > 0.1  # the arm rows are loaded, so zero is a real statement
+    np.testing.assert_allclose(parts["coupling"][:, 3:], 0.0, atol=1e-12)
+    for name in ("inertia", "coriolis", "gravity"):
+        np.testing.assert_allclose(parts[name][:, :3], 0.0, atol=1e-12)
+    out = evaluate_coupled(model, q, qd, qdd, mount)
+    assert np.abs(out["planar_wrench"]).max() > 0.1
+    np.testing.assert_allclose(parts["coupling"][:, :3], out["planar_wrench"], rtol=1e-10, atol=1e-10)
+
+
+def test_coriolis_part_vanishes_at_zero_velocity(model, rng):
+    """Velocity-product (Coriolis/centrifugal) forces are quadratic in q̇: zero at q̇ = 0 in every row,
+    for any q and q̈; and they scale with the square of the rates."""
+    q, qd, qdd = random_states(rng, model, 100)
+    mount = np.array([0.05, 0.1])
+    still = torque_decomposition(model, q, np.zeros_like(qd), qdd, mount)
+    np.testing.assert_allclose(still["coriolis"], 0.0, atol=1e-12)
+    # the coupling part keeps no velocity term either: only the inertial couplings R q̈, M_p1 q̈_p
+    zero_acc = torque_decomposition(model, q, np.zeros_like(qd), np.zeros_like(qdd), mount)
+    np.testing.assert_allclose(zero_acc["coupling"], 0.0, atol=1e-12)
+    once = torque_decomposition(model, q, qd, np.zeros_like(qdd), mount)
+    twice = torque_decomposition(model, q, 2 * qd, np.zeros_like(qdd), mount)
+    assert np.abs(once["coriolis"]).max() > 0.01
+    np.testing.assert_allclose(twice["coriolis"], 4 * once["coriolis"], rtol=1e-9, atol=1e-12)
+
+
+def test_decomposition_parts_match_pinocchio(model, rng):
+    """Each part against an independent engine (Pinocchio on the exported URDF) and hand numbers:
+
+    - gravity = ``computeGeneralizedGravity`` in every row;
+    - arm rows: inertia = M_rr q̈_r (CRBA's arm block), Coriolis = the fixed-base arm's velocity
+      terms (RNEA with the platform's rates zeroed, q̈ = 0, minus gravity), coupling = what the
+      platform's motion adds (full RNEA minus RNEA with the platform's rates and accelerations zeroed);
+    - platform rows (platform frame): the bare platform is a rigid body whose centre of mass lies on
+      its yaw axis, so inertia = (m ẍ_P, m ÿ_P, I_z ψ̈) with m = 30 + 4·1.5 = 36 kg and
+      I_z = 1.40625 + 4·(1.5·(3·0.076² + 0.05²)/12 + 1.5·(0.25² + 0.20²)) = 2.0311640 kg·m²
+      (chassis, four wheels as discs, moved to (±lx, ±ly)), and Coriolis = 0; the coupling is the
+      rest of Pinocchio's planar force.
+    """
+    mount = np.array([0.05, 0.1])
+    pm, data = pinocchio_model(model, mount)
+    q, qd, qdd = random_states(rng, model, 40)
+    parts = torque_decomposition(model, q, qd, qdd, mount)
+    m_p, i_p = 36.0, 1.40625 + 4 * (1.5 * (3 * 0.076**2 + 0.05**2) / 12 + 1.5 * (0.25**2 + 0.20**2))
+    assert i_p == pytest.approx(2.0311640, abs=1e-7)
+    for k in range(len(q)):
+        pq = pinocchio_q(q[k])
+        arm_only_v = np.concatenate([np.zeros(3), qd[k, 3:]])
+        arm_only_a = np.concatenate([np.zeros(3), qdd[k, 3:]])
+        g = pin.computeGeneralizedGravity(pm, data, pq).copy()
+        np.testing.assert_allclose(parts["gravity"][k], to_platform_frame(q[k, 2], g), rtol=1e-9, atol=1e-9)
+        m_full = pin.crba(pm, data, pq)
+        m_full = np.triu(m_full) + np.triu(m_full, 1).T
+        np.testing.assert_allclose(parts["inertia"][k, 3:], m_full[3:, 3:] @ qdd[k, 3:], rtol=1e-9, atol=1e-9)
+        coriolis_arm = pin.rnea(pm, data, pq, arm_only_v, np.zeros(8)) - g
+        np.testing.assert_allclose(parts["coriolis"][k, 3:], coriolis_arm[3:], rtol=1e-9, atol=1e-9)
+        full = pin.rnea(pm, data, pq, qd[k], qdd[k]).copy()
+        fixed_base = pin.rnea(pm, data, pq, arm_only_v, arm_only_a)
+        np.testing.assert_allclose(parts["coupling"][k, 3:], (full - fixed_base)[3:], rtol=1e-9, atol=1e-9)
+        # platform rows, platform frame
+        acc_p = to_platform_frame(q[k, 2], qdd[k])[:3]
+        np.testing.assert_allclose(parts["inertia"][k, :3], [m_p * acc_p[0], m_p * acc_p[1], i_p * acc_p[2]],
+                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(parts["coriolis"][k, :3], 0.0, atol=1e-12)
+        planar = to_platform_frame(q[k, 2], full)[:3]
+        np.testing.assert_allclose(parts["coupling"][k, :3], planar - parts["inertia"][k, :3], rtol=1e-9, atol=1e-9)
+
+
 def test_paper_terms_structure(model, rng):
     fns = dynamics_functions(model)
     q, qd, _ = random_states(rng, model, 20)
@@ -171,11 +272,34 @@ def test_stationary_platform_wheel_torque_is_pure_traction(model, rng):
     np.testing.assert_allclose(out["tau_wheel"] @ j / model.platform.wheel_radius, out["planar_wrench"], atol=1e-10)
 
 
-@pytest.mark.parametrize("compiled", [True, False])
-def test_compiled_and_virtual_machine_agree(model, rng, compiled):
-    q, qd, qdd = random_states(rng, model, 64)
-    fns = dynamics_functions(model)
-    out = evaluate_coupled(model, q, qd, qdd, model.mount_offset, compiled=compiled)
-    for k in (0, 31, 63):
-        ref = fns.coupled(q[k], qd[k], qdd[k], model.mount_offset)
-        np.testing.assert_allclose(out["tau_wheel"][k], np.asarray(ref[1]).ravel(), rtol=1e-12, atol=1e-12)
+@pytest.fixture(scope="module")
+def many_states(model):
+    """600 states: more than two CHUNK-sample kernels, so padding and chunk order matter; with the
+    per-state reference values of every output of ``coupled`` (one VM call per state)."""
+    q, qd, qdd = random_states(np.random.default_rng(7), model, 600)
+    mounts = np.random.default_rng(8).uniform([-0.2, -0.13], [0.2, 0.13], (600, 2))  # one mount per state
+    f = dynamics_functions(model).coupled
+    ref = [f(q[k], qd[k], qdd[k], mounts[k]) for k in range(len(q))]
+    ref = {name: np.array([np.asarray(r[i]).ravel() for r in ref]) for i, name in enumerate(COUPLED_OUTPUTS)}
+    return q, qd, qdd, mounts, ref
+
+
+@pytest.mark.parametrize("compiled, threads", [(True, 1), (True, 2), (False, 1)])
+def test_compiled_and_virtual_machine_agree(model, many_states, compiled, threads):
+    """Batch evaluation (JIT chunks with padding, threads, or the VM) equals the per-state function in
+    every output at every state, in the same order."""
+    q, qd, qdd, mounts, ref = many_states
+    assert len(q) > 2 * batch.CHUNK and len(q) % batch.CHUNK  # three chunks, the last one padded
+    if compiled:
+        assert batch.jit_compiled(dynamics_functions(model).coupled, batch.CHUNK) is not None  # really JIT
+    out = evaluate_coupled(model, q, qd, qdd, mounts, compiled=compiled, threads=threads)
+    assert set(out) == set(COUPLED_OUTPUTS)
+    for name in COUPLED_OUTPUTS:
+        assert out[name].shape == ref[name].shape, name
+        np.testing.assert_allclose(out[name], ref[name], rtol=1e-11, atol=1e-11, err_msg=name)
+    # a shared mount (broadcast to every row) gives the same numbers as that mount repeated
+    shared = evaluate_coupled(model, q[-300:], qd[-300:], qdd[-300:], mounts[-1], compiled=compiled, threads=threads)
+    repeated = evaluate_coupled(model, q[-300:], qd[-300:], qdd[-300:], np.tile(mounts[-1], (300, 1)),
+                                compiled=False)
+    for name in COUPLED_OUTPUTS:
+        np.testing.assert_allclose(shared[name], repeated[name], rtol=1e-11, atol=1e-11, err_msg=name)

@@ -65,8 +65,13 @@ def test_ik_inverts_fk(model, rng, elbow):
     tcp2, axis2 = tool_poses(model, np.column_stack([q[:, :3], sol]), mount)
     np.testing.assert_allclose(tcp2, tcp, atol=1e-9)
     np.testing.assert_allclose(axis2, axis, atol=1e-9)
-    ok = np.abs(qa[:, 0]) < np.pi  # base angle is unique in (-pi, pi]
-    np.testing.assert_allclose(np.angle(np.exp(1j * (sol[ok] - qa[ok]))), 0.0, atol=1e-8)
+    # every sampled joint lies inside its limits, and those lie inside (-pi, pi] for q1..q4 (base ±155°,
+    # shoulder −35..130°, elbow and pitch ±130°): so the IK must give back the very angles fed to the FK,
+    # not merely the same angles modulo 2π, and the elbow on the requested branch (up: q3 < 0)
+    lim = model.arm.position_limits
+    assert np.all(np.abs(lim[:4]) < np.pi)
+    np.testing.assert_allclose(sol, qa, atol=1e-8)
+    assert np.all(np.sign(sol[:, 2]) == (-1.0 if elbow == "up" else 1.0))
 
 
 def test_reach_error_names_target_and_distance(model):

@@ -84,9 +84,14 @@ def test_bad_problem_exit_2_one_line_nothing_written(tmp_path, capsys, kind):
 
 
 def test_self_intersection_names_segments(tmp_path, capsys):
+    """The polyline (0.45, −0.1) → (0.52, 0.1) → (0.52, −0.1) → (0.45, 0.1) has segments 0, 1, 2; the
+    diagonals 0 and 2 cross at (0.485, 0) (segment 1 only touches each at a shared end point)."""
     path = mutated(tmp_path, BAD["self_intersecting_seam"][0])
-    main(["check", str(path)])
-    assert "segment" in capsys.readouterr().err
+    assert main(["check", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert "segments 0 and 2 intersect" in captured.err, captured.err
+    assert captured.err.count("\n") == 1 and str(path) in captured.err
+    assert captured.out == ""
 
 
 def test_unreachable_seam_names_point_and_distance(tmp_path, capsys):
