@@ -172,12 +172,9 @@ def test_export_rate_is_uniform_and_agrees_with_the_plan(solved):
         assert gap <= 0.02 * np.ptp(plan[name]) + 1e-12 * (1 + np.abs(plan[name]).max()), name
 
 
-@pytest.mark.xfail(strict=True, reason="bug: resample() drops the final sample. The time law ends at "
-                   "19.999999999987907 s for a 20 s problem, and the sample at 100 x 0.2 s = 20.0 s is cut by the "
-                   "1e-12 s tolerance in planners/optimizer.py resample(), so the exported trajectory ends 0.2 s "
-                   "before the plan, short of its final rest pose")
 def test_export_rate_ends_at_the_plans_end(solved):
-    """The plan lasts a whole number of export steps (20 s at 5 Hz), so the last exported sample is its end."""
+    """The plan lasts a whole number of export steps (20 s at 5 Hz), so the last exported sample is its end
+    (the time law ends at 19.999999999987907 s: a tolerance of 1e-12 s dropped the sample at 20 s)."""
     plan, exp = solved["plan"]["optimized"], export_table(solved)
     duration = plan["t"][-1] - plan["t"][0]
     assert len(exp["t"]) == round(duration * EXPORT_RATE) + 1

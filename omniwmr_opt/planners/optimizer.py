@@ -138,7 +138,9 @@ def resample(sol: Solution, rate: float) -> Plan:
     nlp = sol.nlp
     values = nlp.unpack(sol.x)
     t = np.arange(nlp.nodes[0], nlp.nodes[-1] + 0.5 / rate, 1.0 / rate)
-    t = t[t <= nlp.nodes[-1] + 1e-12]
+    # the time law ends within rounding of its nominal duration (20 s can end at 19.99999999999 s): a
+    # tolerance of a micro-step keeps the last sample, which the interpolant clamps to the final node
+    t = t[t <= nlp.nodes[-1] + 1e-6 / rate]
     q, v, a = nlp.method.interpolate(nlp.nodes, values["q"].T, values["v"].T, values["a"].T, t)
     return evaluate_motion(nlp.problem, t, q, v, a, values["mount"])
 
