@@ -1,14 +1,15 @@
 """Optimizer cost against the number of collocation intervals on ``case2_zigzag_offset``, this checkout
 beside another revision, measured in one run.
 
-    python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV]
+    python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
 and, from the verified fine-grid plan, the torque objective w_J (P_J + ρ mean p_j) + w_W (P_W + ρ mean
 p_w) (comparable across revisions, whose regularization terms differ), the largest joint and wheel
 peaks and the seam error. With ``--against REV`` (a git revision: ``0035a89``, ``HEAD~3``) the same
-measurement runs on REV in a temporary worktree, and the ratios REV / this are printed. Targets
+measurement runs on REV in a temporary worktree, and the ratios REV / this are printed. Build and
+solve times are the fastest of ``--repeat`` runs each (the machine is shared). Targets
 (issue 10): at N = 100 build + solve >= 3x faster than 0035a89, torque objective within 0.5 %, seam
 error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
 """
@@ -29,8 +30,9 @@ from revision import ROOT, current_name, emit, revision_name, run_worker, worktr
 PROBLEM = "problems/case2_zigzag_offset.yaml"
 
 
-def measure(problem_path: Path, nodes: list[int]) -> None:
-    """Worker: one row per N, for whichever ``omniwmr_opt`` is imported."""
+def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
+    """Worker: one row per N, for whichever ``omniwmr_opt`` is imported; build and solve times are the
+    fastest of ``repeat`` runs (IPOPT's path is deterministic: every run takes the same iterations)."""
     import numpy as np
 
     import omniwmr_opt
@@ -46,9 +48,14 @@ def measure(problem_path: Path, nodes: list[int]) -> None:
     has_cache = "cache" in params
     w, lim = problem.solver.weights, problem.limits
     for n in nodes:
-        start = time.perf_counter()
-        nlp = build_nlp(problem, n_intervals=n, **kwargs, **({"cache": False} if has_cache else {}))
-        built = time.perf_counter() - start
+        builds, solves = [], []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            nlp = build_nlp(problem, n_intervals=n, **kwargs, **({"cache": False} if has_cache else {}))
+            builds.append(time.perf_counter() - start)
+            sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+            solves.append(sol.solve_time)
+        built = min(builds)
         cached = None
         if has_cache:
             with tempfile.TemporaryDirectory() as tmp:
@@ -58,12 +65,11 @@ def measure(problem_path: Path, nodes: list[int]) -> None:
                 nlp = build_nlp(problem, n_intervals=n)
                 cached = time.perf_counter() - start
                 del os.environ["OMNIWMR_OPT_CACHE"]
-        sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
         plan = sol.plan
         pj = np.abs(plan.tau_arm).max(0) / lim.joint_torque
         pw = np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
         seam = np.linalg.norm(plan.ee - seam_targets(problem, plan.t)[0], axis=1).max()
-        emit({"nodes": n, "build": built, "cached": cached, "solve": sol.solve_time, "iterations": sol.iterations,
+        emit({"nodes": n, "build": built, "cached": cached, "solve": min(solves), "iterations": sol.iterations,
               "status": sol.status, "objective": sol.objective,
               "torque_objective": w.joints * (pj.max() + PEAK_SPREAD * pj.mean())
               + w.wheels * (pw.max() + PEAK_SPREAD * pw.mean()),
@@ -89,19 +95,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 200, 400])
     ap.add_argument("--against", metavar="REV", help="git revision to measure beside this checkout")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="runs per N; the fastest build and solve are kept (the machine is shared and noisy)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        measure(args.problem, args.nodes)
+        measure(args.problem, args.nodes, args.repeat)
         return
     nodes = [str(n) for n in args.nodes]
-    here = run_worker(Path(__file__), ["--nodes", *nodes], ROOT)
+    common = ["--nodes", *nodes, "--repeat", str(args.repeat)]
+    here = run_worker(Path(__file__), common, ROOT)
     table(f"this checkout ({current_name()})", here)
     if not args.against:
         return
     with worktree(args.against) as tree:
-        there = run_worker(Path(__file__), ["--nodes", *nodes, "--problem", str(tree / PROBLEM)], tree)
+        there = run_worker(Path(__file__), [*common, "--problem", str(tree / PROBLEM)], tree)
     rev = revision_name(args.against)
     table(f"revision {rev}", there)
     print(f"\nratios {rev} / this checkout (above 1: this checkout is faster or lower)")

@@ -5,6 +5,7 @@ from .coupled import (
     DECOMPOSITION_PARTS,
     PAPER_TERMS,
     DynamicsFunctions,
+    arm_skeletons,
     bare_platform,
     dynamics_functions,
     evaluate_coupled,
@@ -13,11 +14,12 @@ from .coupled import (
     wheel_torque_parts,
 )
 from .kinematics import ArmGeometry, arm_ik, check_joint_limits, torch_pitch, world_ik, world_to_mount, wrist_reach
-from .rigid_body import N_ARM, N_DOF, N_PLATFORM
+from .rigid_body import N_ARM, N_DOF, N_PLATFORM, SKELETON_POINTS
 
 __all__ = [
     "COUPLED_OUTPUTS", "DECOMPOSITION_PARTS", "PAPER_TERMS", "ArmGeometry", "DynamicsFunctions",
-    "N_ARM", "N_DOF", "N_PLATFORM", "arm_ik", "bare_platform", "wheel_torque_parts", "check_joint_limits", "dynamics_functions",
+    "N_ARM", "N_DOF", "N_PLATFORM", "SKELETON_POINTS",
+    "arm_ik", "arm_skeletons", "bare_platform", "wheel_torque_parts", "check_joint_limits", "dynamics_functions",
     "evaluate_coupled", "tool_poses", "torch_pitch", "torque_decomposition", "world_ik",
     "world_to_mount", "wrist_reach",
 ]

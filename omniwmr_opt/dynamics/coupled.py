@@ -33,6 +33,8 @@ from .rigid_body import (
     N_DOF,
     N_PLATFORM,
     PLATFORM,
+    SKELETON_POINTS,
+    arm_skeleton,
     centre_of_mass,
     generalized_forces,
     kinetic_energy,
@@ -236,3 +238,18 @@ def tool_poses(model: RobotModel, q, mount) -> tuple[np.ndarray, np.ndarray]:
     """Torch tips and axes (N, 3) in the world for N states."""
     tcp, axis = batch_call(dynamics_functions(model).tool_pose, q, mount, compiled=False)
     return tcp, axis
+
+
+@lru_cache(maxsize=8)
+def _skeleton_function(model: RobotModel) -> ca.Function:
+    q, mount = ca.SX.sym("q", N_DOF), ca.SX.sym("mount", 2)
+    return ca.Function("arm_skeleton", [q, mount], [ca.vec(arm_skeleton(model, q, mount))], ["q", "mount"],
+                       ["points"])
+
+
+def arm_skeletons(model: RobotModel, q, mount) -> np.ndarray:
+    """The arm's stick figure for N states, world frame, m: (N, 7, 3), the points of
+    :data:`.rigid_body.SKELETON_POINTS` (mount, joint frames J1..J5, torch tip) from the dynamics' own
+    forward kinematics."""
+    (points,) = batch_call(_skeleton_function(model), q, mount, compiled=False)
+    return points.reshape(len(points), len(SKELETON_POINTS), 3)

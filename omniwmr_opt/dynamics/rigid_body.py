@@ -241,7 +241,22 @@ def tool_pose(model: RobotModel, q, mount_offset):
     return tip, axis
 
 
+SKELETON_POINTS = ("mount", "J1", "J2", "J3", "J4", "J5", "tcp")
+
+
+def arm_skeleton(model: RobotModel, q, mount_offset):
+    """The arm as a chain of points, world frame (3, 7): the mount on the deck, the origins of the joint
+    frames J1..J5 from the dynamics' own forward pass (where each joint's axis sits: base (at the mount),
+    shoulder, elbow, wrist pitch, wrist roll) and the torch tip. Straight links between them draw the
+    arm's stick figure."""
+    zeros = ca.SX.zeros(N_DOF)
+    motion = forward_pass(model, q, zeros, zeros, mount_offset, gravity=0.0)
+    tip, _ = tool_pose(model, q, mount_offset)
+    return ca.horzcat(motion.mount.origin, *[link.origin for link in motion.links], tip)
+
+
 __all__ = [
-    "ARM", "N_ARM", "N_DOF", "N_PLATFORM", "PLATFORM", "FrameMotion", "RobotMotion", "centre_of_mass",
-    "forward_pass", "generalized_forces", "kinetic_energy", "potential_energy", "rnea", "rz", "tool_pose",
+    "ARM", "N_ARM", "N_DOF", "N_PLATFORM", "PLATFORM", "SKELETON_POINTS", "FrameMotion", "RobotMotion",
+    "arm_skeleton", "centre_of_mass", "forward_pass", "generalized_forces", "kinetic_energy", "potential_energy",
+    "rnea", "rz", "tool_pose",
 ]
