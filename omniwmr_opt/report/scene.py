@@ -1,0 +1,132 @@
+"""What a 3-D picture of a plan shows, frame by frame, as plain arrays (world frame, m).
+
+One :class:`Scene` serves every renderer (the GIF/MP4 animation, the HTML viewer): the platform's
+deck and wheels from its pose, the arm's stick figure from the dynamics' own forward kinematics
+(:func:`..dynamics.arm_skeletons`, so the drawing and the torques describe the same arm), the torch
+tip, the seam with the part welded so far, the workpiece, and the largest normalized joint and wheel
+torque reached so far. Without a problem (a bare plan table), the workpiece and seam are absent and
+the torch's own path stands in for the seam.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dynamics import arm_skeletons
+from ..model import RobotModel
+from ..plan import Plan
+from ..problem import Problem
+
+SEAM_SAMPLES = 400  # points along the drawn seam
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """Geometry of F frames of a plan (world frame, m; times in s).
+
+    ``deck`` (F, 4, 3): the platform's top corners (FL, FR, RR, RL, drawing order) at deck height;
+    ``wheels`` (F, 4, 4, 3): each wheel (FL, FR, RL, RR) as the rectangle of its side view (vertical,
+    in the platform's x–z plane, 2 r long, r high about the axle); ``arm`` (F, 7, 3): mount, joint
+    frames J1..J5 and torch tip (:data:`..dynamics.SKELETON_POINTS`); ``seam`` (S, 3) with ``seam_s``
+    (S,) its arclength (m) and ``welded_s`` (F,) the arclength welded by each frame (NaN: no seam);
+    ``workpiece`` (8, 3) box corners or None; ``torch_path`` (N, 3) the whole torch-tip trace;
+    ``platform_path`` (N, 2) the platform centre; ``peak_joint``/``peak_wheel`` (F,) the largest
+    |τ|/τ_max of any joint / wheel up to each frame.
+    """
+
+    t: np.ndarray
+    index: np.ndarray
+    deck: np.ndarray
+    wheels: np.ndarray
+    arm: np.ndarray
+    seam: np.ndarray | None
+    seam_s: np.ndarray | None
+    welded_s: np.ndarray
+    workpiece: np.ndarray | None
+    torch_path: np.ndarray
+    platform_path: np.ndarray
+    peak_joint: np.ndarray
+    peak_wheel: np.ndarray
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.t)
+
+    def bounds(self, margin: float = 0.1) -> np.ndarray:
+        """(3, 2) world box holding everything drawn, with ``margin`` (m) around it, z from 0."""
+        pts = [self.deck.reshape(-1, 3), self.arm.reshape(-1, 3), self.torch_path]
+        if self.seam is not None:
+            pts.append(self.seam)
+        if self.workpiece is not None:
+            pts.append(self.workpiece)
+        allp = np.concatenate(pts)
+        lo, hi = allp.min(0) - margin, allp.max(0) + margin
+        lo[2] = 0.0
+        return np.column_stack([lo, hi])
+
+
+def frame_indices(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
+    """Plan samples shown by a clip at ``fps`` frames per second that plays the plan ``speed`` times
+    faster than real time: the sample nearest each frame's plan time, first and last included."""
+    if fps <= 0 or speed <= 0:
+        raise ValueError(f"fps and speed must be positive, got fps = {fps}, speed = {speed}")
+    n = max(2, int(np.floor((t[-1] - t[0]) / speed * fps)) + 1)
+    times = np.linspace(t[0], t[-1], n)
+    return np.unique(np.clip(np.searchsorted(t, times), 0, len(t) - 1))
+
+
+def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,
+               index: np.ndarray | None = None) -> Scene:
+    """The scene of ``plan`` at samples ``index`` (default: every sample). ``problem`` adds the
+    workpiece, the seam and its welded part, and the torque limits (else the model's)."""
+    idx = np.arange(len(plan.t)) if index is None else np.asarray(index, int)
+    p = model.platform
+    q = plan.q[idx]
+    yaw = q[:, 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (F, 2, 2) platform -> world
+
+    def to_world(local_xy, z):
+        """Platform-frame points (k, 2) at heights z (k,) -> world (F, k, 3)."""
+        xy = q[:, None, :2] + np.einsum("fij,kj->fki", rot, local_xy)
+        return np.concatenate([xy, np.broadcast_to(z, xy.shape[:2])[..., None]], axis=-1)
+
+    half = np.asarray(p.footprint, float) / 2
+    deck_local = np.array([[half[0], half[1]], [half[0], -half[1]], [-half[0], -half[1]], [-half[0], half[1]]])
+    deck = to_world(deck_local, np.full(4, p.deck_height))
+    r = p.wheel_radius
+    rect_x, rect_z = np.array([-r, r, r, -r]), np.array([0.0, 0.0, 2 * r, 2 * r])
+    wheels = np.stack([to_world(np.column_stack([wx + rect_x, np.full(4, wy)]), rect_z)
+                       for wx, wy in p.wheel_positions], axis=1)
+    arm = arm_skeletons(model, q, plan.mount_offset)
+
+    limits_joint = problem.limits.joint_torque if problem is not None else model.arm.torque_limits
+    limits_wheel = problem.limits.wheel_torque if problem is not None else model.platform.wheel_torque_limit
+    running_joint = np.maximum.accumulate((np.abs(plan.tau_arm) / limits_joint).max(1))
+    running_wheel = np.maximum.accumulate((np.abs(plan.tau_wheel) / limits_wheel).max(1))
+
+    seam = seam_s = workpiece = None
+    welded = np.full(len(idx), np.nan)
+    if problem is not None:
+        seam_s = np.linspace(0.0, problem.seam.length, SEAM_SAMPLES)
+        seam = problem.seam.point(seam_s)
+        welded = problem.seam_law.sample(plan.t[idx])[0]
+        workpiece = _box(problem.workpiece)
+    return Scene(t=plan.t[idx], index=idx, deck=deck, wheels=wheels, arm=arm, seam=seam, seam_s=seam_s,
+                 welded_s=welded, workpiece=workpiece, torch_path=plan.ee, platform_path=plan.q[:, :2],
+                 peak_joint=running_joint[idx], peak_wheel=running_wheel[idx])
+
+
+def _box(workpiece) -> np.ndarray:
+    """The workpiece as a box (8, 3): its footprint from the floor (or from ``height − thickness``) to
+    its top. Corner order: bottom (x0y0, x1y0, x1y1, x0y1), then top in the same order."""
+    (x0, x1), (y0, y1) = workpiece.x, workpiece.y
+    top = workpiece.height
+    bottom = top - workpiece.thickness if workpiece.thickness else 0.0
+    ring = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    return np.concatenate([np.column_stack([ring, np.full(4, bottom)]), np.column_stack([ring, np.full(4, top)])])
+
+
+BOX_EDGES = ((0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7))
