@@ -260,6 +260,13 @@ class OutputSection(_Section):
     directory: str | None = Field(None, description="default results/<name>")
     plots: bool = True
     export_rate: Positive | None = Field(None, description="Hz, also write the optimized plan resampled")
+    animation: bool = Field(True, description="with plots: also write animation.gif, the plan in 3-D (both planners "
+                                              "side by side when both run)")
+    animation_fps: Positive = Field(10.0, description="frames per second of the animation")
+    animation_speed: Positive | None = Field(None, description="playback speed-up over real time (default: the plan "
+                                                               "plays in at most 10 s)")
+    viewer: bool = Field(False, description="also write viewer.html, an interactive 3-D view that opens from disk "
+                                            "(embeds plotly.js, about 5 MB per file)")
 
 
 class ProblemFile(_Section):
