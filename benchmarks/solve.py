@@ -48,13 +48,14 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
     has_cache = "cache" in params
     w, lim = problem.solver.weights, problem.limits
     for n in nodes:
-        builds, solves = [], []
+        builds, solves, cpus = [], [], []
         for _ in range(repeat):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             nlp = build_nlp(problem, n_intervals=n, **kwargs, **({"cache": False} if has_cache else {}))
             builds.append(time.perf_counter() - start)
             sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
             solves.append(sol.solve_time)
+            cpus.append(time.process_time() - cpu)  # all threads of this process: build, start, solve, verify
         built = min(builds)
         cached = None
         if has_cache:
@@ -69,7 +70,7 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
         pj = np.abs(plan.tau_arm).max(0) / lim.joint_torque
         pw = np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
         seam = np.linalg.norm(plan.ee - seam_targets(problem, plan.t)[0], axis=1).max()
-        emit({"nodes": n, "build": built, "cached": cached, "solve": min(solves), "iterations": sol.iterations,
+        emit({"nodes": n, "build": built, "cached": cached, "solve": min(solves), "cpu": min(cpus), "iterations": sol.iterations,
               "status": sol.status, "objective": sol.objective,
               "torque_objective": w.joints * (pj.max() + PEAK_SPREAD * pj.mean())
               + w.wheels * (pw.max() + PEAK_SPREAD * pw.mean()),
@@ -79,16 +80,21 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
 
 def table(name: str, rows: list[dict]) -> None:
     print(f"\n{name}")
-    print(f"{'N':>5s} {'build':>7s} {'cached':>7s} {'solve':>7s} {'total':>7s} {'iter':>5s} {'objective':>10s} "
+    print(f"{'N':>5s} {'build':>7s} {'cached':>7s} {'solve':>7s} {'total':>7s} {'CPU':>7s} {'iter':>5s} {'objective':>10s} "
           f"{'torque obj':>10s} {'joint':>7s} {'wheel':>7s} {'seam mm':>8s}  status")
     for r in rows:
         cached = f"{r['cached']:7.2f}" if r["cached"] is not None else f"{'-':>7s}"
-        print(f"{r['nodes']:5d} {r['build']:7.2f} {cached} {r['solve']:7.2f} {r['build'] + r['solve']:7.2f} "
+        cpu_cell = f"{r['cpu']:7.2f}" if r.get("cpu") is not None else f"{'-':>7s}"
+        print(f"{r['nodes']:5d} {r['build']:7.2f} {cached} {r['solve']:7.2f} {r['build'] + r['solve']:7.2f} {cpu_cell} "
               f"{r['iterations']:5d} {r['objective']:10.5f} {r['torque_objective']:10.5f} {r['peak_joint']:7.4f} "
               f"{r['peak_wheel']:7.4f} {r['seam_mm']:8.4f}  {r['status']}")
     by_n = {r["nodes"]: r["build"] + r["solve"] for r in rows}
+    cpu = {r["nodes"]: r.get("cpu") for r in rows}
     if 100 in by_n and 400 in by_n:
-        print(f"t(400)/t(100) = {by_n[400] / by_n[100]:.2f} (build + solve; target <= 4)")
+        line = f"t(400)/t(100) = {by_n[400] / by_n[100]:.2f} (build + solve, wall; target <= 4)"
+        if cpu[100] and cpu[400]:
+            line += f"; CPU time (build, start, solve, verification) {cpu[400] / cpu[100]:.2f}"
+        print(line)
 
 
 def main() -> None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import resource
 import sys
 import tempfile
 import time
@@ -37,14 +38,23 @@ from revision import ROOT, current_name, emit, revision_name, run_worker, worktr
 PROBLEM = ROOT / "problems" / "case2_zigzag_offset.yaml"
 
 
-def timed_study(starts: str | None, x, y, workers: int, problem: Path = PROBLEM):
-    """Wall time and table of a mount study (``starts`` None: the revision's own default)."""
+def cpu_seconds() -> float:
+    """CPU time (user + system) of this process and of its finished children (the pool's workers), s."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def timed_study(starts: str | None, x, y, workers: int, problem: Path = PROBLEM, with_cpu: bool = False):
+    """Wall time and table of a mount study (``starts`` None: the revision's own default); with
+    ``with_cpu``, also the CPU time it took in all processes (s), which other load on a shared machine
+    disturbs far less than the wall time."""
     with tempfile.TemporaryDirectory() as tmp:
         extra = {"starts": starts} if starts and "starts" in inspect.signature(mount_study).parameters else {}
         study = mount_study(problem, x=x, y=y, out=Path(tmp), **extra)
-        start = time.perf_counter()
-        table = run_study(study, workers=workers, progress=False)
-        return time.perf_counter() - start, table
+        start, cpu = time.perf_counter(), cpu_seconds()
+        table = run_study(study, workers=workers, progress=False)  # the pool's workers are joined on return
+        wall = time.perf_counter() - start
+        return (wall, cpu_seconds() - cpu, table) if with_cpu else (wall, table)
 
 
 def grid_rows(table):
@@ -53,17 +63,19 @@ def grid_rows(table):
 
 def basins(workers: int) -> None:
     x, y = (-0.22, 0.22, 12), (-0.12, 0.12, 3)
-    t_single, single = timed_study("single", x, y, workers)
-    t_auto, auto = timed_study("auto", x, y, workers)
+    t_single, cpu_single, single = timed_study("single", x, y, workers, with_cpu=True)
+    t_auto, cpu_auto, auto = timed_study("auto", x, y, workers, with_cpu=True)
     rs, ra = grid_rows(single), grid_rows(auto)
     lower = sum(1 for k in ra if ra[k]["success"] and (not rs[k]["success"]
                                                        or ra[k]["peak_joint_norm"] < rs[k]["peak_joint_norm"] - 1e-4))
     changed = sum(1 for r in ra.values() if r.get("propagated"))
     best = lambda rows: min(r["peak_joint_norm"] for r in rows.values() if r["success"])  # noqa: E731
-    print(f"36-point 2-D study, single-basin: {t_single:.1f} s; best joint peak {best(rs):.4f}")
-    print(f"36-point 2-D study, basins explored + propagation: {t_auto:.1f} s; best joint peak {best(ra):.4f}; "
-          f"{changed} points changed by propagation; {lower} points lower than single-basin")
-    print(f"basin-aware / single-basin = {t_auto / t_single:.3f} (target <= 1.5)")
+    print(f"36-point 2-D study, single-basin: {t_single:.1f} s wall, {cpu_single:.1f} s CPU; best joint peak "
+          f"{best(rs):.4f}")
+    print(f"36-point 2-D study, basins explored + propagation: {t_auto:.1f} s wall, {cpu_auto:.1f} s CPU; best joint "
+          f"peak {best(ra):.4f}; {changed} points changed by propagation; {lower} points lower than single-basin")
+    print(f"basin-aware / single-basin = {t_auto / t_single:.3f} wall, {cpu_auto / cpu_single:.3f} CPU (target <= 1.5; "
+          f"the CPU ratio is the one other load on the machine hardly moves)")
 
 
 def sweep_measure(workers: int, problem_path: Path, points: int = 21) -> None:
