@@ -115,21 +115,42 @@ def static_postures(problem: Problem, poses, mount, tip, pitch) -> tuple[np.ndar
     return reach, cost
 
 
-def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount) -> Placement:
+@dataclass(frozen=True, eq=False)
+class _Targets:
+    """The torch targets every placement of one problem is searched against: at the baseline knots
+    (tip (K, 3) m, pitch (K,) rad, arclength (K,) m) and the tips on the fine output grid ``t`` (s)."""
+
+    knots: np.ndarray
+    tip: np.ndarray
+    pitch: np.ndarray
+    s: np.ndarray
+    t: np.ndarray
+    tip_fine: np.ndarray
+
+    @classmethod
+    def of(cls, problem: Problem) -> _Targets:
+        knots = knot_times(problem)
+        tip, axis, s = seam_targets(problem, knots)
+        t = output_grid(knots)
+        return cls(knots, tip, torch_pitch(axis), s, t, seam_targets(problem, t)[0])
+
+
+def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount, targets: _Targets | None = None
+                   ) -> Placement:
     """Place the platform beyond ``edge`` with ``heading`` for an arm bolted at ``mount`` (m, platform
     frame): the standoff per baseline knot by dynamic programming (module doc), at the best of the
     ``HEADING_TILTS`` about the heading."""
     mount = np.asarray(mount, float)
+    targets = targets or _Targets.of(problem)
     facing = float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading])
-    tried = [_place_at_yaw(problem, edge, heading, facing + tilt, mount) for tilt in HEADING_TILTS]
+    tried = [_place_at_yaw(problem, edge, heading, facing + tilt, mount, targets) for tilt in HEADING_TILTS]
     return min(tried, key=lambda p: (not p.feasible, p.path_cost, p.miss))
 
 
-def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: float, mount: np.ndarray) -> Placement:
+def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: float, mount: np.ndarray,
+                  targets: _Targets) -> Placement:
     model = problem.model
-    knots = knot_times(problem)
-    tip, axis, s = seam_targets(problem, knots)
-    pitch = torch_pitch(axis)
+    knots, tip, pitch, s = targets.knots, targets.tip, targets.pitch, targets.s
     n = edge.normal
     e = np.array([-n[1], n[0]])
     r_mount = _rotation(yaw) @ mount
@@ -154,17 +175,20 @@ def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: floa
                          f"nearest standoff the keep-out allows", miss)
 
     # dynamic programming over levels, knot by knot: value = path cost so far, choice = previous level
+    # (level change d, level l) -> the previous level l - d, its validity and the cost of the change
+    shifts = np.arange(-MAX_LEVEL_CHANGE, MAX_LEVEL_CHANGE + 1)
+    source = np.arange(n_lv)[None, :] - shifts[:, None]
+    valid = (source >= 0) & (source < n_lv)
+    source = np.clip(source, 0, n_lv - 1)
+    change_cost = LEVEL_CHANGE_COST * np.abs(shifts)[:, None]
+    columns = np.arange(n_lv)
     value = cost[0].copy()
     choice = np.zeros((k, n_lv), int)
     for i in range(1, k):
-        best = np.full(n_lv, np.inf)
-        for d in range(-MAX_LEVEL_CHANGE, MAX_LEVEL_CHANGE + 1):
-            prev = np.full(n_lv, np.inf)
-            lo, hi = max(0, d), min(n_lv, n_lv + d)
-            prev[lo:hi] = value[lo - d:hi - d] + LEVEL_CHANGE_COST * abs(d)
-            better = prev < best
-            best[better], choice[i, better] = prev[better], (np.arange(n_lv) - d)[better]
-        value = best + cost[i]
+        candidates = np.where(valid, value[source] + change_cost, np.inf)
+        d = np.argmin(candidates, axis=0)  # ties: the first (most negative) change, as a scan would keep
+        choice[i] = source[d, columns]
+        value = candidates[d, columns] + cost[i]
     if not np.isfinite(value).any():
         return Placement(edge, heading, mount, False, np.inf,
                          f"beyond the {edge.name} side with heading {heading}, no standoff path reaches every "
@@ -178,8 +202,7 @@ def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: floa
 
     # the pose on a fine grid: along-edge coordinate of the torch exactly, the standoff interpolated
     # monotonically between knots (no overshoot into the keep-out)
-    t = output_grid(knots)
-    tip_f, _, _ = seam_targets(problem, t)
+    t, tip_f = targets.t, targets.tip_fine
     w = PchipInterpolator(knots, standoff)(t) if k > 1 else np.full(len(t), standoff[0])
     xy = (tip_f[:, :2] @ e)[:, None] * e + w[:, None] * n - r_mount
     pose = np.column_stack([xy, np.full(len(t), yaw)])
@@ -190,7 +213,9 @@ def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: floa
 def placements(problem: Problem, mount, headings=tuple(HEADINGS)) -> list[Placement]:
     """Every (side, heading) placement for an arm bolted at ``mount``, feasible ones first by static
     peak; infeasible ones keep the reason."""
-    found = [place_platform(problem, edge, h, mount) for edge in workpiece_edges(problem.workpiece) for h in headings]
+    targets = _Targets.of(problem)  # the same for every side and heading: computed once
+    found = [place_platform(problem, edge, h, mount, targets) for edge in workpiece_edges(problem.workpiece)
+             for h in headings]
     return sorted(found, key=lambda p: (not p.feasible, p.static_peak, p.miss))
 
 
