@@ -340,7 +340,7 @@ def seed_worth_solving(nlp, row: dict, own: dict | None, seed: Seed, point: Stud
 
 def tried_seeds(store: Path, index: int) -> list[list]:
     """The seeds the propagation pass has tried on a point: [neighbour index, its objective then, solve
-    time of the attempt (s)]."""
+    time of the attempt (s), IPOPT iterations (0: judged not worth a solve)]."""
     path = store / f"{index:05d}.tried.json"
     return json.loads(path.read_text()) if path.exists() else []
 
@@ -359,8 +359,8 @@ def _propagate_point(task: Task, store: Path) -> dict:
     result, sol = (_solve_optimized(problem, base, nlp, point, None, None, task.starts, solved)[:2] if solved
                    else (None, None))
     # recorded after the point itself, so a study killed in between tries the seed again
-    tried = tried_seeds(store, point.index) + [[s.index, s.objective, 0.0] for s, k in zip(task.seeds, keep) if not k]
-    tried += [[s.index, s.objective, result["solve_time_s"]] for s in solved]
+    tried = tried_seeds(store, point.index) + [[s.index, s.objective, 0.0, 0] for s, k in zip(task.seeds, keep) if not k]
+    tried += [[s.index, s.objective, result["solve_time_s"], result["iterations"]] for s in solved]
     row = _store_improvement(store, point, row, result, sol, solved)
     atomic_file(store / f"{point.index:05d}.tried.json", lambda tmp: tmp.write_text(json.dumps(tried)))
     return row
