@@ -72,9 +72,17 @@ def frame_indices(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
     faster than real time: the sample nearest each frame's plan time, first and last included."""
     if fps <= 0 or speed <= 0:
         raise ValueError(f"fps and speed must be positive, got fps = {fps}, speed = {speed}")
-    n = max(2, int(np.floor((t[-1] - t[0]) / speed * fps)) + 1)
+    t = np.asarray(t, float)
+    # The tolerance keeps a plan that ends within rounding of its duration (49.99999999999955 s for
+    # 50 s) from losing its last frame: 50 s at 5x and 10 fps is 101 frames, one every 0.5 s.
+    n = max(2, int(np.floor((t[-1] - t[0]) / speed * fps + 1e-9)) + 1)
     times = np.linspace(t[0], t[-1], n)
-    return np.unique(np.clip(np.searchsorted(t, times), 0, len(t) - 1))
+    if len(t) == 1:
+        return np.zeros(1, int)
+    # searchsorted gives the first sample at or after each time; step back where the one before is nearer
+    i = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
+    i -= (times - t[i - 1]) < (t[i] - times)
+    return np.unique(i)
 
 
 def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,
