@@ -51,6 +51,44 @@ def cmd_torques(args) -> int:
     return 0
 
 
+def _plans_to_show(paths: list[str], problem: str | None):
+    """Plan tables by label (their folder names, e.g. baseline / optimized; else the file names), the
+    robot model and the problem (None without ``--problem``)."""
+    from .model import default_robot_model
+    from .plan import plan_from_csv
+    from .problem import load_problem
+
+    prob = load_problem(problem) if problem else None
+    labels = [Path(p).parent.name or Path(p).stem for p in paths]
+    if len(set(labels)) < len(labels):
+        labels = [Path(p).stem for p in paths]
+    if len(set(labels)) < len(labels):
+        labels = [f"plan {i + 1}" for i in range(len(paths))]
+    plans = {label: plan_from_csv(path) for label, path in zip(labels, paths)}
+    return plans, (prob.model if prob else default_robot_model()), prob
+
+
+def cmd_animate(args) -> int:
+    from .report.animation import SUFFIXES, animate_plans
+
+    if Path(args.output).suffix.lower() not in SUFFIXES:
+        raise OmniWMRError(f"{args.output}: the clip must be one of {', '.join(SUFFIXES)}")
+    plans, model, problem = _plans_to_show(args.plans, args.problem)
+    path = animate_plans(plans, args.output, model, problem, fps=args.fps, speed=args.speed, progress=not args.quiet)
+    print(f"wrote {path} ({', '.join(plans)}; {path.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from .report.viewer import write_plan_viewer
+
+    plans, model, problem = _plans_to_show(args.plans, args.problem)
+    path = write_plan_viewer(plans, model, args.output, problem=problem, max_frames=args.max_frames,
+                             title=problem.name if problem else "")
+    print(f"wrote {path} ({', '.join(plans)}; {path.stat().st_size / 1e6:.2f} MB, opens from disk)")
+    return 0
+
+
 def cmd_solve(args) -> int:
     from .plan import plan_from_csv
     from .problem import load_problem
@@ -200,6 +238,24 @@ def build_parser() -> argparse.ArgumentParser:
         k.add_argument("--out", help="study folder (default results/<name>/study_<kind>)")
         k.add_argument("--quiet", action="store_true", help="no progress bar")
         k.set_defaults(run=cmd_study)
+
+    for name, text in (("animate", "the plan(s) in 3-D as a GIF or MP4 clip, side by side"),
+                       ("view", "an interactive 3-D viewer of the plan(s): one HTML file that opens from disk")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("plans", nargs="+", metavar="PLAN.csv", help="plan tables (several: side by side, labelled "
+                                                                   "by their folder names)")
+        p.add_argument("--problem", help="problem YAML: adds the workpiece and the seam, and its limits")
+        p.add_argument("-o", "--output", required=True, help="file to write (.gif or .mp4)" if name == "animate"
+                       else "HTML file to write")
+        if name == "animate":
+            p.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+            p.add_argument("--speed", type=float, help="playback speed-up over real time (default: the longest "
+                                                       "plan plays in at most 10 s)")
+            p.add_argument("--quiet", action="store_true", help="no progress bar")
+            p.set_defaults(run=cmd_animate)
+        else:
+            p.add_argument("--max-frames", type=int, default=200, help="time steps on the slider (default 200)")
+            p.set_defaults(run=cmd_view)
 
     p = sub.add_parser("cache", help="where the built-NLP cache is and how big (info), or empty it (clear)")
     p.add_argument("action", choices=("info", "clear"), nargs="?", default="info")

@@ -124,7 +124,28 @@ def write_results(results: dict[str, PlannerResult], problem: Problem, root: Pat
         b, o = results["baseline"].summary, results["optimized"].summary
         atomic_file(root / "comparison.md", lambda p: p.write_text(comparison_markdown(problem.name, b, o)))
         atomic_file(root / "comparison.png", lambda p: comparison_plot(problem.name, b, o, p))
+    write_3d_views(results, problem, root)
     return root
+
+
+def write_3d_views(results: dict[str, PlannerResult], problem: Problem, root: Path, progress: bool = False) -> list[Path]:
+    """``animation.gif`` (with plots and ``output.animation``) and ``viewer.html`` (with ``output.viewer``)
+    of every plan that exists, side by side: in ``root`` when several planners ran, else in the one
+    planner's folder."""
+    from .report.animation import animate_plans
+    from .report.viewer import write_plan_viewer
+
+    plans = {name: res.plan for name, res in results.items() if res.plan is not None}
+    if not plans:
+        return []
+    folder = root if len(results) > 1 else root / next(iter(results))
+    out, settings = [], problem.spec.output
+    if problem.plots and settings.animation:
+        out.append(animate_plans(plans, folder / "animation.gif", problem.model, problem, fps=settings.animation_fps,
+                                 speed=settings.animation_speed, progress=progress))
+    if settings.viewer:
+        out.append(write_plan_viewer(plans, problem.model, folder / "viewer.html", problem=problem, title=problem.name))
+    return out
 
 
 def solve(problem: Problem, planner: str = "both", out: str | Path | None = None, write: bool = True,

@@ -104,6 +104,6 @@ def test_solve_writes_results(tmp_path):
                  "--out", str(tmp_path / "r")]) == 0
     folder = tmp_path / "r" / "baseline"
     for name in ("plan.csv", "summary.json", "top_view.png", "joint_angles.png", "joint_torques.png",
-                 "wheels.png", "normal_loads.png"):
+                 "wheels.png", "normal_loads.png", "animation.gif"):
         assert (folder / name).stat().st_size > 0
     assert not any(p.name.startswith(".") for p in (tmp_path / "r").iterdir())  # no temporary folder left
