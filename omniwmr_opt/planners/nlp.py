@@ -115,16 +115,19 @@ class CollocationNLP:
     verbose: bool = False
     _solvers: dict = field(default_factory=dict, repr=False)
 
-    def solver(self, warm: bool = False) -> tuple[ca.Function, IterationProgress]:
-        """IPOPT on this NLP (``warm``: with the warm-start settings), and its progress reporter, built
-        on first use. Cold and warm solvers share the same derivative functions."""
-        if warm not in self._solvers:
+    def solver(self, warm: bool = False, max_iter: int | None = None) -> tuple[ca.Function, IterationProgress]:
+        """IPOPT on this NLP (``warm``: with the warm-start settings; ``max_iter``: another iteration
+        budget than ``solver.max_iter``), and its progress reporter, built on first use. All solvers
+        share the same derivative functions."""
+        key = (warm, max_iter)
+        if key not in self._solvers:
             opts = self.problem.solver
-            reporter = IterationProgress("progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, opts.max_iter)
+            max_iter = opts.max_iter if max_iter is None else max_iter
+            reporter = IterationProgress("progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, max_iter)
             # MUMPS with AMF ordering: the KKT matrix is banded in time plus a few dense columns (mount,
             # peaks); METIS (the automatic choice at N = 400) costs twice as much per iteration there,
             # AMD twice as much at N = 100 (measured)
-            ipopt = {"max_iter": opts.max_iter, "tol": opts.tol, "print_level": 5 if self.verbose else 0, "sb": "yes",
+            ipopt = {"max_iter": max_iter, "tol": opts.tol, "print_level": 5 if self.verbose else 0, "sb": "yes",
                      "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2}
             if warm:
                 ipopt.update(WARM_START_OPTIONS)
@@ -132,8 +135,8 @@ class CollocationNLP:
             solver = ca.nlpsol("collocation_warm" if warm else "collocation", "ipopt", f["nlp"],
                                {"grad_f": f["grad_f"], "jac_g": f["jac_g"], "hess_lag": f["hess_lag"],
                                 "print_time": False, "iteration_callback": reporter, "ipopt": ipopt})
-            self._solvers[warm] = (solver, reporter)
-        return self._solvers[warm]
+            self._solvers[key] = (solver, reporter)
+        return self._solvers[key]
 
     @property
     def duration(self) -> float:

@@ -83,12 +83,14 @@ def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndar
 
 
 def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solution | None = None,
-              progress: bool = True, label: str = "optimizing", weights=None, sign_speed: float | None = None) -> Solution:
+              progress: bool = True, label: str = "optimizing", weights=None, sign_speed: float | None = None,
+              max_iter: int | None = None) -> Solution:
     """Solve from ``x0`` (primal) or, with ``warm``, from a previous solution's primal and dual values.
     ``mount_offset`` fixes the mount there (None: the problem's choice); ``weights`` = (w_J, w_W)
     overrides the problem's ``solver.weights``. The platform keeps beyond the workpiece edge it starts
     beyond (the warm solution's edge, else the one at the first pose of ``x0``). ``sign_speed`` (rad/s)
-    overrides the rolling-resistance sign smoothing (None: the model's physical value)."""
+    overrides the rolling-resistance sign smoothing (None: the model's physical value); ``max_iter`` overrides the
+    problem's iteration budget."""
     lbx, ubx = nlp.mount_bounds(mount_offset)
     w = nlp.problem.solver.weights
     p_w = np.array([w.joints, w.wheels] if weights is None else weights, float)
@@ -105,7 +107,7 @@ def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solu
         if not np.array_equal(lbx[sl], ubx[sl]) or not np.allclose(lbx[sl], warm.mount_offset):
             lam_x[sl] = 0.0  # the mount's bounds moved: its old bound multipliers mean nothing now
         args.update(lam_x0=lam_x, lam_g0=warm.lam_g)
-    solver, reporter = nlp.solver(warm=warm is not None)
+    solver, reporter = nlp.solver(warm=warm is not None, max_iter=max_iter)
     reporter.reset(progress, label)
     start = time.perf_counter()
     try:

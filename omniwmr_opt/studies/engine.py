@@ -176,8 +176,8 @@ def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str
                           f"mirrored from point {seed.index}"))
             continue
         x0 = warm.x if mount is None else shifted_start(nlp, warm, mount)
-        found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights),
-                      seed.basin, f"propagated from point {seed.index}"))
+        found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights,
+                                max_iter=PROPAGATION_MAX_ITER), seed.basin, f"propagated from point {seed.index}"))
     if not seeds and previous is not None:
         x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
         found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights),
@@ -301,6 +301,11 @@ def _same_basin(row: dict, own: dict, seed: Seed) -> bool:
 # platform turned sideways, its mount moved 0.12 m across) improved its point, 4 of the 10 within
 # 0.04 m did (one, a rear-facing platform with its mount moved 0.04 m, by 10 %)
 MAX_REPAIR = 0.05
+# IPOPT iterations a propagation solve may take from a neighbour's shifted solution. On the case 2 study
+# the solves that improved their point converged in 9-20 iterations; of those that did not, five ran
+# 41-56 iterations (most of the pass's time) and ended worse. A warm start that has not converged by
+# then has left the neighbour's basin; the point keeps its own solution.
+PROPAGATION_MAX_ITER = 30
 
 
 def _keepout_deficit(nlp, arrays: dict, point: StudyPoint) -> float:
