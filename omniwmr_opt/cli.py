@@ -151,6 +151,11 @@ def cmd_study(args) -> int:
         if args.study == "mount":
             study = mount_study(args.problem, parse_range(args.x, "x"), parse_range(args.y, "y") if args.y else None,
                                 args.planner, args.out, args.starts)
+        elif args.study == "speed":
+            from .studies.speed import DEFAULT_SPEEDS, speed_study
+
+            study = speed_study(args.problem, parse_range(args.speeds or DEFAULT_SPEEDS, "speeds"), args.spacing,
+                                args.planner, args.nodes, args.out)
         else:
             study = pareto_study(args.problem, args.weights, args.out)
     except ValueError as exc:
@@ -217,10 +222,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=cmd_reproduce)
 
-    p = sub.add_parser("study", help="design studies: mount-offset sweeps and joint/wheel Pareto fronts")
+    p = sub.add_parser("study", help="design studies: mount-offset sweeps, joint/wheel Pareto fronts, welding speed")
     kinds = p.add_subparsers(dest="study", required=True, metavar="KIND")
     for kind, text in (("mount", "sweep the mount offset over a grid (results/<name>/study_mount/)"),
-                       ("pareto", "sweep the joint/wheel weighting, mount free (results/<name>/study_pareto/)")):
+                       ("pareto", "sweep the joint/wheel weighting, mount free (results/<name>/study_pareto/)"),
+                       ("speed", "weld faster and faster: at what speed does the platform's motion matter for the "
+                                 "joint torques? (results/<name>/study_speed/)")):
         k = kinds.add_parser(kind, help=text)
         k.add_argument("problem", help="problem YAML")
         if kind == "mount":
@@ -231,6 +238,25 @@ def build_parser() -> argparse.ArgumentParser:
                            help="auto (default): each chain begins at the best-screened basin (side, heading) and "
                                 "neighbours' solutions are propagated until none improves a point; single: the given "
                                 "platform path only, no propagation")
+        elif kind == "speed":
+            k.description = (
+                "Speed factor s compresses every time law of the problem by s in time: duration / s (or travel_speed "
+                "× s), max speed × s, max acceleration × s², max jerk × s³, for the seam and for the baseline's "
+                "platform path alike (the optimizer's smoothness weight × s⁻⁴, so that it keeps its weight against "
+                "the torque peaks). Every path stays the same, every velocity scales with s, every acceleration "
+                "with s²; s = 1 is the problem as given. At each speed the planners' torque peaks, the coupling "
+                "share of each joint's peak (max|coupling part of τ| / max|τ|) and the smallest normal load are "
+                "recorded in results/<name>/study_speed/ (points.csv, plots/speed.png); README.md says at which "
+                "speed the coupling first reaches 15 % of a joint's peak.")
+            k.add_argument("--speeds", metavar="A:B:N",
+                           help="speed factors from A to B in N steps (default 1:100:13: with --spacing log, 1, 1.47, "
+                                "2.15, ..., 10, ..., 100, each 10^(1/6) = 1.47 times the one before)")
+            k.add_argument("--spacing", choices=("log", "linear"), default="log",
+                           help="log (default): equal ratios between factors (the coupling grows as s², so a linear "
+                                "grid spends its points where it is already large); linear: equal steps")
+            k.add_argument("--planner", choices=("baseline", "optimized", "both"), default="both")
+            k.add_argument("--nodes", type=int, metavar="N",
+                           help="the optimizer's collocation intervals (default: the problem's solver.nodes)")
         else:
             k.add_argument("--weights", type=int, required=True, metavar="N", help="number of joint/wheel weightings")
         k.add_argument("--workers", type=int, help="local worker processes (default: all cores)")

@@ -123,6 +123,46 @@ class Problem:
         return replace(self, mount_offset=np.asarray(offset, float),
                        mount_free=self.mount_free if free is None else free)
 
+    def scaled_in_time(self, factor: float) -> Problem:
+        """The same weld ``factor`` = s times faster: every time law compressed by s in time.
+
+        The seam's timing becomes duration/s (or travel_speed·s), max_speed·s, max_acceleration·s²,
+        max_jerk·s³, and the given platform path's law the same (max_speed·s, max_acceleration·s²,
+        max_jerk·s³, its duration being the seam's). A time-optimal or duration-stretched ruckig profile
+        under limits scaled like this is the original profile with t → s·t, so the scaled laws are
+        s'(t) = s(s·t): every path (torch, platform, and the baseline's arm joints, splined through the
+        same IK postures at the knot times t/s) is the same, every velocity is ·s, every acceleration ·s².
+        Limits, tolerances and the geometry are the robot's and the problem's, unchanged; s = 1 is the
+        problem as given.
+
+        ``solver.smoothness`` is scaled by s⁻⁴: the optimizer's regularizer σ/T ∫|q̈|² dt (q̈ in SI) grows
+        as s⁴ on the same path, and at s = 10 would outweigh the torque peaks 10⁴ times over; scaled, it
+        keeps the weight relative to the peaks it was chosen with (and the NLP in its duration-scaled
+        variables is the problem's own up to the constraint bounds and the dynamics)."""
+        s = float(factor)
+        if not np.isfinite(s) or s <= 0:
+            raise ValueError(f"time-scaling factor must be a finite number > 0, got {factor}")
+        spec = self.spec
+        # the file as written (unset fields keep their defaults), so the scaled problem re-validates and
+        # resolves exactly as the original did
+        data = spec.model_dump(exclude_unset=True)
+        timing = data["timing"]
+        if spec.timing.duration is not None:
+            timing["duration"] = spec.timing.duration / s
+        else:
+            timing["travel_speed"] = spec.timing.travel_speed * s
+        timing.update(max_speed=spec.timing.max_speed * s, max_acceleration=spec.timing.max_acceleration * s**2,
+                      max_jerk=spec.timing.max_jerk * s**3)
+        if spec.platform.path is not None:
+            # a stationary platform has no law to scale (its stationary() law lasts the seam's duration)
+            data["platform"].update(max_speed=spec.platform.max_speed * s,
+                                    max_acceleration=spec.platform.max_acceleration * s**2,
+                                    max_jerk=spec.platform.max_jerk * s**3)
+        data.setdefault("solver", {})["smoothness"] = spec.solver.smoothness / s**4
+        if s != 1.0:
+            data["description"] = f"{spec.description} (time laws {s:g}x faster)".strip()
+        return problem_from_dict(data, self.source)
+
 
 def read_yaml_mapping(path: str | Path) -> dict:
     """Parse a YAML file that must hold a mapping; one-line :class:`ProblemError` otherwise."""

@@ -1,5 +1,6 @@
 """Mounting-position design studies: grid sweeps of the mount offset and joint/wheel weight sweeps
-(Pareto fronts). The Python API behind ``omniwmr-opt study``; the same from a notebook:
+(Pareto fronts); speed studies (:mod:`.speed`) run through the same :func:`run_study`. The Python API
+behind ``omniwmr-opt study``; the same from a notebook:
 
 >>> study = mount_study("problems/case2_zigzag_offset.yaml", x=(-0.2, 0.2, 9))
 >>> table = run_study(study, workers=2)
@@ -14,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..problem import load_problem
-from ..report.output import atomic_directory
+from ..report.output import atomic_directory, atomic_file
 from .engine import (
+    CHUNK,
     PROPAGATION_GAIN,
     Seed,
     StudyPoint,
@@ -47,16 +49,20 @@ class Study:
     """A design study of one problem: its points, the planner and where results go."""
 
     problem_path: str
-    kind: str  # "mount" or "pareto"
+    kind: str  # "mount", "pareto" or "speed"
     points: tuple[StudyPoint, ...]
     planners: tuple[str, ...]
     out: Path
     grid: tuple[np.ndarray, np.ndarray] | None = None  # mount study: the x and y values (m)
     starts: str = "auto"  # "auto": chains begin at the best-screened basin, then basin propagation; "single"
+    chunk_size: int = CHUNK  # points per task (a warm chain); 1 where points share no NLP (speed study)
+    nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's)
+    spacing: str = "linear"  # speed study: how its factors are spaced (log or linear)
 
     def tasks(self, planner: str) -> list[Task]:
         store = str(self.out / "points" / planner)
-        return [Task(self.problem_path, planner, c, store, self.starts) for c in chunks(list(self.points))]
+        return [Task(self.problem_path, planner, c, store, self.starts, nodes=self.nodes)
+                for c in chunks(list(self.points), self.chunk_size)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +157,14 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
     table = StudyTable(tuple(rows))
     study.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(study.out / "points.csv")
+    if study.kind == "speed":
+        from .speed import speed_plots, speed_readme
+
+        with atomic_directory(study.out / "plots") as tmp:
+            figures = speed_plots(study, table, tmp)
+        text = speed_readme(study, table, figures)
+        atomic_file(study.out / "README.md", lambda tmp: tmp.write_text(text))
+        return table
     with atomic_directory(study.out / "plots") as tmp:
         figures = _plots(study, table, tmp)
     (study.out / "README.md").write_text(_readme(study, table, figures, facts))

@@ -45,6 +45,7 @@ class StudyPoint:
     mount: tuple[float, float] | None
     weights: tuple[float, float] | None = None  # (w_J, w_W); None: the problem's
     label: str = ""
+    speed: float | None = None  # speed study: every time law compressed by this factor (None: as given)
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,7 @@ class Task:
     store: str
     starts: str = "auto"  # "auto": a chain begins at the best-screened basin; "single": at the given path
     seeds: tuple[Seed, ...] = ()
+    nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's solver.nodes)
 
 
 def chunks(points: list[StudyPoint], size: int = CHUNK) -> list[tuple[StudyPoint, ...]]:
@@ -88,13 +90,14 @@ def stored_row(store: Path, index: int) -> dict | None:
 
 
 @lru_cache(maxsize=4)
-def worker_context(problem_path: str):
-    """Per-process cache: the problem, its baseline plan and its NLP (built once per worker)."""
+def worker_context(problem_path: str, speed: float | None = None, nodes: int | None = None):
+    """Per-process cache: the problem (compressed in time by ``speed``, on ``nodes`` collocation intervals;
+    None: as the file says), its baseline plan and its NLP (built once per worker)."""
     from ..planners import baseline_plan
     from ..planners.optimizer import build_nlp
-    from ..problem import load_problem
+    from .speed import study_problem
 
-    problem = load_problem(problem_path)
+    problem = study_problem(problem_path, speed, nodes)
     try:
         base = baseline_plan(problem) if problem.platform is not None else None
     except OmniWMRError:
@@ -233,6 +236,10 @@ def _solve_baseline(problem, point: StudyPoint):
 
 def run_task(task: Task) -> list[dict]:
     """Solve a chunk (in this process), storing each point as it is done; returns the chunk's rows."""
+    if any(p.speed is not None for p in task.points):  # a speed study: a problem (and NLP) per point
+        from .speed import run_speed_task
+
+        return run_speed_task(task)
     store = Path(task.store)
     store.mkdir(parents=True, exist_ok=True)
     if task.seeds:
