@@ -308,15 +308,12 @@ def _same_basin(row: dict, own: dict, seed: Seed) -> bool:
 # platform turned sideways, its mount moved 0.12 m across) improved its point, 4 of the 10 within
 # 0.04 m did (one, a rear-facing platform with its mount moved 0.04 m, by 10 %)
 MAX_REPAIR = 0.05
-# ... and only if its objective is lower than the point's by this share: within one basin neighbouring
-# points of the case 2 study differ by 0.3-0.5 %, so a lead of under 1 % is mostly the slope over one grid
-# step. Measured there: the other-basin seeds that improved their point led by 2.8-19 %; two that led
-# by 0.8-0.9 % were solved in vain
-OTHER_BASIN_GAIN = 0.01
 # IPOPT iterations a propagation solve may take from a neighbour's shifted solution. On the case 2 study
-# the solves that improved their point converged in 9-20 iterations; of those that did not, five ran
+# the solves that improved their point converged in 9-20 iterations; of those that did not, four ran
 # 41-56 iterations (most of the pass's time) and ended worse. A warm start that has not converged by
-# then has left the neighbour's basin; the point keeps its own solution.
+# then has left the neighbour's basin; the point keeps its own solution. (A filter on how far a seed
+# from another basin leads was tried and dropped: the wasted seeds led by 1.2-3.7 %, the improving
+# ones by 2.8-19 %, no threshold between them.)
 PROPAGATION_MAX_ITER = 25
 
 
@@ -346,15 +343,13 @@ def _shift_improves(nlp, arrays: dict, point: StudyPoint, own: float) -> bool:
 def seed_worth_solving(nlp, row: dict, own: dict | None, seed: Seed, point: StudyPoint) -> bool:
     """Whether a neighbour's solution, shifted to ``point``, would improve it: in the point's own basin,
     when the shifted solution is already feasible with a lower objective (else it only retraces the
-    point's own descent); in another basin, when it leads by ``OTHER_BASIN_GAIN`` and its shifted
-    platform needs little repair (at most ``MAX_REPAIR`` into the keep-out). A point without a solution
-    takes any seed."""
+    point's own descent); in another basin, when its shifted platform needs little repair (at most
+    ``MAX_REPAIR`` into the keep-out). A point without a solution takes any seed."""
     if seed.mirror or own is None or not row.get("success"):
         return True
     if _same_basin(row, own, seed):
         return _shift_improves(nlp, seed.arrays, point, row["objective"])
-    return (seed.objective < row["objective"] - OTHER_BASIN_GAIN * abs(row["objective"])
-            and _keepout_deficit(nlp, seed.arrays, point) <= MAX_REPAIR)
+    return _keepout_deficit(nlp, seed.arrays, point) <= MAX_REPAIR
 
 
 def tried_seeds(store: Path, index: int) -> list[list]:
