@@ -59,11 +59,15 @@ def _plans_to_show(paths: list[str], problem: str | None):
     from .problem import load_problem
 
     prob = load_problem(problem) if problem else None
-    labels = [Path(p).parent.name or Path(p).stem for p in paths]
-    if len(set(labels)) < len(labels):
-        labels = [Path(p).stem for p in paths]
-    if len(set(labels)) < len(labels):
-        labels = [f"plan {i + 1}" for i in range(len(paths))]
+    folders = [Path(p).resolve().parent.parts for p in paths]
+    # the shortest trailing part of the folder paths that tells the plans apart: optimized, or
+    # case2_zigzag_offset/optimized beside case2_zigzag_free_mount/optimized
+    for depth in range(1, max(len(f) for f in folders) + 1):
+        labels = ["/".join(f[-depth:]) or Path(p).stem for f, p in zip(folders, paths)]
+        if len(set(labels)) == len(labels):
+            break
+    else:
+        labels = [f"plan {i + 1}" for i in range(len(paths))]  # the same file given twice
     plans = {label: plan_from_csv(path) for label, path in zip(labels, paths)}
     return plans, (prob.model if prob else default_robot_model()), prob
 
@@ -73,6 +77,8 @@ def cmd_animate(args) -> int:
 
     if Path(args.output).suffix.lower() not in SUFFIXES:
         raise OmniWMRError(f"{args.output}: the clip must be one of {', '.join(SUFFIXES)}")
+    if args.fps <= 0 or (args.speed is not None and args.speed <= 0):
+        raise OmniWMRError(f"--fps and --speed must be positive, got {args.fps:g} and {args.speed}")
     plans, model, problem = _plans_to_show(args.plans, args.problem)
     path = animate_plans(plans, args.output, model, problem, fps=args.fps, speed=args.speed, progress=not args.quiet)
     print(f"wrote {path} ({', '.join(plans)}; {path.stat().st_size / 1e6:.2f} MB)")
@@ -82,6 +88,8 @@ def cmd_animate(args) -> int:
 def cmd_view(args) -> int:
     from .report.viewer import write_plan_viewer
 
+    if args.max_frames < 2:
+        raise OmniWMRError(f"--max-frames must be at least 2, got {args.max_frames}")
     plans, model, problem = _plans_to_show(args.plans, args.problem)
     path = write_plan_viewer(plans, model, args.output, problem=problem, max_frames=args.max_frames,
                              title=problem.name if problem else "")

@@ -48,3 +48,16 @@ def test_view_writes_one_offline_file_per_call(tmp_path):
     assert len(shown["index"]) <= 40
     tips = np.array(shown["arm"])[:, -1]
     np.testing.assert_allclose(tips, plan.ee[shown["index"]], atol=1e-5)  # the JSON keeps 10 µm
+
+
+def test_frames_of_every_plan_in_a_clip_are_at_the_same_plan_time():
+    """At 1x and 10 frames/s, plans sampled every 0.1-0.3 s: frame k shows plan time 0.1 k s (within
+    half a sample spacing) in both, a coarse plan holding its frame, and the last frame is the end."""
+    case1 = ROOT / "results" / "case1_straight_440"
+    for name in ("baseline", "optimized"):
+        t = plan_from_csv(case1 / name / "plan.csv").t
+        i = frame_indices(t, 10.0, 1.0)
+        assert len(i) == round(t[-1] / 0.1) + 1
+        spacing = np.max(np.diff(t))
+        assert np.all(np.abs(t[i] - np.minimum(0.1 * np.arange(len(i)), t[-1])) <= spacing / 2 + 1e-9)
+        assert i[-1] == len(t) - 1

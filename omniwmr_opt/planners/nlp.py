@@ -119,10 +119,10 @@ class CollocationNLP:
         """IPOPT on this NLP (``warm``: with the warm-start settings; ``max_iter``: another iteration
         budget than ``solver.max_iter``), and its progress reporter, built on first use. All solvers
         share the same derivative functions."""
+        opts = self.problem.solver
+        max_iter = opts.max_iter if max_iter is None else max_iter
         key = (warm, max_iter)
         if key not in self._solvers:
-            opts = self.problem.solver
-            max_iter = opts.max_iter if max_iter is None else max_iter
             reporter = IterationProgress("progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, max_iter)
             # MUMPS with AMF ordering: the KKT matrix is banded in time plus a few dense columns (mount,
             # peaks); METIS (the automatic choice at N = 400) costs twice as much per iteration there,

@@ -154,7 +154,8 @@ class Problem:
         timing.update(max_speed=spec.timing.max_speed * s, max_acceleration=spec.timing.max_acceleration * s**2,
                       max_jerk=spec.timing.max_jerk * s**3)
         if spec.platform.path is not None:
-            # a stationary platform has no law to scale (its stationary() law lasts the seam's duration)
+            # the given platform path's own law (a stationary platform's one-point path is scaled too, to
+            # no effect); without a path the platform is placed automatically, with no limits of its own
             data["platform"].update(max_speed=spec.platform.max_speed * s,
                                     max_acceleration=spec.platform.max_acceleration * s**2,
                                     max_jerk=spec.platform.max_jerk * s**3)

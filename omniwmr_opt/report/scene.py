@@ -27,8 +27,8 @@ class Scene:
     """Geometry of F frames of a plan (world frame, m; times in s).
 
     ``deck`` (F, 4, 3): the platform's top corners (FL, FR, RR, RL, drawing order) at deck height;
-    ``wheels`` (F, 4, 4, 3): each wheel (FL, FR, RL, RR) as the rectangle of its side view (vertical,
-    in the platform's x–z plane, 2 r long, r high about the axle); ``arm`` (F, 7, 3): mount, joint
+    ``wheels`` (F, 4, 4, 3): each wheel (FL, FR, RL, RR) as the square of its side view (vertical, in
+    the platform's x–z plane, 2 r long and 2 r high, from the floor); ``arm`` (F, 7, 3): mount, joint
     frames J1..J5 and torch tip (:data:`..dynamics.SKELETON_POINTS`); ``seam`` (S, 3) with ``seam_s``
     (S,) its arclength (m) and ``welded_s`` (F,) the arclength welded by each frame (NaN: no seam);
     ``workpiece`` (8, 3) box corners or None; ``torch_path`` (N, 3) the whole torch-tip trace;
@@ -69,20 +69,33 @@ class Scene:
 
 def frame_indices(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
     """Plan samples shown by a clip at ``fps`` frames per second that plays the plan ``speed`` times
-    faster than real time: the sample nearest each frame's plan time, first and last included."""
+    faster than real time: frame k shows the sample nearest plan time t0 + k·speed/fps, and the last
+    frame the plan's end. A sample may repeat (a plan sampled coarser than the clip holds its frame),
+    so that every frame k of every plan in one clip is at the same plan time."""
     if fps <= 0 or speed <= 0:
         raise ValueError(f"fps and speed must be positive, got fps = {fps}, speed = {speed}")
     t = np.asarray(t, float)
-    # The tolerance keeps a plan that ends within rounding of its duration (49.99999999999955 s for
-    # 50 s) from losing its last frame: 50 s at 5x and 10 fps is 101 frames, one every 0.5 s.
-    n = max(2, int(np.floor((t[-1] - t[0]) / speed * fps + 1e-9)) + 1)
-    times = np.linspace(t[0], t[-1], n)
     if len(t) == 1:
         return np.zeros(1, int)
+    step = speed / fps
+    # The tolerance keeps a plan that ends within rounding of its duration (49.99999999999955 s for
+    # 50 s) from losing its last frame: 50 s at 5x and 10 fps is 101 frames, one every 0.5 s.
+    n = max(2, int(np.floor((t[-1] - t[0]) / step + 1e-9)) + 1)
+    times = np.minimum(t[0] + step * np.arange(n), t[-1])
+    if t[-1] - times[-1] > 1e-9 * max(1.0, abs(t[-1])):
+        times = np.append(times, t[-1])  # the plan's end, less than a step after the last frame
+    return nearest_samples(t, times)
+
+
+def nearest_samples(t: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Index of the sample of ``t`` (increasing, s) nearest each of ``times`` (s)."""
+    t = np.asarray(t, float)
+    if len(t) == 1:
+        return np.zeros(len(times), int)
     # searchsorted gives the first sample at or after each time; step back where the one before is nearer
     i = np.clip(np.searchsorted(t, times), 1, len(t) - 1)
     i -= (times - t[i - 1]) < (t[i] - times)
-    return np.unique(i)
+    return i
 
 
 def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,

@@ -39,7 +39,7 @@ from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
 from .output import atomic_file
-from .scene import BOX_EDGES, Scene, frame_indices, plan_scene
+from .scene import BOX_EDGES, Scene, nearest_samples, plan_scene
 
 DEFAULT_MAX_FRAMES = 200  # ~1.4 kB of JSON per frame and plan (case 2: 0.27 MB); plotly.js is 4.8 MB
 DECIMALS = 5  # coordinates in the JSON rounded to 10 µm: invisible, and keeps the file small
@@ -57,17 +57,15 @@ _COLORS = {"deck": "#9aa5b1", "chassis": "#3b4652", "arm": "#e8860c", "joints": 
 
 def viewer_indices(t: np.ndarray, max_frames: int = DEFAULT_MAX_FRAMES) -> np.ndarray:
     """Plan samples (indices into ``t``, s) shown by the viewer: at most ``max_frames``, evenly spread
-    in time, first and last included (:func:`.scene.frame_indices` asked for ``max_frames`` frames over
-    the plan's duration; a sample nearest two frame times is shown once)."""
+    in time, first and last included (a sample nearest two frame times is shown once: the page looks
+    frames up by time)."""
     t = np.asarray(t, float)
     if max_frames < 2:
         raise ValueError(f"max_frames must be at least 2, got {max_frames}")
     duration = float(t[-1] - t[0])
     if len(t) <= max_frames or duration <= 0:
         return np.arange(len(t))
-    # frame_indices gives floor(duration / speed * fps) + 1 frames (unique samples: maybe fewer):
-    # speed = duration / (max_frames - 0.5) makes that max_frames, far from floor's rounding edge.
-    return frame_indices(t, fps=1.0, speed=duration / (max_frames - 0.5))
+    return np.unique(nearest_samples(t, np.linspace(t[0], t[-1], max_frames)))
 
 
 def viewer_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,

@@ -180,7 +180,8 @@ def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str
             continue
         x0 = warm.x if mount is None else shifted_start(nlp, warm, mount)
         found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights,
-                                max_iter=PROPAGATION_MAX_ITER), seed.basin, f"propagated from point {seed.index}"))
+                                max_iter=min(PROPAGATION_MAX_ITER, problem.solver.max_iter)), seed.basin,
+                      f"propagated from point {seed.index}"))
     if not seeds and previous is not None:
         x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
         found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights),

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OmniWMRError
+from ..errors import OmniWMRError, ProblemError
 from ..plan import WHEELS
 from ..report.summary import JOINTS, plan_summary
 from .engine import Task, _metrics, _solve_optimized, _store_row, point_files, stored_row, worker_context
@@ -180,6 +180,11 @@ def run_speed_task(task: Task) -> list[dict]:
     for point in task.points:
         json_path = point_files(store, point.index)[0]
         done = stored_row(store, point.index)
+        if done is not None and not np.isclose(done["speed"], point.speed, rtol=1e-12, atol=0.0):
+            # a resumed study must be the same study: another --speeds or --spacing would read old rows
+            raise ProblemError(f"{store.parent.parent}: point {point.index} was solved at speed factor "
+                               f"{done['speed']:.6g}, this study has {point.speed:.6g} there; delete the folder "
+                               f"or pass another --out")
         if done is None:
             done = _store_row(json_path, _speed_row(task, point))
         rows.append(done)
