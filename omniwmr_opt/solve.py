@@ -115,7 +115,7 @@ def write_planner(result: PlannerResult, problem: Problem, directory: Path, plot
 
 
 def write_results(results: dict[str, PlannerResult], problem: Problem, root: Path,
-                  export_rate: float | None = None) -> Path:
+                  export_rate: float | None = None, progress: bool = False) -> Path:
     """Write each planner's folder and, with both, ``comparison.md`` and ``comparison.png``."""
     root.mkdir(parents=True, exist_ok=True)
     for name, res in results.items():
@@ -124,7 +124,7 @@ def write_results(results: dict[str, PlannerResult], problem: Problem, root: Pat
         b, o = results["baseline"].summary, results["optimized"].summary
         atomic_file(root / "comparison.md", lambda p: p.write_text(comparison_markdown(problem.name, b, o)))
         atomic_file(root / "comparison.png", lambda p: comparison_plot(problem.name, b, o, p))
-    write_3d_views(results, problem, root)
+    write_3d_views(results, problem, root, progress)
     return root
 
 
@@ -132,18 +132,21 @@ def write_3d_views(results: dict[str, PlannerResult], problem: Problem, root: Pa
     """``animation.gif`` (with plots and ``output.animation``) and ``viewer.html`` (with ``output.viewer``)
     of every plan that exists, side by side: in ``root`` when several planners ran, else in the one
     planner's folder."""
-    from .report.animation import animate_plans
-    from .report.viewer import write_plan_viewer
-
     plans = {name: res.plan for name, res in results.items() if res.plan is not None}
     if not plans:
         return []
     folder = root if len(results) > 1 else root / next(iter(results))
     out, settings = [], problem.spec.output
     if problem.plots and settings.animation:
-        out.append(animate_plans(plans, folder / "animation.gif", problem.model, problem, fps=settings.animation_fps,
-                                 speed=settings.animation_speed, progress=progress))
+        from .report.animation import animate_plans
+
+        # written beside and renamed, as every other result: an interrupted solve leaves no half a GIF
+        out.append(atomic_file(folder / "animation.gif", lambda tmp: animate_plans(
+            plans, tmp, problem.model, problem, fps=settings.animation_fps, speed=settings.animation_speed,
+            progress=progress)))
     if settings.viewer:
+        from .report.viewer import write_plan_viewer  # plotly: imported only when a viewer is written
+
         out.append(write_plan_viewer(plans, problem.model, folder / "viewer.html", problem=problem, title=problem.name))
     return out
 
@@ -154,7 +157,7 @@ def solve(problem: Problem, planner: str = "both", out: str | Path | None = None
     """Plan ``problem`` and (with ``write``) store the results under ``results/<name>/``."""
     results = plan_problem(problem, planner, warm_start, progress, verbose)
     if write:
-        write_results(results, problem, results_directory(problem, out), export_rate or problem.export_rate)
+        write_results(results, problem, results_directory(problem, out), export_rate or problem.export_rate, progress)
     return results
 
 
