@@ -35,7 +35,7 @@ from PIL import Image
 from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
-from .scene import BOX_EDGES, Scene, frame_indices, plan_scene
+from .scene import BOX_EDGES, Scene, common_bounds, frame_indices, plan_scene, welded_cut, welded_part
 
 MAX_CLIP_SECONDS = 10.0  # the default speed-up plays a plan in at most this long
 SUFFIXES = (".gif", ".mp4")
@@ -123,8 +123,7 @@ def animation_figure(scenes: dict[str, Scene], title: str = "", fps: float | Non
     # No pyplot (nothing global, nothing to close) and matplotlib's base canvas, whose draw() does
     # nothing: FuncAnimation draws the figure after each frame and the writer's savefig draws it again.
     # One box for all panels, so that equal lengths look equal across them too.
-    bounds = np.stack([s.bounds() for s in scenes.values()])
-    box = np.column_stack([bounds[:, :, 0].min(0), bounds[:, :, 1].max(0)])
+    box = common_bounds(scenes.values())
     heading = title
     if fps is not None:
         speeds = sorted({round(clip_speed(s, fps), 2) for s in scenes.values()})
@@ -247,6 +246,7 @@ def _draw_moving(ax, name: str, scene: Scene):
     bar_text = [inset.text(102, y, "", fontsize=6, va="center", ha="left", clip_on=False) for y in (1, 0)]
 
     n = scene.n_frames
+    cut = welded_cut(scene)
 
     def update(k: int) -> list:
         i = min(k, n - 1)  # a shorter plan holds its last frame
@@ -259,7 +259,7 @@ def _draw_moving(ax, name: str, scene: Scene):
         arm.set_data_3d(*a[:-1].T)
         torch.set_data_3d(*a[-2:].T)
         tip.set_data_3d(*a[-1:].T)
-        welded.set_data_3d(*_welded_part(scene, i).T)
+        welded.set_data_3d(*welded_part(cut, i).T)
         title.set_text(f"{name}  t = {scene.t[i]:5.1f} s")
         moved = [deck_outline, front, deck, wheels, arm, torch, tip, welded, title]
         for bar, color, text, value in zip(bars, bar_colors, bar_text, (scene.peak_joint[i], scene.peak_wheel[i])):
@@ -274,17 +274,6 @@ def _draw_moving(ax, name: str, scene: Scene):
     art = {"arm": arm, "torch": torch, "tip": tip, "deck_outline": deck_outline, "front": front, "deck": deck,
            "wheels": wheels, "welded": welded, "title": title, "bars": list(bars), "bar_text": bar_text}
     return art, update
-
-
-def _welded_part(scene: Scene, i: int) -> np.ndarray:
-    """(k, 3) polyline of the seam welded by frame i, ending exactly at the welded arclength; without
-    a seam, the torch path up to the frame's sample."""
-    if scene.seam is None or np.isnan(scene.welded_s[i]):
-        return scene.torch_path[: scene.index[i] + 1]
-    w = float(np.clip(scene.welded_s[i], scene.seam_s[0], scene.seam_s[-1]))
-    done = scene.seam_s < w
-    end = np.array([np.interp(w, scene.seam_s, scene.seam[:, c]) for c in range(3)])
-    return np.vstack([scene.seam[done], end])
 
 
 def _swatches(width: int, height: int = 8) -> np.ndarray:

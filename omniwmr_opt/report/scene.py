@@ -67,6 +67,32 @@ class Scene:
         return np.column_stack([lo, hi])
 
 
+def common_bounds(scenes, margin: float = 0.1) -> np.ndarray:
+    """(3, 2) world box (m) holding every scene: one scale for plans shown side by side."""
+    b = np.stack([s.bounds(margin) for s in scenes])
+    return np.column_stack([b[:, :, 0].min(0), b[:, :, 1].max(0)])
+
+
+def welded_cut(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The welded part of every frame as a cut of one line: the line (P, 3), how many of its points
+    frame f shows (F,), and the point its welded part ends at (F, 3; None when the line's own points
+    are the ends). With a seam: the seam samples with arclength below the welded arclength, then the
+    seam point at that arclength (linear between samples: at most ~1 mm off at a corner). Without
+    one: the torch path up to the frame's own plan sample."""
+    if scene.seam is None or scene.seam_s is None:
+        return scene.torch_path, scene.index + 1, None
+    w = np.clip(np.nan_to_num(scene.welded_s), scene.seam_s[0], scene.seam_s[-1])
+    n = np.searchsorted(scene.seam_s, w, side="left")
+    end = np.column_stack([np.interp(w, scene.seam_s, scene.seam[:, k]) for k in range(3)])
+    return scene.seam, n, end
+
+
+def welded_part(cut, f: int) -> np.ndarray:
+    """(k, 3) polyline welded by frame ``f`` of a :func:`welded_cut`."""
+    line, n, end = cut
+    return line[: n[f]] if end is None else np.vstack([line[: n[f]], end[f]])
+
+
 def frame_indices(t: np.ndarray, fps: float, speed: float) -> np.ndarray:
     """Plan samples shown by a clip at ``fps`` frames per second that plays the plan ``speed`` times
     faster than real time: frame k shows the sample nearest plan time t0 + k·speed/fps, and the last

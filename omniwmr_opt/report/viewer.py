@@ -39,7 +39,7 @@ from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
 from .output import atomic_file
-from .scene import BOX_EDGES, Scene, nearest_samples, plan_scene
+from .scene import BOX_EDGES, Scene, common_bounds, nearest_samples, plan_scene, welded_cut, welded_part
 
 DEFAULT_MAX_FRAMES = 200  # ~1.4 kB of JSON per frame and plan (case 2: 0.27 MB); plotly.js is 4.8 MB
 DECIMALS = 5  # coordinates in the JSON rounded to 10 µm: invisible, and keeps the file small
@@ -105,30 +105,9 @@ def _chassis_lines(scene: Scene) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
-def _weld(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """The line the welded part is cut from (P, 3), how many of its points each frame shows (F,), and
-    the point each frame's welded part ends at (F, 3; None when the line's own points are the ends).
-
-    With a seam: the seam samples with arclength below the welded arclength, then the seam point at
-    that arclength (linear between samples: at most ~1 mm off at a corner). Without one: the torch
-    path up to the frame's own plan sample."""
-    if scene.seam is None or scene.seam_s is None:
-        return scene.torch_path, scene.index + 1, None
-    w = np.clip(np.nan_to_num(scene.welded_s), scene.seam_s[0], scene.seam_s[-1])
-    n = np.searchsorted(scene.seam_s, w, side="left")
-    end = np.column_stack([np.interp(w, scene.seam_s, scene.seam[:, k]) for k in range(3)])
-    return scene.seam, n, end
-
-
 def _xyz(points: np.ndarray) -> dict:
     p = np.asarray(points, float).reshape(-1, 3)
     return {"x": _r(p[:, 0]), "y": _r(p[:, 1]), "z": _r(p[:, 2])}
-
-
-def _ranges(scenes: list[Scene]) -> np.ndarray:
-    """(3, 2) axis ranges holding every scene (m): the same box for all, so scenes compare."""
-    b = np.stack([s.bounds() for s in scenes])
-    return np.column_stack([b[:, :, 0].min(0), b[:, :, 1].max(0)])
 
 
 def _figure(scene: Scene, ranges: np.ndarray) -> tuple[dict, list[int]]:
@@ -151,8 +130,7 @@ def _figure(scene: Scene, ranges: np.ndarray) -> tuple[dict, list[int]]:
     n_static = len(fig.data)
 
     f = 0
-    weld_line, weld_n, weld_end = _weld(scene)
-    welded = weld_line[: weld_n[f]] if weld_end is None else np.vstack([weld_line[: weld_n[f]], weld_end[f]])
+    welded = welded_part(welded_cut(scene), f)
     fig.add_trace(go.Mesh3d(name="deck", **_xyz(scene.deck[f]), i=[0, 0], j=[1, 2], k=[2, 3],
                             color=_COLORS["deck"], opacity=0.55, flatshading=True, hoverinfo="skip",
                             showlegend=True, legendgroup="robot"))
@@ -203,11 +181,11 @@ def viewer_data(scenes: Mapping[str, Scene], title: str = "") -> dict:
     if not scenes:
         raise ValueError("write_viewer needs at least one scene")
     items = list(scenes.items())
-    ranges = _ranges([s for _, s in items])
+    ranges = common_bounds([s for _, s in items])
     plots = []
     for name, sc in items:
         figure, moving = _figure(sc, ranges)
-        weld_line, weld_n, weld_end = _weld(sc)
+        weld_line, weld_n, weld_end = welded_cut(sc)
         plots.append({
             "name": str(name), "figure": figure, "moving": moving,
             "t": _r(sc.t), "index": [int(i) for i in sc.index],
