@@ -219,20 +219,22 @@ def load_arrays(npz_path: Path) -> dict:
 
 
 def _solve_baseline(problem, point: StudyPoint):
-    """The paper's method at the point's mount, on the given platform path or the automatic placement."""
+    """The paper's method at the point's mount (None: the problem's), on the given platform path or the
+    automatic placement: the point's row and the plan (None where the path cannot reach the seam)."""
     from ..planners import baseline_plan
     from ..solve import baseline_problem
 
     start = time.perf_counter()
+    mount = problem.mount_offset if point.mount is None else point.mount
     try:
-        plan = baseline_plan(baseline_problem(problem.with_mount(point.mount))[0])
+        plan = baseline_plan(baseline_problem(problem.with_mount(mount))[0])
     except OmniWMRError as exc:
         return {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
-                "objective": None, "message": str(exc).split(": ", 1)[-1][:200]}
+                "objective": None, "message": str(exc).split(": ", 1)[-1][:200]}, None
     row = {"status": "baseline", "success": True, "iterations": 0, "solve_time_s": time.perf_counter() - start,
            "objective": None}
     row.update(_metrics(plan_summary(plan, problem, "baseline")))
-    return row
+    return row, plan
 
 
 def run_task(task: Task) -> list[dict]:
@@ -264,7 +266,7 @@ def run_task(task: Task) -> list[dict]:
                     "w_joints": None if point.weights is None else point.weights[0],
                     "w_wheels": None if point.weights is None else point.weights[1]}
         if task.planner == "baseline":
-            row = {**base_row, **_solve_baseline(problem, point)}
+            row = {**base_row, **_solve_baseline(problem, point)[0]}
         else:
             try:
                 result, sol, basin = _solve_optimized(problem, base, nlp, point, previous, basin, task.starts)

@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import OmniWMRError, ProblemError
 from ..plan import WHEELS
 from ..report.summary import JOINTS, plan_summary
-from .engine import Task, _metrics, _solve_optimized, _store_row, point_files, stored_row, worker_context
+from .engine import Task, _solve_baseline, _solve_optimized, _store_row, point_files, stored_row, worker_context
 
 SHARE_THRESHOLD = 0.15  # the seed paper: "15–30 % more torque at manipulator joints when platform motion is involved"
 GRAVITY_LOAD = 0.01  # a joint whose gravity torque peaks below this share of its limit carries no static load
@@ -192,9 +192,7 @@ def run_speed_task(task: Task) -> list[dict]:
 
 
 def _speed_row(task: Task, point) -> dict:
-    from ..planners import baseline_plan
     from ..planners.optimizer import diagnose
-    from ..solve import baseline_problem
 
     problem = study_problem(task.problem_path, point.speed, task.nodes)
     row = {"index": point.index, "label": point.label, "speed": point.speed, "duration_s": problem.duration,
@@ -202,14 +200,11 @@ def _speed_row(task: Task, point) -> dict:
            "mount_y": None if point.mount is None else point.mount[1]}
     start = time.perf_counter()
     plan = None
-    if task.planner == "baseline":
-        try:
-            plan = baseline_plan(baseline_problem(problem.with_mount(problem.mount_offset))[0])
-        except OmniWMRError as exc:  # the given path cannot reach the seam: a point all the same
-            row.update(status="infeasible", success=False, message=str(exc).split(": ", 1)[-1][:200])
-        else:
+    if task.planner == "baseline":  # a path that cannot reach the seam is a point all the same
+        result, plan = _solve_baseline(problem, point)
+        row.update(result)
+        if plan is not None:
             summary = plan_summary(plan, problem, "baseline")
-            row.update(status="baseline", success=True, iterations=0, objective=None, **_metrics(summary))
     else:
         problem, base, nlp = worker_context(task.problem_path, point.speed, task.nodes)
         try:
