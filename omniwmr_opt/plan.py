@@ -149,3 +149,68 @@ def plan_from_csv(path: str | Path) -> Plan:
     mount = np.array([cols[m][0] for m in MOUNT])
     extras = {k: v for k, v in cols.items() if k not in PLAN_COLUMNS}
     return Plan(t=cols["t"], mount_offset=mount, extras=extras, **groups)
+
+
+# A job plan's stages, in the plan table's ``stage`` column
+STAGES = ("weld", "retract", "move", "approach")
+
+
+@dataclass(frozen=True)
+class PhaseSpan:
+    """One phase of a job plan: ``stage`` (one of STAGES), the seam it welds or the transit index it
+    belongs to (transit i runs from seam i to seam i + 1), and its time span t0..t1 (s)."""
+
+    stage: str
+    index: int
+    t0: float
+    t1: float
+
+    @property
+    def duration(self) -> float:
+        return self.t1 - self.t0
+
+    @property
+    def label(self) -> str:
+        """The plan table's ``phase`` value: the seam index while welding, else ``transit``."""
+        return str(self.index) if self.stage == "weld" else "transit"
+
+
+@dataclass(frozen=True, eq=False)
+class JobPlan:
+    """A whole job's plan: ``plan`` samples every phase in time order (a sample on a phase boundary appears
+    once, in the later phase) with extras ``phase`` (str: seam index or ``transit``), ``stage`` (index into
+    STAGES), ``torch_height`` (m, tip above the workpiece top); ``phases`` lists the spans."""
+
+    plan: Plan
+    phases: tuple[PhaseSpan, ...]
+
+    @property
+    def cycle_time(self) -> float:
+        """s, first weld start to last weld end."""
+        return self.phases[-1].t1 - self.phases[0].t0
+
+    @property
+    def welding_time(self) -> float:
+        return sum(p.duration for p in self.phases if p.stage == "weld")
+
+    @property
+    def transit_time(self) -> float:
+        """s, the cycle time less the welding time."""
+        return self.cycle_time - self.welding_time
+
+    def transit_durations(self) -> list[float]:
+        """s, each transit's retract + move + approach."""
+        n = 1 + max((p.index for p in self.phases if p.stage != "weld"), default=-1)
+        out = [0.0] * n
+        for p in self.phases:
+            if p.stage != "weld":
+                out[p.index] += p.duration
+        return out
+
+    def stage_mask(self, stage: str, index: int | None = None) -> np.ndarray:
+        """Samples of ``plan`` inside phases of ``stage`` (and ``index``), boundaries included."""
+        mask = np.zeros(len(self.plan.t), bool)
+        for p in self.phases:
+            if p.stage == stage and (index is None or p.index == index):
+                mask |= (self.plan.t >= p.t0 - 1e-9) & (self.plan.t <= p.t1 + 1e-9)
+        return mask
