@@ -15,7 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .loader import Problem
+from ..errors import ProblemError
+from ..paths import torch_axis
+from .loader import Limits, Problem, entry_problem, problem_from_dict, read_yaml_mapping, validate_problem_file
+from .schema import TransitSection
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,3 +96,132 @@ class Job:
     def welding_time(self) -> float:
         """s, the seams' fixed time laws summed."""
         return float(sum(p.duration for p in self.seams))
+
+
+def torch_axis_at(problem: Problem, s: float) -> np.ndarray:
+    """The requested torch axis (3,), body to tip, at arclength ``s`` (m) of the problem's seam."""
+    tangent = problem.seam.tangent(np.array([float(s)]))[0]
+    return torch_axis(tangent, problem.surface_normal, problem.torch.work_angle, problem.torch.travel_angle)[0]
+
+
+def retract_point(problem: Problem, distance: float) -> np.ndarray:
+    """Torch tip (3,) m after retracting ``distance`` (m) back along the torch axis from the seam's end."""
+    end = problem.seam.point(np.array([problem.seam.length]))[0]
+    return end - distance * torch_axis_at(problem, problem.seam.length)
+
+
+def approach_point(problem: Problem, distance: float) -> np.ndarray:
+    """Torch tip (3,) m ``distance`` (m) back along the torch axis from the seam's start, where the
+    approach to the seam begins."""
+    start = problem.seam.point(np.array([0.0]))[0]
+    return start - distance * torch_axis_at(problem, 0.0)
+
+
+def transit_endpoints(job: Job) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each transit i (seam i to seam i + 1): the retract point after seam i and the approach point
+    before seam i + 1 (torch tip, world, m). Empty for a job of one seam."""
+    if job.transit is None:
+        return []
+    d = job.transit.retract_distance
+    return [(retract_point(a, d), approach_point(b, d)) for a, b in zip(job.seams[:-1], job.seams[1:])]
+
+
+def build_transit(spec: TransitSection, limits: Limits, where) -> TransitSpec:
+    """The transit settings in SI (radians), defaults from the problem's limits (the robot model's, with
+    the ``limits`` section's overrides); overrides above those limits are errors naming the key."""
+    lim = spec.limits
+    robot_speed = np.asarray(limits.joint_speed, float)
+    if lim.joint_speed_deg_s is None:
+        joint_speed = robot_speed.copy()
+    else:
+        joint_speed = np.deg2rad(np.array(lim.joint_speed_deg_s, float))
+        for j in range(len(joint_speed)):
+            if joint_speed[j] > robot_speed[j] * (1 + 1e-12):
+                raise ProblemError(
+                    f"{where}: transit.limits.joint_speed_deg_s[{j}]: {lim.joint_speed_deg_s[j]:g} deg/s exceeds "
+                    f"q{j + 1}'s joint speed limit {np.rad2deg(robot_speed[j]):.4g} deg/s")
+    if lim.wheel_speed is None:
+        wheel_speed = float(limits.wheel_speed)
+    else:
+        wheel_speed = float(lim.wheel_speed)
+        if wheel_speed > limits.wheel_speed * (1 + 1e-12):
+            raise ProblemError(f"{where}: transit.limits.wheel_speed: {wheel_speed:g} rad/s exceeds the wheel speed "
+                               f"limit {limits.wheel_speed:.4g} rad/s")
+    return TransitSpec(
+        lift_height=float(spec.lift_height), retract_distance=float(spec.retract_distance),
+        min_duration=float(spec.min_duration), max_duration=float(spec.max_duration), nodes=int(spec.nodes),
+        limits=TransitLimits(
+            joint_speed=joint_speed,
+            joint_acceleration=np.deg2rad(np.array(lim.joint_acceleration_deg_s2, float)),
+            joint_jerk=np.deg2rad(np.array(lim.joint_jerk_deg_s3, float)),
+            platform_speed=float(lim.platform_speed), platform_acceleration=float(lim.platform_acceleration),
+            platform_jerk=float(lim.platform_jerk), yaw_rate=float(np.deg2rad(lim.yaw_rate_deg_s)),
+            yaw_acceleration=float(np.deg2rad(lim.yaw_acceleration_deg_s2)),
+            yaw_jerk=float(np.deg2rad(lim.yaw_jerk_deg_s3)), wheel_speed=wheel_speed,
+        ),
+    )
+
+
+def seam_label(spec, index: int) -> str:
+    """``seams[i]`` with the entry's name, for messages."""
+    name = spec.seams[index].name if spec.seams is not None else None
+    return f"seams[{index}]" + (f" ({name})" if name else "")
+
+
+def check_lift(job: Job, where) -> None:
+    """Every retract (after each seam but the last) and approach (before each seam but the first) of
+    ``retract_distance`` along the torch axis must raise the tip by at least ``lift_height``."""
+    tr = job.transit
+    if tr is None:
+        return
+    n = len(job.seams)
+    for i, problem in enumerate(job.seams):
+        ends = ([("start", 0.0)] if i > 0 else []) + ([("end", problem.seam.length)] if i < n - 1 else [])
+        for end, s in ends:
+            axis = torch_axis_at(problem, s)
+            lift = -float(axis[2])  # tip rise per metre moved back along the axis
+            rise = tr.retract_distance * lift
+            if rise >= tr.lift_height * (1 - 1e-9):
+                continue
+            tilt = np.rad2deg(np.arccos(np.clip(lift, -1.0, 1.0)))
+            move = "retract from" if end == "end" else "approach to"
+            if lift <= 1e-9:
+                need = "no retract distance lifts the tip (the torch axis does not point down)"
+            else:
+                need = f"transit.retract_distance must be at least {tr.lift_height / lift:.4g} m"
+            raise ProblemError(
+                f"{where}: {seam_label(job.spec, i)}: at its {end} the torch is tilted {tilt:.1f} deg from vertical, "
+                f"so the {move} it along the torch axis over transit.retract_distance {tr.retract_distance:g} m "
+                f"raises the tip {rise:.4g} m, less than transit.lift_height {tr.lift_height:g} m; {need}")
+
+
+def job_from_dict(data: dict, source: str | Path | None = None) -> Job:
+    """Validate and resolve a job mapping (``seams``) or a single-seam problem mapping (a job of one
+    seam, whose problem is exactly :func:`~omniwmr_opt.problem.problem_from_dict`'s). ``source`` names
+    it in error messages and is the folder relative paths are read from."""
+    where = source if source is not None else "problem"
+    spec = validate_problem_file(data, source)
+    src = Path(source) if source is not None else None
+    if spec.seams is None or len(spec.seams) == 1:
+        # a job of one seam: that seam's problem, planned as a problem (no transits)
+        problem = problem_from_dict(data, source)
+        if spec.seams is not None:
+            build_transit(spec.transit or TransitSection(), problem.limits, where)  # its limits still checked
+        return Job(name=spec.name, description=spec.description, source=src, seams=(problem,), transit=None,
+                   spec=spec)
+    n = len(spec.seams)
+    seams = []
+    for i, entry in enumerate(spec.seams):
+        label = f"seam {i} of {n}" + (f": {entry.name}" if entry.name else "")
+        description = f"{spec.description} ({label})" if spec.description else label
+        seams.append(entry_problem(data, i, source, name=f"{spec.name}.seam{i}", description=description))
+    transit = build_transit(spec.transit or TransitSection(), seams[0].limits, where)
+    job = Job(name=spec.name, description=spec.description, source=src, seams=tuple(seams), transit=transit,
+              spec=spec)
+    check_lift(job, where)
+    return job
+
+
+def load_job(path: str | Path) -> Job:
+    """Read, validate and resolve a job (or single-seam problem) YAML file."""
+    return job_from_dict(read_yaml_mapping(path), source=path)

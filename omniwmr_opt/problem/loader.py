@@ -1,10 +1,13 @@
 """Read problem files: YAML -> validated :class:`ProblemFile` -> resolved :class:`Problem`.
 
 Every failure is a one-line :class:`ProblemError` naming the file, the field and what was expected.
+A file with ``seams`` (a job) resolves here only when it lists one seam; :func:`omniwmr_opt.problem.load_job`
+resolves jobs of several.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +18,9 @@ from pydantic import ValidationError
 from ..errors import ModelError, ProblemError, format_validation_error
 from ..model import DEFAULT_MODEL_PATH, RobotModel, load_robot_model
 from ..paths import Seam, TimeLaw, arc_seam, line_seam, polyline_seam, rest_to_rest, stationary
-from .schema import ProblemFile, SolverSection, angle_value
+from ..paths.seam import CONNECT_TOL, CORNER_TOL
+from ..plan import read_table
+from .schema import SEAM_KEYS, ProblemFile, SolverSection, angle_value
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,20 +199,69 @@ def resolve_robot(spec, source: str | Path | None) -> RobotModel:
         raise ProblemError(f"{source}: robot: {exc}") from None
 
 
-def _seam_piece(spec, height: float) -> Seam:
+def simplify_points(points, min_distance: float = CONNECT_TOL, min_turn: float = CORNER_TOL) -> np.ndarray:
+    """A polyline's vertices (M, k) without repeats and straight-through vertices.
+
+    A point closer than ``min_distance`` (m) to the last kept one is dropped; a kept vertex where the
+    direction turns by less than ``min_turn`` (rad) is merged into one segment with the next (the
+    direction compared is that of the merged segment, so a slow drift cannot accumulate). Reversals
+    (a turn of π) are kept: the seam's validation reports them."""
+    pts = np.asarray(points, float)
+    kept = [pts[0]]
+    for p in pts[1:]:
+        if np.linalg.norm(p - kept[-1]) < min_distance:
+            continue
+        if len(kept) >= 2:
+            a, b = kept[-1] - kept[-2], p - kept[-1]
+            turn = np.arctan2(np.linalg.norm(np.cross(a, b)) if len(a) == 3 else abs(a[0] * b[1] - a[1] * b[0]),
+                              np.dot(a, b))
+            if turn < min_turn:
+                kept[-1] = p
+                continue
+        kept.append(p)
+    return np.array(kept)
+
+
+def read_seam_points(path: str | Path, columns: tuple[str, str] = ("x", "y")) -> np.ndarray:
+    """The world x, y (m) of a CSV seam (columns named ``columns``), simplified by :func:`simplify_points`:
+    an (M, 2) array, M >= 2. Errors are one-line :class:`ProblemError` naming the file."""
+    path = Path(path)
+    table = read_table(path)
+    for axis, col in zip("xy", columns):
+        if col not in table:
+            raise ProblemError(f"{path}: no column {col!r} for the seam's world {axis} "
+                               f"(columns: {', '.join(repr(c) for c in table)})")
+    raw = np.column_stack([table[columns[0]], table[columns[1]]])
+    pts = simplify_points(raw)
+    if len(pts) < 2:
+        raise ProblemError(f"{path}: a seam needs at least 2 distinct points, got {len(pts)} "
+                           f"(of {len(raw)} rows, repeated points dropped)")
+    return pts
+
+
+def _seam_piece(spec, height: float, base_dir: Path) -> Seam:
     lift = lambda p: (p[0], p[1], height)  # noqa: E731
     if spec.type == "line":
         return line_seam(lift(spec.start), lift(spec.end))
     if spec.type == "polyline":
         return polyline_seam([lift(p) for p in spec.points])
+    if spec.type == "csv":
+        return polyline_seam([lift(p) for p in read_seam_points(base_dir / spec.file, spec.columns)])
     return arc_seam(lift(spec.center), spec.radius, angle_value(spec, "start_angle"), angle_value(spec, "sweep"))
 
 
-def build_seam(spec, height: float) -> Seam:
-    """The seam a problem describes, in the world at the workpiece height."""
+def base_directory(source: str | Path | None) -> Path:
+    """The folder relative paths of a problem are read from: its file's, or the working directory."""
+    return Path(source).parent if source is not None else Path.cwd()
+
+
+def build_seam(spec, height: float, base_dir: str | Path | None = None) -> Seam:
+    """The seam a problem describes, in the world at the workpiece height; CSV files are read relative
+    to ``base_dir`` (default: the working directory)."""
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
     if spec.type != "sequence":
-        return _seam_piece(spec, height)
-    pieces = [_seam_piece(p, height) for p in spec.parts]
+        return _seam_piece(spec, height, base)
+    pieces = [_seam_piece(p, height, base) for p in spec.parts]
     return Seam(tuple(seg for piece in pieces for seg in piece.segments))
 
 
@@ -238,13 +292,75 @@ def build_platform_motion(spec, duration: float) -> PlatformMotion | None:
     return PlatformMotion(path, start, law, yaw)
 
 
-def problem_from_dict(data: dict, source: str | Path | None = None) -> Problem:
-    """Validate and resolve a problem mapping; ``source`` names it in error messages."""
+class _EntryLocations:
+    """A pydantic error whose locations read ``seams[2].timing`` instead of ``seams.2.timing``."""
+
+    def __init__(self, exc: ValidationError):
+        self._exc = exc
+
+    def errors(self):
+        out = []
+        for err in self._exc.errors():
+            loc = tuple(err.get("loc", ()))
+            if len(loc) >= 2 and loc[0] == "seams" and isinstance(loc[1], int):
+                loc = (f"seams[{loc[1]}]",) + loc[2:]
+            out.append({**err, "loc": loc})
+        return out
+
+
+def validate_problem_file(data: dict, source: str | Path | None = None) -> ProblemFile:
+    """The validated :class:`ProblemFile` of a mapping; one-line :class:`ProblemError` naming ``source``."""
     where = source if source is not None else "problem"
     try:
-        spec = ProblemFile(**data)
+        return ProblemFile(**data)
     except ValidationError as exc:
-        raise ProblemError(format_validation_error(exc, where)) from None
+        raise ProblemError(format_validation_error(_EntryLocations(exc), where)) from None
+
+
+def entry_data(data: dict, index: int, name: str | None = None, description: str | None = None) -> dict:
+    """The single-seam problem mapping of seam ``index`` of a job mapping: the file's shared sections with
+    that entry's seam, torch, timing and platform at the top level (``name``/``description`` replace the
+    file's when given)."""
+    entry = data["seams"][index]
+    out = {k: v for k, v in data.items() if k not in ("seams", "transit")}
+    out.update({k: entry[k] for k in SEAM_KEYS if k in entry})
+    if name is not None:
+        out["name"] = name
+    if description is not None:
+        out["description"] = description
+    return out
+
+
+def entry_message(message: str, where, index: int) -> str:
+    """A single-seam problem's error message as one of a job's: its per-seam keys (seam, torch, timing,
+    platform) become ``seams[index].<key>``; messages about the shared sections stay as they are."""
+    pattern = rf"(^|; ){re.escape(str(where))}: ({'|'.join(SEAM_KEYS)})\b(?=[.:])"
+    return re.sub(pattern, lambda m: f"{m.group(1)}{where}: seams[{index}].{m.group(2)}", message)
+
+
+def entry_problem(data: dict, index: int, source: str | Path | None = None, name: str | None = None,
+                  description: str | None = None) -> Problem:
+    """The resolved single-seam problem of seam ``index`` of a (validated) job mapping; its errors name
+    the entry (``seams[index].timing: ...``)."""
+    where = source if source is not None else "problem"
+    try:
+        return problem_from_dict(entry_data(data, index, name, description), source)
+    except ProblemError as exc:
+        raise ProblemError(entry_message(str(exc), where, index)) from None
+
+
+def problem_from_dict(data: dict, source: str | Path | None = None) -> Problem:
+    """Validate and resolve a problem mapping; ``source`` names it in error messages.
+
+    A job mapping (``seams``) of one seam gives that seam's problem, exactly as if its keys were written
+    at the top level; a job of several seams is an error (plan it with :func:`~omniwmr_opt.problem.load_job`)."""
+    where = source if source is not None else "problem"
+    spec = validate_problem_file(data, source)
+    if spec.seams is not None:
+        if len(spec.seams) > 1:
+            raise ProblemError(f"{where}: a job of {len(spec.seams)} seams; plan it as a job "
+                               "(omniwmr_opt.problem.load_job)")
+        return entry_problem(data, 0, source)
     model = resolve_robot(spec.robot, source)
     mount = np.array(spec.mount.offset if spec.mount.offset is not None else model.mount_offset, float)
     bounds_spec = spec.mount.bounds or model.platform.mount_bounds
@@ -253,8 +369,8 @@ def problem_from_dict(data: dict, source: str | Path | None = None) -> Problem:
         raise ProblemError(f"{where}: mount.offset {mount.tolist()} m lies outside the mount bounds "
                            f"x {bounds[0].tolist()}, y {bounds[1].tolist()} m")
     try:
-        seam = build_seam(spec.seam, spec.workpiece.height)
-    except ValueError as exc:
+        seam = build_seam(spec.seam, spec.workpiece.height, base_directory(source))
+    except (ValueError, ProblemError) as exc:
         raise ProblemError(f"{where}: seam: {exc}") from None
     timing = spec.timing
     try:

@@ -12,7 +12,8 @@ import json
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import PydanticCustomError
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -125,7 +126,20 @@ class ArcSeamSpec(_Section):
         return self
 
 
-SimpleSeamSpec = Annotated[LineSeamSpec | PolylineSeamSpec | ArcSeamSpec, Field(discriminator="type")]
+class CsvSeamSpec(_Section):
+    """A polyline read from a CSV table (header row, one point per row), e.g. exported from CAD.
+
+    Repeated consecutive points are dropped and consecutive collinear points merged, so a straight run
+    of points is one segment (the time law stops at every polyline vertex)."""
+
+    type: Literal["csv"]
+    file: str = Field(description="CSV path, relative to the problem file's folder (the working directory when "
+                                  "the problem has no file)")
+    columns: tuple[str, str] = Field(("x", "y"), description="names of the columns holding world x and y, m, "
+                                                             "in welding order")
+
+
+SimpleSeamSpec = Annotated[LineSeamSpec | PolylineSeamSpec | ArcSeamSpec | CsvSeamSpec, Field(discriminator="type")]
 
 
 class SequenceSeamSpec(_Section):
@@ -133,7 +147,7 @@ class SequenceSeamSpec(_Section):
     parts: list[SimpleSeamSpec] = Field(min_length=1, description="pieces welded one after the other")
 
 
-SeamSpec = Annotated[LineSeamSpec | PolylineSeamSpec | ArcSeamSpec | SequenceSeamSpec,
+SeamSpec = Annotated[LineSeamSpec | PolylineSeamSpec | ArcSeamSpec | CsvSeamSpec | SequenceSeamSpec,
                      Field(discriminator="type")]
 
 
@@ -230,6 +244,8 @@ class LimitsSection(_Section):
 class WeightsSection(_Section):
     joints: NonNegative = 1.0
     wheels: NonNegative = 1.0
+    time: NonNegative = Field(0.0, description="1/s: weight of the cycle time (the transits' free durations) beside "
+                                               "the torque peaks; jobs only (a single seam's time is fixed)")
 
 
 class SolverSection(_Section):
@@ -269,22 +285,115 @@ class OutputSection(_Section):
                                             "(embeds plotly.js, about 5 MB per file)")
 
 
+class SeamEntry(_Section):
+    """One seam of a job: its geometry, torch, timing and the baseline's platform motion while welding it."""
+
+    name: str | None = Field(None, description="optional label of the seam (reports and messages)")
+    seam: SeamSpec
+    torch: TorchSection = TorchSection()
+    timing: TimingSection
+    platform: PlatformSection = PlatformSection()
+
+
+_Joints5 = tuple[Positive, Positive, Positive, Positive, Positive]
+
+
+class TransitLimitsSection(_Section):
+    """Kinematic limits of the torch-off moves between seams. [E] marks estimates (no source gives them)."""
+
+    joint_speed_deg_s: _Joints5 | None = Field(None, description="deg/s per arm joint q1..q5; default: the "
+                                                                 "robot's joint speed limits (limits section)")
+    joint_acceleration_deg_s2: _Joints5 = Field((30.0, 30.0, 30.0, 60.0, 60.0),
+                                                description="deg/s^2 per arm joint q1..q5 [E]")
+    joint_jerk_deg_s3: _Joints5 = Field((150.0, 150.0, 150.0, 300.0, 300.0),
+                                        description="deg/s^3 per arm joint q1..q5 [E]")
+    platform_speed: Positive = Field(0.2, description="m/s per world axis (x, y) [E]")
+    platform_acceleration: Positive = Field(0.2, description="m/s^2 per world axis [E]")
+    platform_jerk: Positive = Field(1.0, description="m/s^3 per world axis [E]")
+    yaw_rate_deg_s: Positive = Field(30.0, description="deg/s, platform heading [E]")
+    yaw_acceleration_deg_s2: Positive = Field(30.0, description="deg/s^2 [E]")
+    yaw_jerk_deg_s3: Positive = Field(150.0, description="deg/s^3 [E]")
+    wheel_speed: Positive | None = Field(None, description="rad/s; default: the robot's wheel speed limit "
+                                                           "(limits section)")
+
+
+class TransitSection(_Section):
+    """How the torch leaves a seam and reaches the next: retract along its axis, a move with the tip lifted
+    above the workpiece, an approach along the next seam's torch axis. [E]: estimates."""
+
+    lift_height: Positive = Field(0.05, description="m, torch tip above the workpiece top between retract and "
+                                                    "approach [E]")
+    retract_distance: Positive = Field(0.06, description="m along the torch axis, for the retract and for the "
+                                                         "approach [E]")
+    min_duration: Positive = Field(1.0, description="s, shortest transit (retract, move and approach)")
+    max_duration: Positive = Field(20.0, description="s, longest transit; each transit's duration is free between")
+    nodes: int = Field(24, ge=6, description="collocation intervals per transit")
+    limits: TransitLimitsSection = TransitLimitsSection()
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.max_duration > self.min_duration:
+            raise ValueError(f"max_duration {self.max_duration} s must exceed min_duration {self.min_duration} s")
+        return self
+
+
+# The keys a job gives per seam (in each entry of ``seams``) instead of at the top level.
+SEAM_KEYS = ("seam", "torch", "timing", "platform")
+
+
+def _key_error(kind: str, key: str, message: str, value) -> dict:
+    """A pydantic line error located at the top-level ``key`` (``value``: the section as written)."""
+    if isinstance(value, BaseModel):
+        value = value.model_dump(exclude_unset=True)
+    return {"type": PydanticCustomError(kind, message), "loc": (key,), "input": value}
+
+
 class ProblemFile(_Section):
-    """A weld job: robot, seam, timing, the baseline's platform motion, limits and settings."""
+    """A weld job: robot, seam (or seams, with transits between them), timing, the baseline's platform
+    motion, limits and settings."""
 
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="used as the results folder name")
     description: str = ""
     robot: RobotSection = RobotSection()
     mount: MountSection = MountSection()
     workpiece: WorkpieceSection
-    seam: SeamSpec
+    seam: SeamSpec | None = Field(None, description="the seam of a single-seam problem (or give seams)")
     torch: TorchSection = TorchSection()
-    timing: TimingSection
+    timing: TimingSection | None = Field(None, description="required with seam")
     platform: PlatformSection = PlatformSection()
+    seams: list[SeamEntry] | None = Field(None, min_length=1, description="a job: seams welded in this order, each "
+                                                                          "with its own torch, timing and platform")
+    transit: TransitSection | None = Field(None, description="moves between the seams of a job (defaults apply "
+                                                             "when omitted)")
     baseline: BaselineSection = BaselineSection()
     limits: LimitsSection = LimitsSection()
     solver: SolverSection = SolverSection()
     output: OutputSection = OutputSection()
+
+    @model_validator(mode="after")
+    def _check(self):
+        errors = []
+        given = self.model_fields_set
+        if self.seams is None:
+            if self.seam is None:
+                errors.append(_key_error("missing", "seam", "Field required (or seams, for a job of several seams)",
+                                         None))
+            elif self.timing is None:
+                errors.append({"type": "missing", "loc": ("timing",), "input": None})
+            if self.transit is not None:
+                errors.append(_key_error("transit_without_seams", "transit",
+                                         "allowed only with seams (a job); a single seam has no transits", self.transit))
+        else:
+            if self.seam is not None:
+                errors.append(_key_error("seam_and_seams", "seam", "give seam (one seam) or seams (a job), not both",
+                                         self.seam))
+            for key in SEAM_KEYS[1:]:
+                if key in given:
+                    errors.append(_key_error("per_seam_key", key, f"with seams, put {key} in each entry of seams",
+                                             getattr(self, key)))
+        if errors:
+            raise ValidationError.from_exception_data(type(self).__name__, errors)
+        return self
 
 
 def json_schema() -> dict:
@@ -292,6 +401,11 @@ def json_schema() -> dict:
     schema = ProblemFile.model_json_schema()
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = "omniwmr-opt problem"
+    # exactly one of seam (with timing) or seams; the per-seam keys and transit go with one of them
+    schema["oneOf"] = [
+        {"required": ["seam", "timing"], "not": {"anyOf": [{"required": ["seams"]}, {"required": ["transit"]}]}},
+        {"required": ["seams"], "not": {"anyOf": [{"required": [k]} for k in SEAM_KEYS]}},
+    ]
     return schema
 
 

@@ -9,7 +9,8 @@ from ..errors import ReachError
 from ..paths.keepout import keepout_clearance
 from ..planners.baseline import baseline_plan, seam_targets
 from ..planners.basins import automatic_platform, candidate_starts, require_usable
-from ..problem import Problem
+from ..problem import Job, Problem
+from ..problem.job import transit_endpoints
 
 
 def reach_along_seam(problem: Problem, samples: int = 401) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -68,4 +69,39 @@ def describe_problem(problem: Problem) -> str:
                  + ", ".join(f"{st.name} (static joint peak {100 * st.static_peak:.1f} %)" for st in usable))
     lines.append(f"  baseline knots: {problem.baseline_knots}; optimizer: {problem.solver.transcription}, "
                  f"{problem.solver.nodes} nodes")
+    return "\n".join(lines)
+
+
+def describe_job(job: Job) -> str:
+    """What a job describes: for a job of one seam exactly :func:`describe_problem` of it; else one block
+    per seam (``seam i (name):``) and the transit settings with each transit's straight-line distance."""
+    if job.single:
+        return describe_problem(job.seams[0])
+    entries = job.spec.seams
+    lines = [f"job {job.name}: {job.description}".rstrip(": "), f"  source: {job.source}",
+             f"  {len(job.seams)} seams, welding time {job.welding_time:.2f} s"]
+    for i, problem in enumerate(job.seams):
+        label = entries[i].name if entries is not None and entries[i].name else problem.name
+        lines.append(f"seam {i} ({label}):")
+        lines.extend("  " + line for line in describe_problem(problem).splitlines())
+    tr = job.transit
+    lim = tr.limits
+    deg = lambda v: ", ".join(f"{x:.4g}" for x in np.rad2deg(v))  # noqa: E731
+    lines += [
+        "transits:",
+        f"  lift height {tr.lift_height * 1e3:.1f} mm above the workpiece top, retract/approach "
+        f"{tr.retract_distance * 1e3:.1f} mm along the torch axis",
+        f"  duration free in [{tr.min_duration:g}, {tr.max_duration:g}] s, {tr.nodes} collocation intervals each; "
+        f"cycle-time weight {job.solver.weights.time:g} 1/s",
+        f"  joint speed [{deg(lim.joint_speed)}] deg/s, acceleration [{deg(lim.joint_acceleration)}] deg/s^2, "
+        f"jerk [{deg(lim.joint_jerk)}] deg/s^3",
+        f"  platform speed {lim.platform_speed:g} m/s, acceleration {lim.platform_acceleration:g} m/s^2, "
+        f"jerk {lim.platform_jerk:g} m/s^3 per world axis; yaw rate {np.rad2deg(lim.yaw_rate):.4g} deg/s, "
+        f"acceleration {np.rad2deg(lim.yaw_acceleration):.4g} deg/s^2, jerk {np.rad2deg(lim.yaw_jerk):.4g} deg/s^3; "
+        f"wheel speed {lim.wheel_speed:.4g} rad/s",
+    ]
+    for i, (a, b) in enumerate(transit_endpoints(job)):
+        lines.append(f"  transit {i} (seam {i} -> seam {i + 1}): {float(np.linalg.norm(b - a)):.3f} m straight "
+                     f"from the retract point {np.round(a, 4).tolist()} m to the approach point "
+                     f"{np.round(b, 4).tolist()} m")
     return "\n".join(lines)
