@@ -7,13 +7,13 @@ leaves the previous results as they were.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ReachError
 from .plan import Plan
 from .planners import baseline_plan
-from .planners.basins import automatic_platform
+from .planners.basins import baseline_platform
 from .planners.optimizer import Solution, optimize, resample
 from .problem import Problem
 from .report.comparison import comparison_markdown, comparison_plot
@@ -42,12 +42,9 @@ def results_directory(problem: Problem, out: str | Path | None = None) -> Path:
 
 
 def baseline_problem(problem: Problem) -> tuple[Problem, str]:
-    """The problem the baseline plans and how its platform path came about: the given path, or (without
-    one) the best automatic placement. A :class:`ReachError` names the closest miss when none reaches."""
-    if problem.platform is not None:
-        return problem, problem.platform.describe()
-    placed = automatic_platform(problem)
-    return replace(problem, platform=placed.motion), placed.motion.describe()
+    """The problem the baseline plans and how its platform path came about (see
+    :func:`.planners.basins.baseline_platform`)."""
+    return baseline_platform(problem)
 
 
 def run_baseline(problem: Problem) -> PlannerResult:

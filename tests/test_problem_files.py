@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from omniwmr_opt.cli import main
-from omniwmr_opt.problem import json_schema, load_problem
+from omniwmr_opt.problem import load_job, json_schema, load_problem
 
 PROBLEMS = sorted(Path(__file__).resolve().parents[1].joinpath("problems").glob("*.yaml"))
 CASE = PROBLEMS[0].parent / "case1_straight_440.yaml"
@@ -24,9 +24,11 @@ def test_published_schema_is_current():
 def test_shipped_problems_validate(path):
     data = yaml.safe_load(path.read_text())
     jsonschema.validate(data, json_schema())  # an independent validator agrees with ours
-    problem = load_problem(path)
-    assert problem.name == path.stem
-    assert problem.duration > 0 and problem.seam.length > 0
+    job = load_job(path)
+    assert job.name == path.stem
+    assert all(p.duration > 0 and p.seam.length > 0 for p in job.seams)
+    if job.single:
+        assert load_problem(path).name == path.stem
 
 
 def mutated(tmp_path, change, text=None):

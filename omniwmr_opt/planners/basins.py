@@ -168,6 +168,15 @@ def automatic_platform(problem: Problem) -> Placement:
     return found[0]
 
 
+def baseline_platform(problem: Problem) -> tuple[Problem, str]:
+    """The problem the baseline plans and how its platform path came about: the given path, or (without
+    one) the best automatic placement. A :class:`ReachError` names the closest miss when none reaches."""
+    if problem.platform is not None:
+        return problem, problem.platform.describe()
+    placed = automatic_platform(problem)
+    return replace(problem, platform=placed.motion), placed.motion.describe()
+
+
 def solution_key(sol) -> tuple:
     """Order of preference among solutions: converged, then no limit violated on the fine grid, then
     the lowest objective."""
@@ -228,6 +237,6 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True)
     return replace(sol, starts=tuple(reports))
 
 
-__all__ = ["SCREEN_RATIO", "Start", "arm_base_path", "automatic_platform", "candidate_starts", "closest_miss",
-           "given_start", "heading_mount", "multistart", "placed_start", "require_usable", "rotation", "solution_key",
-           "solve_starts", "start_plan"]
+__all__ = ["SCREEN_RATIO", "Start", "arm_base_path", "automatic_platform", "baseline_platform", "candidate_starts",
+           "closest_miss", "given_start", "heading_mount", "multistart", "placed_start", "require_usable", "rotation",
+           "solution_key", "solve_starts", "start_plan"]

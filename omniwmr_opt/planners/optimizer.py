@@ -50,24 +50,22 @@ class Solution:
         return info
 
 
-def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndarray:
-    """Primal start from a plan: its platform motion, and the arm joints re-solved by IK at every
-    collocation point so that the start lies on the seam (a spline through the plan's joints would not);
-    velocities and accelerations from a clamped cubic spline through those IK values. Falls back to the
-    plan's own joints where the IK fails. Peaks from the plan's torques."""
+def seam_start(problem: Problem, t: np.ndarray, plan: Plan, mount) -> dict[str, np.ndarray]:
+    """q, q̇, q̈ (8, len(t)) of a start on the seam at times t (s, the seam's own): the plan's platform
+    motion, and the arm joints re-solved by IK at every t so that the start lies on the seam (a spline
+    through the plan's joints would not); their rates from a clamped cubic spline through those IK
+    values. Falls back to the plan's own joints where the IK fails."""
     from scipy.interpolate import CubicSpline
 
     from ..dynamics import torch_pitch, world_ik
     from ..errors import ReachError
 
-    problem, t = nlp.problem, nlp.times
-    m = np.asarray(plan.mount_offset if mount_offset is None else mount_offset, float)
     cols = {}
     for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd)):
         cols[name] = np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
     tip, axis, _ = seam_targets(problem, t)
     try:
-        q_arm = world_ik(problem.model, cols["q"][:3].T, m, tip, torch_pitch(axis),
+        q_arm = world_ik(problem.model, cols["q"][:3].T, mount, tip, torch_pitch(axis),
                          problem.torch.roll, problem.torch.elbow, margin=0.0, check_limits=False)
         q_arm[:, 0] = np.unwrap(q_arm[:, 0])
         q_arm[:, 0] += 2 * np.pi * np.round((cols["q"][3, 0] - q_arm[0, 0]) / (2 * np.pi))
@@ -75,11 +73,21 @@ def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndar
         cols["q"][3:], cols["v"][3:], cols["a"][3:] = q_arm.T, spline(t, 1).T, spline(t, 2).T
     except ReachError:
         pass  # keep the plan's own joints; IPOPT starts a little off the seam
-    lim = nlp.problem.limits
-    pj = np.abs(plan.tau_arm).max(0) / lim.joint_torque
-    pw = np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
-    return nlp.pack({**cols, "mount": m, "p_joint": np.minimum(pj, 1), "p_wheel": np.minimum(pw, 1),
-                     "P": [min(pj.max(), 1), min(pw.max(), 1)]})
+    return cols
+
+
+def start_peaks(plan: Plan, limits) -> dict[str, np.ndarray]:
+    """The peak variables of a start: each actuator's largest |τ| along ``plan`` as a share of its limit."""
+    pj = np.abs(plan.tau_arm).max(0) / limits.joint_torque
+    pw = np.abs(plan.tau_wheel).max(0) / limits.wheel_torque
+    return {"p_joint": np.minimum(pj, 1), "p_wheel": np.minimum(pw, 1), "P": [min(pj.max(), 1), min(pw.max(), 1)]}
+
+
+def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndarray:
+    """Primal start from a plan (see :func:`seam_start`); peaks from the plan's torques."""
+    m = np.asarray(plan.mount_offset if mount_offset is None else mount_offset, float)
+    cols = seam_start(nlp.problem, nlp.times, plan, m)
+    return nlp.pack({**cols, "mount": m, **start_peaks(plan, nlp.problem.limits)})
 
 
 def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solution | None = None,

@@ -94,16 +94,34 @@ def _rotation(yaw: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def static_postures(problem: Problem, poses, mount, tip, pitch) -> tuple[np.ndarray, np.ndarray]:
+def axis_error(problem: Problem, poses, mount, tip, axis) -> np.ndarray:
+    """Angle (N,) rad between the requested torch axes (N, 3) and the best the arm can hold at ``tip``
+    from platform ``poses``: a 5-axis arm keeps its torch in the vertical plane through its base axis,
+    pointing away from the base, so only the axis's pitch is free (the IK matches it) and its azimuth is
+    the direction from the arm's base to the tip. A torch leaning toward the base cannot be held."""
+    poses = np.atleast_2d(poses)
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    base = poses[:, :2] + np.column_stack([c * mount[0] - s * mount[1], s * mount[0] + c * mount[1]])
+    reach_dir = tip[:, :2] - base
+    reach_dir /= np.maximum(np.linalg.norm(reach_dir, axis=1, keepdims=True), 1e-12)
+    pitch = torch_pitch(axis)
+    held = np.column_stack([np.cos(pitch)[:, None] * reach_dir, np.sin(pitch)])
+    return np.arccos(np.clip(np.sum(held * axis, axis=1), -1.0, 1.0))
+
+
+def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tuple[np.ndarray, np.ndarray]:
     """For platform poses (N, 3) and torch targets (tip (N, 3), pitch (N,) rad): the wrist's reach
     margin (N,) m and the static cost (N,): the largest gravity joint torque as a share of its limit,
-    plus ``JOINT_LIMIT_COST`` per rad outside the joints' travel; inf where the wrist is out of reach."""
+    plus ``JOINT_LIMIT_COST`` per rad outside the joints' travel; inf where the wrist is out of reach
+    or, given the requested ``axis`` (N, 3), where the arm cannot hold it within the angle tolerance."""
     model, lim = problem.model, problem.limits
     mount = np.asarray(mount, float)
     tcp_m = world_to_mount(model, poses, mount, tip)
     reach = wrist_reach(model, tcp_m, pitch)
     cost = np.full(len(poses), np.inf)
     ok = reach >= lim.reach_margin
+    if axis is not None:
+        ok &= axis_error(problem, poses, mount, tip, axis) <= np.deg2rad(problem.solver.angle_tolerance_deg)
     if ok.any():
         q_arm = arm_ik(model, tcp_m[ok], pitch[ok], problem.torch.roll, problem.torch.elbow, margin=0.0,
                        check_limits=False)
@@ -126,13 +144,14 @@ class _Targets:
     s: np.ndarray
     t: np.ndarray
     tip_fine: np.ndarray
+    axis: np.ndarray  # (K, 3) requested torch axes at the knots
 
     @classmethod
     def of(cls, problem: Problem) -> _Targets:
         knots = knot_times(problem)
         tip, axis, s = seam_targets(problem, knots)
         t = output_grid(knots)
-        return cls(knots, tip, torch_pitch(axis), s, t, seam_targets(problem, t)[0])
+        return cls(knots, tip, torch_pitch(axis), s, t, seam_targets(problem, t)[0], axis)
 
 
 def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount, targets: _Targets | None = None
@@ -162,12 +181,18 @@ def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: floa
     base = u[:, None, None] * e + levels[None, :, None] * n  # (K, L, 2)
     k, n_lv = base.shape[:2]
     poses = np.column_stack([(base - r_mount).reshape(-1, 2), np.full(k * n_lv, yaw)])
-    reach, cost = static_postures(problem, poses, mount, np.repeat(tip, n_lv, axis=0), np.repeat(pitch, n_lv))
+    reach, cost = static_postures(problem, poses, mount, np.repeat(tip, n_lv, axis=0), np.repeat(pitch, n_lv),
+                                  np.repeat(targets.axis, n_lv, axis=0))
     reach, cost = reach.reshape(k, n_lv), cost.reshape(k, n_lv)
 
     blocked = ~np.isfinite(cost).any(axis=1)
     if blocked.any():
         i = int(np.argmax(blocked))
+        if reach[i].max() >= problem.limits.reach_margin:
+            return Placement(edge, heading, mount, False, np.inf,
+                             f"beyond the {edge.name} side with heading {heading}, the arm cannot hold the torch axis "
+                             f"at the seam point at s = {s[i] * 1e3:.1f} mm (world {np.round(tip[i], 3).tolist()} m): "
+                             f"the torch leans toward the arm's base", 0.0)
         miss = float(problem.limits.reach_margin - reach[i].max())
         return Placement(edge, heading, mount, False, np.inf,
                          f"beyond the {edge.name} side with heading {heading}, the seam point at s = {s[i] * 1e3:.1f} mm "
@@ -227,4 +252,4 @@ def placement_clearance(problem: Problem, motion) -> float:
 
 
 __all__ = ["HEADINGS", "PlacedPlatformMotion", "Placement", "place_platform", "placement_clearance", "placements",
-           "static_postures"]
+           "axis_error", "static_postures"]

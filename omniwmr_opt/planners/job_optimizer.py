@@ -1,0 +1,176 @@
+"""Optimize a weld job: the multi-phase NLP of :mod:`.job_nlp` solved from the job's baseline, verified
+on a grid ten times finer than every phase's nodes, and the binding constraint named when it fails.
+
+The start is the baseline (each seam's platform path from the file or from automatic placement, the
+transits ruckig moves): it fixes the basin of every seam (side and heading) and the keep-out side at
+every point. Welding phases start from the seam's IK along that platform path, as a single seam does.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InfeasibleError
+from ..plan import JobPlan, PhaseSpan
+from ..problem.job import Job
+from .baseline import output_grid
+from .evaluation import evaluate_motion, evaluate_transit_motion, join_phases
+from .job_nlp import JobNLP, build_job_nlp, job_phases
+from .nlp import LIMIT_MARGIN
+from .optimizer import SUCCESS, seam_start, start_peaks
+from .transcription import HermiteSimpson
+
+FINE_FACTOR = 10  # verification samples per collocation interval
+
+
+@dataclass(frozen=True, eq=False)
+class JobSolution:
+    """A solved job: the verified job plan, the primal point and the solver's facts."""
+
+    job_plan: JobPlan
+    x: np.ndarray
+    objective: float
+    status: str
+    success: bool
+    iterations: int
+    solve_time: float
+    nlp: JobNLP
+
+    def info(self) -> dict:
+        n_int = sum(len(ph.nodes) - 1 for ph in self.nlp.phases)
+        return {"solver": {"status": self.status, "success": self.success, "iterations": self.iterations,
+                           "time_s": self.solve_time, "objective": self.objective, "transcription": "hermite_simpson",
+                           "nodes": n_int, "phases": len(self.nlp.phases), "build_time_s": self.nlp.build_time,
+                           "cache": "off", "transit_scales_s": self.nlp.transit_scales.tolist()}}
+
+
+def transit_scales(job: Job, start: JobPlan) -> np.ndarray:
+    """T_ref of every transit (s): the start's transit duration, within the transit's bounds."""
+    tr = job.transit
+    return np.clip(start.transit_durations(), tr.min_duration, tr.max_duration) if tr else np.zeros(0)
+
+
+def job_guess(job: Job, start: JobPlan) -> tuple[np.ndarray, dict, np.ndarray]:
+    """From the start: its joint positions at the collocation points (8, P) (they choose the keep-out
+    sides), the primal values by variable name, and T_ref of every transit (s)."""
+    scales = transit_scales(job, start)
+    phases = job_phases(job, scales)
+    method = HermiteSimpson()
+    n_pts = int(phases[-1].points[-1]) + 1
+    q, v, a = (np.zeros((8, n_pts)) for _ in range(3))
+    r = np.zeros(sum(1 for ph in phases if not ph.weld))
+    plan = start.plan
+    mount = plan.mount_offset
+    for ph, span in zip(phases, start.phases):
+        if ph.weld:
+            local = method.point_times(ph.nodes)
+            problem = ph.problem
+            piece = _local_plan(plan, span)
+            cols = seam_start(problem, local, piece, mount)
+        else:
+            tau = method.point_times(ph.nodes)
+            t = span.t0 + tau * span.duration
+            cols = {name: np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
+                    for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd))}
+            r[ph.duration_var] = span.duration / ph.scale
+        q[:, ph.points] = cols["q"]
+        v[:, ph.points] = cols["v"] * ph.scale
+        a[:, ph.points] = cols["a"] * ph.scale**2
+    return q, {"q": q, "v": v, "a": a, "r": r, "mount": mount, **start_peaks(plan, job.limits)}, scales
+
+
+def _local_plan(plan, span: PhaseSpan):
+    """The part of a job plan inside ``span``, with its time from the span's start."""
+    from dataclasses import replace
+
+    keep = (plan.t >= span.t0 - 1e-9) & (plan.t <= span.t1 + 1e-9)
+    fields = ("t", "q", "qd", "qdd", "tau_arm", "tau_wheel", "omega_wheel", "normal_loads", "planar_wrench", "ee")
+    part = {f: getattr(plan, f)[keep] for f in fields}
+    part["t"] = part["t"] - span.t0
+    return replace(plan, **part, extras={})
+
+
+def verify_job(nlp: JobNLP, x: np.ndarray, factor: int = FINE_FACTOR) -> JobPlan:
+    """Every phase re-evaluated on a grid ``factor`` times finer than its nodes, interpolated as
+    Hermite–Simpson defines, and the phases joined in job time."""
+    method = HermiteSimpson()
+    mount = nlp.unpack(x)["mount"]
+    pieces, t0 = [], 0.0
+    for k, ph in enumerate(nlp.phases):
+        nodes, q, v, a = nlp.phase_motion(x, k)
+        t = output_grid(nodes, factor)
+        pos, vel, acc = method.interpolate(nodes, q, v, a, t)
+        if ph.weld:
+            plan = evaluate_motion(ph.problem, t, pos, vel, acc, mount)
+        else:
+            plan = evaluate_transit_motion(ph.problem, t, pos, vel, acc, mount)
+        from dataclasses import replace
+
+        pieces.append((PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1]), replace(plan, t=plan.t + t0)))
+        t0 += nodes[-1]
+    return join_phases(pieces, nlp.job.workpiece.height)
+
+
+def diagnose_job(nlp: JobNLP, x: np.ndarray, top: int = 3) -> list[str]:
+    """The most violated constraint blocks at ``x``, each with the phase and time where it binds."""
+    g = np.asarray(nlp.functions["nlp"](x, nlp.parameters())[1]).ravel()
+    viol = np.maximum(nlp.lbg - g, g - nlp.ubg)
+    viol = np.where(np.isfinite(viol), viol, 0.0)
+    durations = nlp.durations(x)
+    starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+    method = HermiteSimpson()
+    where = {}
+    for k, ph in enumerate(nlp.phases):
+        local = method.point_times(ph.nodes - ph.nodes[0] if ph.weld else ph.nodes * durations[k])
+        for pt, tl in zip(ph.points, local):
+            where.setdefault(int(pt), (ph, starts[k] + tl))
+    found = []
+    for b in nlp.blocks:
+        seg = viol[b.start:b.start + b.size]
+        if seg.size == 0 or seg.max() <= 1e-6:
+            continue
+        i = int(np.argmax(seg))
+        point = int(b.points[min(i // b.per_point, len(b.points) - 1)])
+        ph, t = where.get(point, (None, float("nan")))
+        phase = "" if ph is None else (f" (seam {ph.index})" if ph.weld else f" ({ph.stage} of transit {ph.index})")
+        found.append((seg.max(), f"{b.name} row {i % b.per_point} binds at t = {t:.2f} s{phase}: "
+                                 f"{g[b.start + i]:.4g} needs [{nlp.lbg[b.start + i]:.4g}, {nlp.ubg[b.start + i]:.4g}]"))
+    vals = nlp.unpack(x)
+    for name, what in (("p_joint", "joint"), ("p_wheel", "wheel")):
+        for j in np.flatnonzero(vals[name] >= 1 - LIMIT_MARGIN - 1e-6):
+            found.append((1.0, f"{what} torque {j + 1} binds at its limit"))
+    found.sort(key=lambda f: -f[0])
+    return [text for _, text in found[:top]]
+
+
+def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool = False, weights=None,
+                 time_weight: float | None = None) -> JobSolution:
+    """Optimize ``job`` from ``start`` (its baseline, or any job plan with the same phases). Raises
+    :class:`InfeasibleError` naming the binding constraint when IPOPT fails."""
+    q_guess, values, scales = job_guess(job, start)
+    nlp = build_job_nlp(job, q_guess, scales, verbose=verbose)
+    lbx, ubx = nlp.mount_bounds()
+    x0 = np.clip(nlp.pack(values), lbx, ubx)
+    solver, reporter = nlp.solver()
+    reporter.reset(progress, f"optimizing {job.name}")
+    t0 = time.perf_counter()
+    try:
+        out = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
+                     p=nlp.parameters(weights=weights, time_weight=time_weight))
+    finally:
+        reporter.close()
+    elapsed = time.perf_counter() - t0
+    stats = solver.stats()
+    x = np.clip(np.asarray(out["x"]).ravel(), lbx, ubx)
+    status = stats.get("return_status", "unknown")
+    sol = JobSolution(verify_job(nlp, x), x, float(out["f"]), status, status in SUCCESS,
+                      int(stats.get("iter_count", -1)), elapsed, nlp)
+    if not sol.success:
+        reasons = diagnose_job(nlp, x)
+        detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
+        raise InfeasibleError(f"{job.source or job.name}: optimizer stopped with {status} after {sol.iterations} "
+                              f"iterations: {detail}")
+    return sol
