@@ -18,12 +18,15 @@ Every planner returns a :class:`Plan`, and ``plan.csv`` (the *plan table*) is it
 ``mount_x, mount_y``                  arm mount offset on the deck, platform frame, m
 ====================================  =======================================================
 
-Planners may add extra columns (e.g. ``seam_error``); they follow the ones above.
+Planners may add extra columns (e.g. ``seam_error``); they follow the ones above. Extras are numbers,
+except the text columns of :data:`TEXT_COLUMNS` (a job plan's ``phase``: the seam index or ``transit``);
+extras may be NaN where they are undefined (a job plan's seam error outside its welds).
 """
 
 from __future__ import annotations
 
 import csv
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +50,8 @@ WHEELS = ("FL", "FR", "RL", "RR")
 
 PLAN_COLUMNS = (("t",) + COORDINATES + VELOCITIES + ACCELERATIONS + ARM_TORQUES + WHEEL_TORQUES
                 + WHEEL_SPEEDS + NORMAL_LOADS + PLANAR_WRENCH + TORCH_TIP + MOUNT)
+# extra columns read back as text (str arrays), not numbers
+TEXT_COLUMNS = ("phase",)
 
 _GROUPS = (
     ("q", COORDINATES), ("qd", VELOCITIES), ("qdd", ACCELERATIONS), ("tau_arm", ARM_TORQUES),
@@ -88,14 +93,27 @@ class Plan:
         return cols
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the plan table; returns the path."""
+        """Write the plan table; returns the path. Numbers as %.17g (a lossless round trip), str-valued
+        extras (e.g. a job plan's ``phase``) as text."""
         path = Path(path)
         cols = self.columns()
-        data = np.column_stack([np.asarray(v, float) for v in cols.values()])
+        text = [_is_text(v) for v in cols.values()]
         with open(path, "w", newline="") as fh:
             fh.write(",".join(cols) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt="%.17g")  # lossless round trip
+            if not any(text):
+                data = np.column_stack([np.asarray(v, float) for v in cols.values()])
+                np.savetxt(fh, data, delimiter=",", fmt="%.17g")  # lossless round trip
+            else:
+                cells = [np.asarray(v, str) if is_text else np.char.mod("%.17g", np.asarray(v, float))
+                         for v, is_text in zip(cols.values(), text)]
+                csv.writer(fh, lineterminator="\n").writerows(zip(*cells))
         return path
+
+
+def _is_text(values) -> bool:
+    """Whether a column holds text (a str array, or objects of which some are str)."""
+    arr = np.asarray(values)
+    return arr.dtype.kind in "US" or (arr.dtype.kind == "O" and any(isinstance(v, str) for v in arr.ravel()))
 
 
 def plan_from_motion(model: RobotModel, t, q, qd, qdd, mount_offset, extras: dict | None = None) -> Plan:
@@ -109,8 +127,13 @@ def plan_from_motion(model: RobotModel, t, q, qd, qdd, mount_offset, extras: dic
                 planar_wrench=out["planar_wrench"], ee=out["ee"], mount_offset=mount, extras=dict(extras or {}))
 
 
-def read_table(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a numeric CSV with a header row into columns; errors name the file, row and column."""
+def read_table(path: str | Path, text_columns: Collection[str] = (),
+               finite_columns: Collection[str] | None = None) -> dict[str, np.ndarray]:
+    """Read a CSV with a header row into columns; errors name the file, row and column.
+
+    Columns named in ``text_columns`` (when present) are kept as str arrays; every other column must hold
+    numbers. Those in ``finite_columns`` (default: every numeric column) must also be finite; the others
+    may hold NaN or infinities (e.g. a job plan's seam error outside its welds)."""
     path = Path(path)
     try:
         with open(path, newline="") as fh:
@@ -123,25 +146,33 @@ def read_table(path: str | Path) -> dict[str, np.ndarray]:
     dup = {h for h in header if header.count(h) > 1}
     if dup:
         raise ProblemError(f"{path}: duplicate column(s) {sorted(dup)}")
+    is_text = [h in text_columns for h in header]
     values = np.empty((len(rows) - 1, len(header)))
+    texts = {h: [] for h, tx in zip(header, is_text) if tx}
     for r, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
             raise ProblemError(f"{path}: row {r} has {len(row)} fields, the header has {len(header)}")
         for c, cell in enumerate(row):
+            if is_text[c]:
+                texts[header[c]].append(cell)
+                values[r - 2, c] = 0.0
+                continue
             try:
                 values[r - 2, c] = float(cell)
             except ValueError:
                 raise ProblemError(f"{path}: row {r}, column {header[c]!r}: expected a number, got {cell!r}") from None
-    bad = ~np.isfinite(values)
+    checked = np.array([not tx and (finite_columns is None or h in finite_columns) for h, tx in zip(header, is_text)])
+    bad = ~np.isfinite(values) & checked
     if bad.any():
         r, c = np.argwhere(bad)[0]
         raise ProblemError(f"{path}: row {r + 2}, column {header[c]!r}: NaN or infinite value")
-    return {h: values[:, i] for i, h in enumerate(header)}
+    return {h: np.array(texts[h], dtype=str) if tx else values[:, i] for i, (h, tx) in enumerate(zip(header, is_text))}
 
 
 def plan_from_csv(path: str | Path) -> Plan:
-    """Read a plan table written by :meth:`Plan.to_csv` (extra columns go to ``extras``)."""
-    cols = read_table(path)
+    """Read a plan table written by :meth:`Plan.to_csv` (extra columns go to ``extras``; the
+    :data:`TEXT_COLUMNS` as text, the other extras as numbers that may be NaN)."""
+    cols = read_table(path, text_columns=TEXT_COLUMNS, finite_columns=PLAN_COLUMNS)
     missing = [c for c in PLAN_COLUMNS if c not in cols]
     if missing:
         raise ProblemError(f"{path}: not a plan table, missing column(s) {missing}")
@@ -214,3 +245,63 @@ class JobPlan:
             if p.stage == stage and (index is None or p.index == index):
                 mask |= (self.plan.t >= p.t0 - 1e-9) & (self.plan.t <= p.t1 + 1e-9)
         return mask
+
+    # --- samples by phase: each sample in exactly one phase (a boundary sample in the later one) ---
+
+    @property
+    def seam_count(self) -> int:
+        return sum(p.stage == "weld" for p in self.phases)
+
+    @property
+    def transit_count(self) -> int:
+        return 1 + max((p.index for p in self.phases if p.stage != "weld"), default=-1)
+
+    def spans(self, stage: str | None = None, index: int | None = None) -> list[PhaseSpan]:
+        """The phases of ``stage`` (None: any; ``"transit"``: retract, move and approach) and ``index``."""
+        return [p for p in self.phases if _stage_matches(p.stage, stage) and (index is None or p.index == index)]
+
+    def sample_phase(self) -> np.ndarray:
+        """(N,) int: the index into ``phases`` of each sample of ``plan``. A sample on a boundary (within
+        1e-9 s) belongs to the later phase, as the plan table's ``phase`` and ``stage`` columns have it."""
+        starts = np.array([p.t0 for p in self.phases]) - 1e-9
+        return np.clip(np.searchsorted(starts, self.plan.t, side="right") - 1, 0, len(self.phases) - 1)
+
+    def samples(self, stage: str | None = None, index: int | None = None) -> np.ndarray:
+        """(N,) bool: the samples in phases of ``stage`` (None: any; ``"transit"``: retract, move and
+        approach) and ``index``, each boundary sample in the later phase only (:meth:`stage_mask` takes
+        both boundaries)."""
+        wanted = np.array([_stage_matches(p.stage, stage) and (index is None or p.index == index)
+                           for p in self.phases])
+        return wanted[self.sample_phase()]
+
+    def sample_labels(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ``phase`` (str) and ``stage`` (float code) columns the spans imply, per sample."""
+        k = self.sample_phase()
+        phase = np.array([p.label for p in self.phases], dtype=str)[k]
+        stage = np.array([float(STAGES.index(p.stage)) for p in self.phases])[k]
+        return phase, stage
+
+    @classmethod
+    def from_plan(cls, plan: Plan) -> JobPlan:
+        """The job plan of a plan table with ``stage`` (and ``phase``) columns, e.g. one read back by
+        :func:`plan_from_csv`: each run of samples in one phase is a span from its first sample to the next
+        run's first sample (the last span to the last sample)."""
+        if "stage" not in plan.extras:
+            raise ProblemError("not a job plan: no 'stage' column")
+        code = np.asarray(plan.extras["stage"], float)
+        if np.any(~np.isin(code, np.arange(len(STAGES)))):
+            raise ProblemError(f"not a job plan: 'stage' holds values other than 0..{len(STAGES) - 1}")
+        label = np.asarray(plan.extras.get("phase", np.full(len(code), "")), str)
+        run_starts = [0] + [k for k in range(1, len(code)) if code[k] != code[k - 1] or label[k] != label[k - 1]]
+        phases, seam = [], -1
+        for n, k in enumerate(run_starts):
+            stage = STAGES[int(code[k])]
+            if stage == "weld":
+                seam = int(label[k]) if label[k].strip() else seam + 1
+            t1 = plan.t[run_starts[n + 1]] if n + 1 < len(run_starts) else plan.t[-1]
+            phases.append(PhaseSpan(stage, max(seam, 0), float(plan.t[k]), float(t1)))
+        return cls(plan, tuple(phases))
+
+
+def _stage_matches(stage: str, wanted: str | None) -> bool:
+    return wanted is None or stage == wanted or (wanted == "transit" and stage != "weld")

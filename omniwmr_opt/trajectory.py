@@ -4,6 +4,10 @@ A trajectory CSV has columns ``t, x, y, yaw, q1..q5`` (s, m, rad); it may also g
 ``dx .. dq5`` and accelerations ``ddx .. ddq5``. Missing derivatives come from a C² cubic spline
 through the given samples (not-a-knot ends), so a trajectory sampled from a cubic spline is
 reproduced exactly.
+
+A plan table (``plan.csv``, a job plan's included) is a trajectory too. The time and motion columns must
+be finite numbers; the other columns are ignored, and may be NaN (a job plan's seam error outside its
+welds) or, for the plan table's text columns (a job plan's ``phase``), text.
 """
 
 from __future__ import annotations
@@ -15,7 +19,9 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .errors import ProblemError
-from .plan import ACCELERATIONS, COORDINATES, VELOCITIES, read_table
+from .plan import ACCELERATIONS, COORDINATES, TEXT_COLUMNS, VELOCITIES, read_table
+
+MOTION_COLUMNS = ("t",) + COORDINATES + VELOCITIES + ACCELERATIONS
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,4 +75,5 @@ def motion_from_columns(cols: dict[str, np.ndarray], source: str | Path = "traje
 
 def read_trajectory(path: str | Path) -> Motion:
     """Read a trajectory CSV (see module doc)."""
-    return motion_from_columns(read_table(path), source=path)
+    return motion_from_columns(read_table(path, text_columns=TEXT_COLUMNS, finite_columns=MOTION_COLUMNS),
+                               source=path)

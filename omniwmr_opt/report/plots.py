@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..paths.keepout import platform_corners  # noqa: E402
-from ..plan import WHEELS, Plan  # noqa: E402
+from ..plan import STAGES, WHEELS, Plan  # noqa: E402
 from ..problem import Problem  # noqa: E402
 
 JOINT_LABELS = ("q1 base", "q2 shoulder", "q3 elbow", "q4 pitch", "q5 roll")
@@ -120,4 +120,90 @@ def plan_plots(plan: Plan, problem: Problem, directory: Path, label: str) -> lis
         plot_wheels(plan, d / "wheels.png", f"{name}: wheel torques and speeds"),
         plot_normal_loads(plan, d / "normal_loads.png", problem.limits.min_normal_load, f"{name}: wheel normal loads"),
         plot_seam_error(plan, d / "seam_error.png", f"{name}: torch tip error"),
+    ]
+
+
+# --- weld jobs: several seams and the transits between them ---
+
+
+def plot_job_top_view(job_plan, job, path: Path, title: str = "") -> Path:
+    """Top view of a job: workpiece, every seam (its index, an arrow in its welding direction), the torch tip
+    while welding (solid) and during the transits (dashed), the platform centre path over the whole job,
+    and the platform's footprint where each weld starts and ends."""
+    plan = job_plan.plan
+    fig, ax = plt.subplots(figsize=(9, 6))
+    wp = job.workpiece
+    ax.add_patch(plt.Rectangle((wp.x[0], wp.y[0]), wp.x[1] - wp.x[0], wp.y[1] - wp.y[0], color="0.85",
+                               label="workpiece"))
+    for i, problem in enumerate(job.seams):
+        length = problem.seam.length
+        pts = problem.seam.point(np.linspace(0, length, 400))
+        ax.plot(pts[:, 0], pts[:, 1], "k-", lw=3, alpha=0.4, label="seams" if i == 0 else None)
+        a, b = problem.seam.point(np.array([0.45 * length, 0.55 * length]))
+        ax.annotate("", xy=b[:2], xytext=a[:2], arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5))
+        start = pts[0]
+        ax.plot(*start[:2], "ko", ms=4)
+        ax.annotate(f"{i}", start[:2], xytext=(4, 4), textcoords="offset points", fontsize=10, weight="bold")
+    for i in range(job_plan.seam_count):
+        k = job_plan.samples("weld", i)
+        ax.plot(plan.ee[k, 0], plan.ee[k, 1], "r-", lw=1.0, label="torch tip, welding" if i == 0 else None)
+    for i in range(job_plan.transit_count):
+        k = np.zeros(len(plan.t), bool)
+        for stage in STAGES[1:]:
+            k |= job_plan.stage_mask(stage, i)  # boundaries included: the dashes meet the welds
+        ax.plot(plan.ee[k, 0], plan.ee[k, 1], "r--", lw=1.2, label="torch tip, transits (torch off)" if i == 0 else None)
+    ax.plot(plan.q[:, 0], plan.q[:, 1], "b:", lw=1.2, marker="o", markevery=[0], label="platform centre (o: start)")
+    times = sorted({p.t0 for p in job_plan.spans("weld")} | {p.t1 for p in job_plan.spans("weld")})
+    for n, t in enumerate(times):
+        k = int(np.argmin(np.abs(plan.t - t)))
+        corners = platform_corners(plan.q[k, :3], job.model.platform.footprint)[0]
+        ax.add_patch(plt.Polygon(corners, fill=False, ec="b", alpha=0.35 + 0.55 * (n in (0, len(times) - 1)), lw=0.8,
+                                 label="platform at weld starts / ends" if n == 0 else None))
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("world x [m]")
+    ax.set_ylabel("world y [m]")
+    ax.set_title(title or f"{job.name}: top view")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_job_seam_error(job_plan, path: Path, title: str = "") -> Path:
+    """Torch tip distance to the seam (mm) over each seam's welding samples (the transits, where it is not
+    defined, shaded)."""
+    plan, ex = job_plan.plan, job_plan.plan.extras
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for i in range(job_plan.seam_count):
+        k = job_plan.samples("weld", i)
+        colour = f"C{i % 10}"
+        ax.plot(plan.t[k], ex["seam_error"][k] * 1e3, "-", color=colour, label=f"seam {i}: distance to seam")
+        if "tracking_error" in ex:
+            ax.plot(plan.t[k], ex["tracking_error"][k] * 1e3, ":", color=colour, label=f"seam {i}: to scheduled point")
+    for n, p in enumerate(job_plan.spans("transit")):
+        ax.axvspan(p.t0, p.t1, color="0.9", lw=0, label="transit (torch off)" if n == 0 else None)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("torch tip error [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(title or "seam error while welding")
+    return _save(fig, path)
+
+
+def job_plan_plots(job_plan, job, directory: Path, label: str) -> list[Path]:
+    """All standard plots of a job plan into ``directory``: its timeline, the top view, the time series of
+    the whole job and the seam error while welding."""
+    from .timeline import plot_timeline
+
+    d = Path(directory)
+    name = f"{job.name} ({label})"
+    plan = job_plan.plan
+    return [
+        plot_timeline({label: job_plan}, d / "timeline.png", f"{name}: timeline", limits=job.limits),
+        plot_job_top_view(job_plan, job, d / "top_view.png", f"{name}: top view"),
+        plot_joint_angles(plan, d / "joint_angles.png", f"{name}: arm joint angles"),
+        plot_joint_torques(plan, d / "joint_torques.png", f"{name}: arm joint torques"),
+        plot_wheels(plan, d / "wheels.png", f"{name}: wheel torques and speeds"),
+        plot_normal_loads(plan, d / "normal_loads.png", job.limits.min_normal_load, f"{name}: wheel normal loads"),
+        plot_job_seam_error(job_plan, d / "seam_error.png", f"{name}: torch tip error while welding"),
     ]

@@ -1,0 +1,259 @@
+"""Reports of weld jobs: a job plan's summary (``summary.json``) and baseline against optimized (``comparison.md``).
+
+A job's summary is a single plan's (:func:`~omniwmr_opt.report.summary.plan_summary` over the whole job:
+torque peaks, energy, loads, limit violations), with the seam metrics taken over the welding samples only
+(each seam against its own torch) and the job's own numbers: cycle, welding and transit times, the phases,
+and each transit's torch clearance. Times come from the phase spans, never from sample counts; a sample
+on a phase boundary belongs to the later phase (:meth:`~omniwmr_opt.plan.JobPlan.samples`). SI units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, replace
+
+import numpy as np
+
+from ..plan import STAGES, JobPlan, Plan
+from .comparison import _pct, starts_markdown
+from .summary import _rms, _trapz, plan_summary
+
+# extras defined only while welding (NaN elsewhere): measured per seam, not over the whole plan
+WELD_EXTRAS = ("seam_error", "tracking_error", "work_angle_deg", "travel_angle_deg")
+# torch clearance: a move's lowest tip may be this much below the lift height (m)
+CLEARANCE_TOLERANCE = 1e-6
+
+
+def footprint_tolerance(job) -> float:
+    """m, how far below the workpiece top a transit's tip may be over the footprint: the seam tolerance
+    (a transit starts and ends at seam points, which the planners reach only within it), at least 1e-6."""
+    solver = getattr(job.seams[0], "solver", None)
+    return max(CLEARANCE_TOLERANCE, float(getattr(solver, "seam_tolerance", 0.0) or 0.0))
+
+
+def torch_height(plan: Plan, workpiece) -> np.ndarray:
+    """(N,) m, the torch tip above the workpiece top: the plan's ``torch_height`` column, else from ee_z."""
+    if "torch_height" in plan.extras:
+        return np.asarray(plan.extras["torch_height"], float)
+    return plan.ee[:, 2] - workpiece.height
+
+
+def over_footprint(plan: Plan, workpiece) -> np.ndarray:
+    """(N,) bool, the torch tip above the workpiece's footprint (its x, y rectangle, edges included)."""
+    x, y = plan.ee[:, 0], plan.ee[:, 1]
+    return (x >= workpiece.x[0]) & (x <= workpiece.x[1]) & (y >= workpiece.y[0]) & (y <= workpiece.y[1])
+
+
+def _lowest(height: np.ndarray, t: np.ndarray, mask: np.ndarray) -> tuple[float | None, float | None]:
+    """The minimum of ``height`` over ``mask`` and its time; (None, None) for no samples."""
+    if not mask.any():
+        return None, None
+    k = np.flatnonzero(mask)[int(np.argmin(height[mask]))]
+    return float(height[k]), float(t[k])
+
+
+def _seam_metrics(job_plan: JobPlan, job) -> tuple[list[dict], dict]:
+    """Per seam: its errors over its own welding samples; and the whole job's over all of them."""
+    plan, ex = job_plan.plan, job_plan.plan.extras
+    seams, sq_integral, weld_span = [], 0.0, 0.0
+    whole = {"seam_error": [], "tracking_error": [], "work": [], "travel": []}
+    for i, problem in enumerate(job.seams):
+        mask = job_plan.samples("weld", i)
+        if not mask.any():
+            raise ValueError(f"job plan has no samples welding seam {i} ({problem.name})")
+        t = plan.t[mask]
+        err, track = ex["seam_error"][mask], ex["tracking_error"][mask]
+        work = np.abs(ex["work_angle_deg"][mask] - np.rad2deg(problem.torch.work_angle))
+        travel = np.abs(ex["travel_angle_deg"][mask] - np.rad2deg(problem.torch.travel_angle))
+        spans = job_plan.spans("weld", i)
+        seams.append({
+            "index": i,
+            "name": problem.name,
+            "seam_error_m": {"max": float(err.max()), "rms": _rms(err, t) if len(t) > 1 else float(abs(err[0]))},
+            "tracking_error_m": {"max": float(track.max())},
+            "torch_angle_error_deg": {"work": float(work.max()), "travel": float(travel.max())},
+            "duration_s": float(sum(p.duration for p in spans)),
+            "scheduled_duration_s": float(problem.duration),
+            "t0_s": float(spans[0].t0),
+            "t1_s": float(spans[-1].t1),
+            "samples": int(mask.sum()),
+        })
+        sq_integral += _trapz(err**2, t)
+        weld_span += float(t[-1] - t[0])
+        for key, values in (("seam_error", err), ("tracking_error", track), ("work", work), ("travel", travel)):
+            whole[key].append(values.max())
+    rms = float(np.sqrt(sq_integral / weld_span)) if weld_span > 0 else max(s["seam_error_m"]["rms"] for s in seams)
+    overall = {
+        "seam_error_m": {"max": float(max(whole["seam_error"])), "rms": rms},
+        "tracking_error_m": {"max": float(max(whole["tracking_error"]))},
+        "torch_angle_error_deg": {"work": float(max(whole["work"])), "travel": float(max(whole["travel"]))},
+    }
+    return seams, overall
+
+
+def transit_clearance(job_plan: JobPlan, job) -> list[dict]:
+    """Per transit: the torch tip's lowest height above the workpiece top during its ``move`` stage against
+    the lift height, and its lowest over the workpiece's footprint during the whole transit (retract, move
+    and approach: it must never be below the top there); ``ok`` when both hold (the move within 1e-6 m,
+    the footprint within :func:`footprint_tolerance`)."""
+    n = job_plan.transit_count
+    if n and job.transit is None:
+        raise ValueError(f"job {job.name!r} has no transit settings, but its plan has {n} transit(s)")
+    plan = job_plan.plan
+    height, footprint = torch_height(plan, job.workpiece), over_footprint(plan, job.workpiece)
+    fp_tol = footprint_tolerance(job)
+    out = []
+    for i in range(n):
+        lift = float(job.transit.lift_height)
+        move_min, move_t = _lowest(height, plan.t, job_plan.samples("move", i))
+        fp_min, fp_t = _lowest(height, plan.t, job_plan.samples("transit", i) & footprint)
+        move_ok = move_min is not None and move_min >= lift - CLEARANCE_TOLERANCE
+        footprint_ok = fp_min is None or fp_min >= -fp_tol
+        stages = {s: float(sum(p.duration for p in job_plan.spans(s, i))) for s in STAGES[1:]}
+        out.append({
+            "index": i,
+            "from_seam": i,
+            "to_seam": i + 1,
+            "duration_s": float(sum(stages.values())),
+            "stage_durations_s": stages,
+            "lift_height_m": lift,
+            "min_move_height_m": move_min,
+            "min_move_height_time_s": move_t,
+            "min_height_over_footprint_m": fp_min,
+            "min_height_over_footprint_time_s": fp_t,
+            "footprint_tolerance_m": fp_tol,
+            "move_clear": bool(move_ok),
+            "footprint_clear": bool(footprint_ok),
+            "ok": bool(move_ok and footprint_ok),
+        })
+    return out
+
+
+def job_summary(job_plan: JobPlan, job, planner: str, info: dict | None = None) -> dict:
+    """Metrics of a job plan as a JSON-ready dict (see module doc); ``info`` (e.g. solver, starts) is added
+    last."""
+    plan = job_plan.plan
+    # the whole plan's actuator metrics and limit violations, without the weld-only extras (NaN in transits)
+    actuators = replace(plan, extras={k: v for k, v in plan.extras.items() if k not in WELD_EXTRAS})
+    summary = plan_summary(actuators, job.seams[0], planner)
+    summary["problem"] = job.name
+    violations = summary.pop("limit_violations")
+    seams, overall = _seam_metrics(job_plan, job)
+    summary.update(overall)
+    ex = plan.extras
+    if "reach_margin" in ex:
+        summary["min_reach_margin_m"] = float(np.min(ex["reach_margin"]))
+    if "keepout_clearance" in ex:
+        summary["min_keepout_clearance_m"] = float(np.min(ex["keepout_clearance"]))
+    summary["limit_violations"] = violations
+    clearance = transit_clearance(job_plan, job)
+    summary.update({
+        "cycle_time_s": float(job_plan.cycle_time),
+        "welding_time_s": float(job_plan.welding_time),
+        "transit_time_s": float(job_plan.transit_time),
+        "transit_durations_s": [float(d) for d in job_plan.transit_durations()],
+        "phases": [asdict(p) for p in job_plan.phases],
+        "seams": seams,
+        "transit_clearance": clearance,
+        "torch_clearance_ok": all(c["ok"] for c in clearance),
+    })
+    summary.update(info or {})
+    return summary
+
+
+# --- comparison.md of a job ---
+
+
+def _mm(v: float | None) -> str:
+    return "—" if v is None else f"{1e3 * v:.2f}"
+
+
+def _rows(s: dict) -> list[tuple[str, str, float | None]]:
+    """(quantity, shown value, number for the change column) of a job summary, in table order."""
+    rows = [
+        ("cycle time [s]", f"{s['cycle_time_s']:.2f}", s["cycle_time_s"]),
+        ("welding time [s]", f"{s['welding_time_s']:.2f}", s["welding_time_s"]),
+        ("transit time [s]", f"{s['transit_time_s']:.2f}", s["transit_time_s"]),
+    ]
+    for i, d in enumerate(s["transit_durations_s"]):
+        rows.append((f"transit {i} (seam {i} → {i + 1}) [s]", f"{d:.2f}", d))
+    rows += [
+        ("largest joint peak, of limit", f"{100 * s['peak_joint_torque_normalized']:.2f} %", s["peak_joint_torque_normalized"]),
+        ("largest wheel peak, of limit", f"{100 * s['peak_wheel_torque_normalized']:.2f} %", s["peak_wheel_torque_normalized"]),
+    ]
+    for seam in s["seams"]:
+        e = seam["seam_error_m"]["max"]
+        rows.append((f"seam {seam['index']} ({seam['name']}) error, max [mm]", f"{1e3 * e:.4f}", e))
+    for c in s["transit_clearance"]:
+        m = c["min_move_height_m"]
+        rows.append((f"transit {c['index']} lowest torch in move vs lift [mm]",
+                     f"{_mm(m)} vs {_mm(c['lift_height_m'])}{'' if c['move_clear'] else ' (below)'}", m))
+    rows += [
+        ("torch clearance", "ok" if s["torch_clearance_ok"] else "**violated**", None),
+        ("energy, joints / wheels [J]", f"{s['energy_J']['joints']:.3f} / {s['energy_J']['wheels']:.3f}", None),
+        ("minimum normal load [N]", f"{s['min_normal_load']['N']:.1f} ({s['min_normal_load']['wheel']})",
+         s["min_normal_load"]["N"]),
+        ("limit violations", f"{len(s['limit_violations'])}", len(s["limit_violations"])),
+    ]
+    return rows
+
+
+def _solver_line(s: dict) -> list[str]:
+    solver = s.get("solver")
+    if not solver:
+        return []
+    return [f"Solver: {solver.get('status', '?')}, {solver.get('iterations', '?')} iterations, "
+            f"{solver.get('time_s', float('nan')):.1f} s.", ""]
+
+
+def _violations(titled: list[tuple[str, dict]]) -> list[str]:
+    lines = [f"- {title} violates: {v['text']}" for title, s in titled for v in s["limit_violations"]]
+    for title, s in titled:
+        for c in s["transit_clearance"]:
+            if not c["move_clear"] and c["min_move_height_m"] is None:
+                lines.append(f"- {title}: transit {c['index']} has no move samples to check its lift height on")
+            elif not c["move_clear"]:
+                lines.append(f"- {title}: transit {c['index']}'s move dips to {_mm(c['min_move_height_m'])} mm at "
+                             f"t = {c['min_move_height_time_s']:.2f} s, below the {_mm(c['lift_height_m'])} mm "
+                             "lift height")
+            if not c["footprint_clear"]:
+                lines.append(f"- {title}: in transit {c['index']} the torch tip is {_mm(c['min_height_over_footprint_m'])} "
+                             f"mm from the workpiece top over its footprint at t = "
+                             f"{c['min_height_over_footprint_time_s']:.2f} s")
+    return lines + ([""] if lines else [])
+
+
+def job_comparison_markdown(job_name: str, baseline: dict, optimized: dict) -> str:
+    """Baseline against optimized job summaries: times, peaks, seam errors, torch clearance, violations, with
+    the change of each number; then the solver and every start of the multi-start."""
+    if baseline.get("feasible") is False:
+        return job_optimized_only_markdown(job_name, baseline, optimized)
+    b_rows, o_rows = _rows(baseline), _rows(optimized)
+    lines = [f"# {job_name}: baseline vs optimized", "",
+             f"A job of {len(optimized['seams'])} seams; times from the phases, seam errors over each seam's welding "
+             "samples, torch heights above the workpiece top.", "",
+             "| quantity | baseline | optimized | change |", "|---|---|---|---|"]
+    b_by_name = {q: (shown, v) for q, shown, v in b_rows}
+    for q, shown, v in o_rows:
+        b_shown, b_v = b_by_name.get(q, ("—", None))
+        change = _pct(v, b_v) if v is not None and b_v is not None else ""
+        lines.append(f"| {q} | {b_shown} | {shown} | {change} |")
+    o_names = {q for q, _, _ in o_rows}
+    for q, shown, _ in b_rows:  # rows only the baseline has (e.g. a transit more)
+        if q not in o_names:
+            lines.append(f"| {q} | {shown} | — | |")
+    lines.append("")
+    lines += _solver_line(optimized)
+    lines += _violations([("Baseline", baseline), ("Optimized", optimized)])
+    return "\n".join(lines + starts_markdown(optimized))
+
+
+def job_optimized_only_markdown(job_name: str, baseline: dict, optimized: dict) -> str:
+    """When the baseline could not plan the job: why, and the optimized plan's numbers."""
+    lines = [f"# {job_name}: baseline vs optimized", "",
+             f"**Baseline infeasible**: {baseline.get('reason', 'no reason recorded')}.", "",
+             "| quantity | optimized |", "|---|---|"]
+    lines += [f"| {q} | {shown} |" for q, shown, _ in _rows(optimized)]
+    lines.append("")
+    lines += _solver_line(optimized)
+    lines += _violations([("Optimized", optimized)])
+    return "\n".join(lines + starts_markdown(optimized))
