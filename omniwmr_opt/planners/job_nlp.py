@@ -73,6 +73,7 @@ class Phase:
     points: np.ndarray
     scale: float  # s: velocities stored as scale·q̇, accelerations as scale²·q̈
     duration_var: int | None = None  # index into the r variables (transit), None (weld)
+    free: bool = False  # a transit phase without path constraints on the torch (for tests of the timing)
 
     @property
     def weld(self) -> bool:
@@ -162,6 +163,8 @@ def point_constants(job: Job, phases: list[Phase], owner: np.ndarray, edges: np.
             angle_points.append(ph.points[sel])
             angle_dirs.append(np.vstack([travel.T, across.T]))
             continue
+        if ph.free:
+            continue
         if ph.stage == "move":
             const[0:3, pts] = np.array([0.0, 0.0, top])[:, None]
             const[5, pts] = 1.0 / lift  # F row 0 = e_z / lift
@@ -182,6 +185,8 @@ def point_constants(job: Job, phases: list[Phase], owner: np.ndarray, edges: np.
         hi[0, far] += box * tol / d
         angle_points.append(pts)
         angle_dirs.append(np.repeat(np.concatenate([e1, e2])[:, None], len(pts), axis=1))
+    if not angle_points:
+        return const, lo, hi, np.zeros(0, int), np.zeros((6, 0))
     return const, lo, hi, np.concatenate(angle_points), np.hstack(angle_dirs)
 
 
@@ -377,23 +382,25 @@ def _variable_bounds(job: Job, phases, layout, n_x, n_r, transit_scales):
     for name in ("p_joint", "p_wheel", "P"):
         s, _ = layout[name]
         lbx[s], ubx[s] = 0.0, 1.0 - LIMIT_MARGIN
-    if n_r:
-        s, _ = layout["r"]
-        scale = np.repeat(np.asarray(transit_scales, float), 3)
-        lbx[s] = MIN_PHASE_DURATION / scale
-        ubx[s] = job.transit.max_duration / scale
+    r0 = layout["r"][0].start
+    for ph in phases:
+        if not ph.weld:
+            lbx[r0 + ph.duration_var] = MIN_PHASE_DURATION / ph.scale
+            ubx[r0 + ph.duration_var] = job.transit.max_duration / ph.scale
     return lbx, ubx
 
 
-def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool = False) -> JobNLP:
+def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool = False,
+                  phases: list[Phase] | None = None) -> JobNLP:
     """Transcribe ``job`` for a start whose joint positions at the collocation points are ``q_guess``
-    (8, P) (for the keep-out sides) and whose transits take ``transit_scales`` (s)."""
+    (8, P) (for the keep-out sides) and whose transits take ``transit_scales`` (s). ``phases``: another
+    phase list than :func:`job_phases` gives (the same point numbering rules)."""
     if job.solver.transcription != "hermite_simpson":
         raise ProblemError(f"{job.source or job.name}: a job of several seams is transcribed by Hermite–Simpson "
                            f"only; solver.transcription is {job.solver.transcription!r}")
     start = time.perf_counter()
     method = HermiteSimpson()
-    phases = job_phases(job, transit_scales)
+    phases = job_phases(job, transit_scales) if phases is None else list(phases)
     n_pts = int(phases[-1].points[-1]) + 1
     n_r = sum(1 for ph in phases if not ph.weld)
     layout, n_x = _layout(n_pts, n_r)
@@ -449,7 +456,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
                      0.0, 0.0, None))
     spec += [
         ("torch tip", ("main", "tip"), 3, every, tip_lo, tip_hi, None),
-        ("torch angle", ("angle", "angle"), 2, angle_pts, -1.0, 1.0, None),
+    ] + ([("torch angle", ("angle", "angle"), 2, angle_pts, -1.0, 1.0, None)] if len(angle_pts) else []) + [
         ("joint torque", ("main", "joint"), 10, every, -np.inf, 0.0, None),
         ("wheel torque", ("main", "wheel"), 8, every, -np.inf, 0.0, None),
         ("worst joint peak", "affine", 5, np.zeros(1, int), 0.0, np.inf, peak[0] - p_joint),
@@ -459,13 +466,14 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
         ("platform keep-out", ("main", "keepout"), 4, every, lim.keepout_clearance + CLEARANCE_MARGIN, np.inf, None),
     ]
     r = var("r")
-    if n_r:
-        total = ca.vertcat(*[sum(r[3 * i + j] for j in range(3)) * float(transit_scales[i])
-                             for i in range(len(transit_scales))])
-        spec.append(("transit duration", "affine", 1, np.arange(len(transit_scales)), job.transit.min_duration,
+    transits = sorted({ph.index for ph in phases if not ph.weld})
+    if transits:
+        total = ca.vertcat(*[sum(r[ph.duration_var] * ph.scale for ph in phases if not ph.weld and ph.index == i)
+                             for i in transits])
+        spec.append(("transit duration", "affine", 1, np.array(transits), job.transit.min_duration,
                      job.transit.max_duration, total))
 
-    blocks = {"main": main, "angle": angle}
+    blocks = {"main": main, "angle": angle} if len(angle_pts) else {"main": main}
     if intervals:
         blocks["defect"] = PointBlock(fns["defect"], defect_index,
                                       np.array([[dt for _, _, dt in intervals]], float))

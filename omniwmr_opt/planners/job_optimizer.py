@@ -146,31 +146,38 @@ def diagnose_job(nlp: JobNLP, x: np.ndarray, top: int = 3) -> list[str]:
     return [text for _, text in found[:top]]
 
 
+def solve_job_nlp(nlp: JobNLP, x0: np.ndarray, bounds=None, progress: bool = True, label: str = "optimizing",
+                  weights=None, time_weight: float | None = None) -> JobSolution:
+    """Solve ``nlp`` from the primal ``x0`` within ``bounds`` = (lbx, ubx) (default: the NLP's, the mount
+    as the job sets it); ``weights`` = (w_J, w_W) and ``time_weight`` (1/s) override the job's."""
+    lbx, ubx = nlp.mount_bounds() if bounds is None else bounds
+    solver, reporter = nlp.solver()
+    reporter.reset(progress, label)
+    t0 = time.perf_counter()
+    try:
+        out = solver(x0=np.clip(x0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
+                     p=nlp.parameters(weights=weights, time_weight=time_weight))
+    finally:
+        reporter.close()
+    elapsed = time.perf_counter() - t0
+    stats = solver.stats()
+    x = np.clip(np.asarray(out["x"]).ravel(), lbx, ubx)  # IPOPT relaxes bounds by 1e-8
+    status = stats.get("return_status", "unknown")
+    return JobSolution(verify_job(nlp, x), x, float(out["f"]), status, status in SUCCESS,
+                       int(stats.get("iter_count", -1)), elapsed, nlp)
+
+
 def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool = False, weights=None,
                  time_weight: float | None = None) -> JobSolution:
     """Optimize ``job`` from ``start`` (its baseline, or any job plan with the same phases). Raises
     :class:`InfeasibleError` naming the binding constraint when IPOPT fails."""
     q_guess, values, scales = job_guess(job, start)
     nlp = build_job_nlp(job, q_guess, scales, verbose=verbose)
-    lbx, ubx = nlp.mount_bounds()
-    x0 = np.clip(nlp.pack(values), lbx, ubx)
-    solver, reporter = nlp.solver()
-    reporter.reset(progress, f"optimizing {job.name}")
-    t0 = time.perf_counter()
-    try:
-        out = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
-                     p=nlp.parameters(weights=weights, time_weight=time_weight))
-    finally:
-        reporter.close()
-    elapsed = time.perf_counter() - t0
-    stats = solver.stats()
-    x = np.clip(np.asarray(out["x"]).ravel(), lbx, ubx)
-    status = stats.get("return_status", "unknown")
-    sol = JobSolution(verify_job(nlp, x), x, float(out["f"]), status, status in SUCCESS,
-                      int(stats.get("iter_count", -1)), elapsed, nlp)
+    sol = solve_job_nlp(nlp, nlp.pack(values), progress=progress, label=f"optimizing {job.name}", weights=weights,
+                        time_weight=time_weight)
     if not sol.success:
-        reasons = diagnose_job(nlp, x)
+        reasons = diagnose_job(nlp, sol.x)
         detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
-        raise InfeasibleError(f"{job.source or job.name}: optimizer stopped with {status} after {sol.iterations} "
+        raise InfeasibleError(f"{job.source or job.name}: optimizer stopped with {sol.status} after {sol.iterations} "
                               f"iterations: {detail}")
     return sol
