@@ -17,13 +17,13 @@ from .errors import OmniWMRError
 
 def _robot_and_mount(problem: str | None):
     from .model import default_robot_model
-    from .problem import load_problem
+    from .problem import load_job
 
     if problem is None:
         model = default_robot_model()
         return model, model.mount_offset
-    prob = load_problem(problem)
-    return prob.model, prob.mount_offset
+    job = load_job(problem)  # a single seam or a job: the robot and mount are the file's
+    return job.model, job.mount_offset
 
 
 def cmd_export_urdf(args) -> int:
@@ -97,12 +97,40 @@ def cmd_view(args) -> int:
     return 0
 
 
+def cmd_solve_job(args, job) -> int:
+    from .jobs import job_directory, solve_job
+
+    if args.warm_start:
+        raise SystemExit(f"omniwmr-opt solve: error: --warm-start takes a single-seam plan; {job.name} has "
+                         f"{len(job.seams)} seams")
+    results = solve_job(job, args.planner, out=args.out, export_rate=args.export_rate, progress=not args.quiet,
+                        verbose=args.verbose)
+    for name, res in results.items():
+        s = res.summary
+        seam_err = max(seam["seam_error_m"]["max"] for seam in s["seams"]) * 1e3
+        print(f"{job.name} [{name}]: cycle {s['cycle_time_s']:.2f} s (welding {s['welding_time_s']:.2f} s, transits "
+              f"{s['transit_time_s']:.2f} s); peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, wheels "
+              f"{s['peak_wheel_torque_normalized']:.4f}; seam error max {seam_err:.3f} mm; torch clearance "
+              f"{'ok' if s['torch_clearance_ok'] else 'VIOLATED'}; {len(s['limit_violations'])} limit violation(s)")
+        if "solver" in s:
+            sv = s["solver"]
+            print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s; NLP built in "
+                  f"{sv['build_time_s']:.2f} s")
+        for v in s["limit_violations"]:
+            print(f"  violation: {v['text']}")
+    print(f"results in {job_directory(job, args.out)}")
+    return 0
+
+
 def cmd_solve(args) -> int:
     from .plan import plan_from_csv
-    from .problem import load_problem
+    from .problem import load_job
     from .solve import results_directory, solve
 
-    problem = load_problem(args.problem)
+    job = load_job(args.problem)
+    if not job.single:
+        return cmd_solve_job(args, job)
+    problem = job.seams[0]
     warm = plan_from_csv(args.warm_start) if args.warm_start else None
     results = solve(problem, args.planner, out=args.out, warm_start=warm, export_rate=args.export_rate,
                     progress=not args.quiet, verbose=args.verbose)
@@ -134,10 +162,10 @@ def cmd_solve(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .problem import load_problem
-    from .report.check import describe_problem
+    from .problem import load_job
+    from .report.check import describe_job
 
-    print(describe_problem(load_problem(args.problem)))
+    print(describe_job(load_job(args.problem)))
     return 0
 
 

@@ -38,3 +38,5 @@ limits:
   keepout_clearance: 0.02
 solver:
   nodes: 30
+  weights:
+    time: 0.01            # 1/s: 10 s of transit weigh as much as 10 % of a torque limit [E]

@@ -181,3 +181,28 @@ def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool 
         raise InfeasibleError(f"{job.source or job.name}: optimizer stopped with {sol.status} after {sol.iterations} "
                               f"iterations: {detail}")
     return sol
+
+
+def resample_job(sol: JobSolution, rate: float) -> JobPlan:
+    """The job plan on a uniform grid at ``rate`` Hz (for a controller): each sample interpolated in its
+    phase as Hermite–Simpson defines, with the same evaluation as the verification."""
+    from dataclasses import replace
+
+    nlp, method = sol.nlp, HermiteSimpson()
+    mount = nlp.unpack(sol.x)["mount"]
+    spans = sol.job_plan.phases
+    end = spans[-1].t1
+    grid = np.arange(0.0, end + 0.5 / rate, 1.0 / rate)
+    grid = grid[grid <= end + 1e-6 / rate]  # keep the last sample (see optimizer.resample)
+    pieces = []
+    for k, (ph, span) in enumerate(zip(nlp.phases, spans)):
+        last = k + 1 == len(spans)
+        t = grid[(grid >= span.t0 - 1e-12) & ((grid < span.t1) | last)]
+        nodes, q, v, a = nlp.phase_motion(sol.x, k)
+        if t.size == 0:  # a phase shorter than one step: its start only, so every phase is listed
+            t = np.array([span.t0])
+        pos, vel, acc = method.interpolate(nodes, q, v, a, t - span.t0)
+        evaluate = evaluate_motion if ph.weld else evaluate_transit_motion
+        plan = evaluate(ph.problem, t - span.t0, pos, vel, acc, mount)
+        pieces.append((span, replace(plan, t=t)))
+    return join_phases(pieces, nlp.job.workpiece.height)

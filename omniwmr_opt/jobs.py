@@ -1,0 +1,94 @@
+"""Plan a weld job of several seams with the baseline and/or the optimizer and write ``results/<name>/``.
+
+The Python API behind ``omniwmr-opt solve`` for job files (a job of one seam is planned exactly as that
+seam's problem, by :mod:`.solve`). Everything is computed before anything is written; each folder is
+replaced atomically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .plan import JobPlan
+from .planners.job_baseline import job_baseline
+from .planners.job_optimizer import JobSolution, optimize_job, resample_job
+from .problem.job import Job
+from .report.job_report import job_comparison_markdown, job_summary
+from .report.output import atomic_directory, atomic_file, write_json
+from .report.plots import job_plan_plots
+from .report.timeline import plot_timeline
+
+PLANNERS = ("baseline", "optimized", "both")
+
+
+@dataclass(frozen=True, eq=False)
+class JobResult:
+    """One planner's job plan, its summary (``summary.json``) and the solver's solution."""
+
+    planner: str
+    job_plan: JobPlan
+    summary: dict
+    solution: JobSolution | None = None
+
+
+def job_directory(job: Job, out: str | Path | None = None) -> Path:
+    """``out``, else the file's ``output.directory``, else ``results/<name>`` (relative to the cwd)."""
+    if out is not None:
+        return Path(out)
+    directory = job.seams[0].output_directory
+    return Path(directory) if directory else Path("results") / job.name
+
+
+def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bool = False,
+             time_weight: float | None = None) -> dict[str, JobResult]:
+    """Run the planners (no files written). The optimizer starts from the baseline, which fixes each
+    seam's basin (side and heading); ``time_weight`` (1/s) overrides ``solver.weights.time``."""
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
+    base_plan, paths = job_baseline(job)
+    results = {}
+    if planner in ("baseline", "both"):
+        results["baseline"] = JobResult("baseline", base_plan, job_summary(base_plan, job, "baseline",
+                                                                           {"platform_paths": paths}))
+    if planner in ("optimized", "both"):
+        sol = optimize_job(job, base_plan, progress=progress, verbose=verbose, time_weight=time_weight)
+        info = sol.info()
+        info["start"] = {"from": "baseline", "platform_paths": paths}
+        results["optimized"] = JobResult("optimized", sol.job_plan, job_summary(sol.job_plan, job, "optimized", info),
+                                         sol)
+    return results
+
+
+def write_job_results(results: dict[str, JobResult], job: Job, root: Path, export_rate: float | None = None) -> Path:
+    """Each planner's folder (``plan.csv`` with its ``phase`` column, ``summary.json``, plots, the optimized
+    plan resampled at ``export_rate`` Hz), and with both ``comparison.md``; ``timeline.png`` of every plan."""
+    root.mkdir(parents=True, exist_ok=True)
+    plots = job.seams[0].plots
+    for name, res in results.items():
+        with atomic_directory(root / name) as tmp:
+            write_json(res.summary, tmp / "summary.json")
+            res.job_plan.plan.to_csv(tmp / "plan.csv")
+            if plots:
+                job_plan_plots(res.job_plan, job, tmp, name)
+            if export_rate and res.solution is not None:
+                resample_job(res.solution, export_rate).plan.to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
+    if {"baseline", "optimized"} <= set(results):
+        b, o = results["baseline"].summary, results["optimized"].summary
+        atomic_file(root / "comparison.md", lambda p: p.write_text(job_comparison_markdown(job.name, b, o)))
+    if plots:
+        plans = {name: res.job_plan for name, res in results.items()}
+        atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
+    return root
+
+
+def solve_job(job: Job, planner: str = "both", out: str | Path | None = None, write: bool = True,
+              export_rate: float | None = None, progress: bool = True, verbose: bool = False) -> dict[str, JobResult]:
+    """Plan ``job`` and (with ``write``) store the results under ``results/<name>/``."""
+    results = plan_job(job, planner, progress, verbose)
+    if write:
+        write_job_results(results, job, job_directory(job, out), export_rate or job.seams[0].export_rate)
+    return results
+
+
+__all__ = ["JobResult", "PLANNERS", "job_directory", "plan_job", "solve_job", "write_job_results"]
