@@ -10,14 +10,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .plan import JobPlan
+from .plan import JobPlan, PhaseSpan
 from .planners.job_baseline import job_baseline
-from .planners.job_optimizer import JobSolution, optimize_job, resample_job
+from .planners.job_optimizer import optimize_job, resample_job, seams_first_start
 from .problem.job import Job
 from .report.job_report import job_comparison_markdown, job_summary
 from .report.output import atomic_directory, atomic_file, write_json
 from .report.plots import job_plan_plots
 from .report.timeline import plot_timeline
+from .solve import plan_problem, results_directory, write_results
 
 PLANNERS = ("baseline", "optimized", "both")
 
@@ -27,9 +28,17 @@ class JobResult:
     """One planner's job plan, its summary (``summary.json``) and the solver's solution."""
 
     planner: str
-    job_plan: JobPlan
+    job_plan: JobPlan | None  # None: the planner could not plan (the summary says why)
     summary: dict
-    solution: JobSolution | None = None
+    solution: object = None  # JobSolution (a job of one seam: the single-seam Solution)
+
+
+def _single_seam_result(res) -> JobResult:
+    """A single seam's planner result as a job's: one weld phase, the plan and summary as they are."""
+    if res.plan is None:
+        return JobResult(res.planner, None, res.summary, res.solution)
+    phases = (PhaseSpan("weld", 0, float(res.plan.t[0]), float(res.plan.t[-1])),)
+    return JobResult(res.planner, JobPlan(res.plan, phases), res.summary, res.solution)
 
 
 def job_directory(job: Job, out: str | Path | None = None) -> Path:
@@ -42,19 +51,25 @@ def job_directory(job: Job, out: str | Path | None = None) -> Path:
 
 def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bool = False,
              time_weight: float | None = None) -> dict[str, JobResult]:
-    """Run the planners (no files written). The optimizer starts from the baseline, which fixes each
-    seam's basin (side and heading); ``time_weight`` (1/s) overrides ``solver.weights.time``."""
+    """Run the planners (no files written). The optimizer starts from each seam optimized alone on its
+    baseline platform path (which fixes the seam's basin: side and heading), joined by the baseline's
+    transits; ``time_weight`` (1/s) overrides ``solver.weights.time``."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
+    if job.single:
+        return {name: _single_seam_result(res) for name, res in plan_problem(job.seams[0], planner, None, progress,
+                                                                              verbose).items()}
     base_plan, paths = job_baseline(job)
     results = {}
     if planner in ("baseline", "both"):
         results["baseline"] = JobResult("baseline", base_plan, job_summary(base_plan, job, "baseline",
                                                                            {"platform_paths": paths}))
     if planner in ("optimized", "both"):
-        sol = optimize_job(job, base_plan, progress=progress, verbose=verbose, time_weight=time_weight)
+        start = seams_first_start(job, progress)
+        sol = optimize_job(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
         info = sol.info()
-        info["start"] = {"from": "baseline", "platform_paths": paths}
+        info["start"] = {"from": "each seam optimized alone on its baseline platform path, joined by the baseline's "
+                                 "transits", "platform_paths": paths}
         results["optimized"] = JobResult("optimized", sol.job_plan, job_summary(sol.job_plan, job, "optimized", info),
                                          sol)
     return results
@@ -84,9 +99,16 @@ def write_job_results(results: dict[str, JobResult], job: Job, root: Path, expor
 
 def solve_job(job: Job, planner: str = "both", out: str | Path | None = None, write: bool = True,
               export_rate: float | None = None, progress: bool = True, verbose: bool = False) -> dict[str, JobResult]:
-    """Plan ``job`` and (with ``write``) store the results under ``results/<name>/``."""
+    """Plan ``job`` and (with ``write``) store the results under ``results/<name>/`` (a job of one seam:
+    exactly as :func:`.solve.solve` plans and writes that seam's problem)."""
     results = plan_job(job, planner, progress, verbose)
-    if write:
+    if write and job.single:
+        from .solve import PlannerResult
+
+        single = {name: PlannerResult(name, None if r.job_plan is None else r.job_plan.plan, r.summary, r.solution)
+                  for name, r in results.items()}
+        write_results(single, job.seams[0], results_directory(job.seams[0], out), export_rate or job.seams[0].export_rate)
+    elif write:
         write_job_results(results, job, job_directory(job, out), export_rate or job.seams[0].export_rate)
     return results
 

@@ -98,3 +98,119 @@ def test_free_duration_matches_bang_bang_minimum_time(swing):
     assert plan.q[-1, 3] == pytest.approx(swing, abs=1e-6)
     assert np.abs(plan.tau_arm[:, 0]).max() <= tau_max * (1 + 1e-6)
     assert np.abs(plan.qd[:, [0, 1, 2, 4, 5, 6, 7]]).max() < 1e-9
+
+
+SHORT_STIFFENER = """
+name: short_stiffener
+workpiece: {height: 0.32, x: [0.40, 0.55], y: [-0.15, 0.15]}
+seams:
+  - seam: {type: line, start: [0.47, -0.05], end: [0.47, 0.05]}
+    torch: {work_angle_deg: 45}
+    timing: {travel_speed: 0.01, max_acceleration: 0.02, max_jerk: 0.2}
+  - seam: {type: line, start: [0.48, 0.05], end: [0.48, -0.05]}
+    torch: {work_angle_deg: 45}
+    timing: {travel_speed: 0.01, max_acceleration: 0.02, max_jerk: 0.2}
+transit: {lift_height: 0.07, retract_distance: 0.1, max_duration: 30.0, nodes: 20}
+limits: {keepout_clearance: 0.02}
+solver: {nodes: 12, weights: {time: 0.01}}
+output: {plots: false}
+"""
+
+
+@pytest.fixture(scope="module")
+def short_job_results(tmp_path_factory):
+    from omniwmr_opt.jobs import plan_job
+    from omniwmr_opt.problem import load_job
+
+    path = tmp_path_factory.mktemp("job") / "short_stiffener.yaml"
+    path.write_text(SHORT_STIFFENER)
+    job = load_job(path)
+    return job, plan_job(job, "both", progress=False)
+
+
+def test_job_plan_holds_every_requirement_on_the_fine_grid(short_job_results):
+    """Both fillets of a short stiffener, the platform driving round the plate's end between them: on
+    the verification grid every seam within 0.1 mm, the torch at least the lift height above the plate
+    all through the move, never below the plate's top over it, no limit violated, the motion continuous
+    across the phase boundaries, and the transit shorter than the baseline's ruckig moves."""
+    job, results = short_job_results
+    base, opt = results["baseline"].summary, results["optimized"].summary
+    assert opt["solver"]["success"]
+    for seam in opt["seams"]:
+        assert seam["seam_error_m"]["max"] <= 1e-4
+    jp = results["optimized"].job_plan
+    plan = jp.plan
+    move = jp.samples("move")
+    assert plan.extras["torch_height"][move].min() >= job.transit.lift_height - 1e-6
+    transit = jp.samples("transit")
+    assert plan.ee[transit, 2].min() >= job.workpiece.height - 1e-4  # at most the seam tolerance below, at the ends
+    assert opt["torch_clearance_ok"] and not opt["limit_violations"]
+    # the platform went round: it ends the transit on the other side of the plate
+    x = plan.q[:, 0]
+    assert x[jp.samples("weld", 0)].max() < job.workpiece.x[0] and x[jp.samples("weld", 1)].min() > job.workpiece.x[1]
+    # continuity: no jump between consecutive fine-grid samples beyond what the speed limits allow
+    dt = np.diff(plan.t)
+    assert np.all(dt > 0)
+    speed_cap = np.concatenate([[0.25, 0.25, 0.6], job.limits.joint_speed * 1.01])
+    assert np.all(np.abs(np.diff(plan.q, axis=0)) <= speed_cap * dt[:, None] + 1e-9)
+    assert opt["transit_time_s"] < base["transit_time_s"]
+    assert opt["peak_joint_torque_normalized"] <= base["peak_joint_torque_normalized"] + 1e-3
+
+
+def test_job_plan_table_round_trip(short_job_results, tmp_path):
+    """The job plan's table (with its text ``phase`` column) reads back to the same phases and numbers."""
+    from omniwmr_opt.plan import JobPlan, plan_from_csv
+
+    jp = short_job_results[1]["optimized"].job_plan
+    back = plan_from_csv(jp.plan.to_csv(tmp_path / "plan.csv"))
+    assert np.array_equal(back.q, jp.plan.q) and list(back.extras["phase"]) == list(jp.plan.extras["phase"])
+    spans = JobPlan.from_plan(back).phases
+    assert [(s.stage, s.index) for s in spans] == [(s.stage, s.index) for s in jp.phases]
+
+
+def _quick_case(tmp_path):
+    data = yaml.safe_load((ROOT / "problems" / "case1_straight_440.yaml").read_text())
+    data.setdefault("solver", {}).update(nodes=30, starts="single")
+    data["output"] = {"plots": False}
+    path = tmp_path / "case1_quick.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_single_seam_file_through_the_job_path_is_todays_plan(tmp_path):
+    """A single-seam problem file planned as a job gives exactly the plan of the single-seam path."""
+    from omniwmr_opt.jobs import plan_job
+    from omniwmr_opt.problem import load_job, load_problem
+    from omniwmr_opt.solve import plan_problem
+
+    path = _quick_case(tmp_path)
+    via_job = plan_job(load_job(path), "both", progress=False)
+    today = plan_problem(load_problem(path), "both", progress=False)
+    for name in ("baseline", "optimized"):
+        a, b = via_job[name].job_plan.plan, today[name].plan
+        for field in ("t", "q", "qd", "qdd", "tau_arm", "tau_wheel"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), (name, field)
+
+
+def test_weld_phase_of_the_job_nlp_matches_the_single_seam_nlp(tmp_path):
+    """The multi-phase NLP with one weld phase is the single-seam NLP written phase-wise (per-point
+    keep-out sides, the same objective): from the same start both reach the same verified peaks."""
+    from omniwmr_opt.planners.baseline import baseline_plan
+    from omniwmr_opt.planners.job_baseline import job_baseline
+    from omniwmr_opt.planners.job_optimizer import optimize_job
+    from omniwmr_opt.planners.optimizer import optimize
+    from omniwmr_opt.problem import load_job, load_problem
+
+    path = _quick_case(tmp_path)
+    problem = load_problem(path)
+    single = optimize(problem, baseline_plan(problem), progress=False)
+    job = load_job(path)
+    start, _ = job_baseline(job)
+    phased = optimize_job(job, start, progress=False)
+    lim = problem.limits
+    for sol_plan in (single.plan, phased.job_plan.plan):
+        assert np.max(sol_plan.extras["seam_error"]) <= 1e-4
+    pj = [np.max(np.abs(p.tau_arm) / lim.joint_torque) for p in (single.plan, phased.job_plan.plan)]
+    pw = [np.max(np.abs(p.tau_wheel)) / lim.wheel_torque for p in (single.plan, phased.job_plan.plan)]
+    assert pj[1] == pytest.approx(pj[0], rel=5e-3)
+    assert pw[1] == pytest.approx(pw[0], rel=2e-2)

@@ -251,22 +251,28 @@ def transit_moves(job: Job, i: int, before: tuple[Problem, Plan], after: tuple[P
             "waypoints": waypoints}
 
 
-def job_baseline(job: Job) -> tuple[JobPlan, list[str]]:
-    """The job planned the paper's way: the job plan and, per seam, how its platform path came about."""
-    seams = seam_baselines(job)
+def job_with_transits(job: Job, seams: list[tuple[Problem, Plan]]) -> JobPlan:
+    """A job plan of the seam plans ``seams`` (problem with its platform motion, plan from t = 0, at rest at
+    both ends) joined by the baseline's ruckig transits."""
     pieces, t = [], 0.0
     mount = job.mount_offset
-    for i, (problem, plan, _) in enumerate(seams):
+    for i, (problem, plan) in enumerate(seams):
         pieces.append((PhaseSpan("weld", i, t, t + plan.duration), replace(plan, t=plan.t + t)))
         t += plan.duration
         if i + 1 == len(seams):
             break
-        moves = transit_moves(job, i, (problem, plan), seams[i + 1][:2])
+        moves = transit_moves(job, i, (problem, plan), seams[i + 1])
         for stage in ("retract", "move", "approach"):
             ts, q, qd, qdd, t_end = _sampled(moves[stage], t)
             pieces.append((PhaseSpan(stage, i, t, t_end), evaluate_transit_motion(problem, ts, q, qd, qdd, mount)))
             t = t_end
-    # the seam plans carry the baseline's knot marks; the transits have none
-    pieces = [(s, replace(p, extras={k: v for k, v in p.extras.items() if k != "is_knot"})) for s, p in pieces]
-    return join_phases(pieces, job.workpiece.height), [path for _, _, path in seams]
+    # the seam plans carry their own marks (the baseline's knots); keep the columns every phase has
+    keep = set(pieces[1][1].extras) if len(pieces) > 1 else set(pieces[0][1].extras)
+    pieces = [(s, replace(p, extras={k: v for k, v in p.extras.items() if k in keep})) for s, p in pieces]
+    return join_phases(pieces, job.workpiece.height)
 
+
+def job_baseline(job: Job) -> tuple[JobPlan, list[str]]:
+    """The job planned the paper's way: the job plan and, per seam, how its platform path came about."""
+    seams = seam_baselines(job)
+    return job_with_transits(job, [(problem, plan) for problem, plan, _ in seams]), [path for _, _, path in seams]

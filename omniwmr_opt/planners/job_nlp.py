@@ -21,7 +21,8 @@ so q, q̇ and q̈ are continuous by construction.
 
 Every point carries the torque epigraph rows of the job's shared peaks (P_J, P_W: the largest over the
 whole job), the wheel normal loads and the platform keep-out against the workpiece edge its start is
-furthest beyond at that point (per point, so a platform can drive round the workpiece). Objective:
+furthest beyond at that point and at the next one (per point, so a platform can drive round the
+workpiece; the next point's edge too, so that it cannot cut a corner between two points). Objective:
 
     w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) + w_T Σ transit durations
       + σ Σ_welds (1/T)∫|q̈|²dt + σ_T Σ_transits Σ (τ-normalized |q̈|²) + ε (q5 − q5_ref)²
@@ -57,8 +58,13 @@ MIN_PHASE_DURATION = 0.1  # s, shortest retract, move or approach (keeps every p
 TRANSIT_SMOOTHNESS = 1e-6  # σ_T: on τ-normalized accelerations; only makes the transit optimum unique
 TRANSIT_SHARES = {"retract": 0.2, "move": 0.6, "approach": 0.2}  # of a transit's nodes
 N_JOB_PARAMETERS = 4  # w_J, w_W, w_T, ω_s
+# IPOPT's first barrier parameter. The start (every seam at its own optimum, joined by ruckig moves) is
+# nearly feasible and sits on many bounds (speeds at their limits); with the default 0.1 the barrier
+# pushed it off them into another basin: a short stiffener job ended at 0.258 of the joint torque limit
+# (the platform turned 53 deg, the arm stretched up), against 0.170 from 1e-5 (measured; 1e-3: 0.258)
+START_MU = 1e-5
 MAIN_OUTPUTS = ("tip", "joint", "wheel", "omega", "loads", "keepout")
-N_MAIN_CONSTANTS = 16  # p0 (3), F (3x3, row-major), keep-out edge n_x, n_y, d (3), 1 / velocity scale
+N_MAIN_CONSTANTS = 19  # p0 (3), F (3x3, row-major), keep-out edge (n_x, n_y, d), 1 / velocity scale, next edge
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +155,9 @@ def point_constants(job: Job, phases: list[Phase], owner: np.ndarray, edges: np.
         pts = ph.points[mine]
         const[12:15, ph.points] = edges[:, ph.points]
         const[15, ph.points] = 1.0 / ph.scale
+        # and the next point's edge: where the side switches, two neighbours share a side they are both
+        # beyond, so the platform cannot cut the workpiece's corner between them
+        const[16:19, ph.points] = edges[:, np.minimum(ph.points + 1, n_pts - 1)]
         if ph.weld:
             times = method.point_times(ph.nodes)
             target, axis, s = seam_targets(ph.problem, times)
@@ -178,11 +187,10 @@ def point_constants(job: Job, phases: list[Phase], owner: np.ndarray, edges: np.
         const[3:12, pts] = np.concatenate([up / d, e1 / tol, e2 / tol])[:, None]
         lo[:, pts] = np.array([0.0, -box, -box])[:, None]
         hi[:, pts] = np.array([1.0, box, box])[:, None]
-        # the retract ends, the approach begins, at the line's far end
+        # the retract ends, the approach begins, at the line's far end: not short of it (the lift height is
+        # reached there) and at most the line's tolerance beyond
         far = ph.points[-1] if ph.stage == "retract" else ph.points[0]
-        lo[0, far] = hi[0, far] = 1.0
-        lo[0, far] -= box * tol / d
-        hi[0, far] += box * tol / d
+        lo[0, far], hi[0, far] = 1.0, 1.0 + box * tol / d
         angle_points.append(pts)
         angle_dirs.append(np.repeat(np.concatenate([e1, e2])[:, None], len(pts), axis=1))
     if not angle_points:
@@ -212,7 +220,8 @@ def _layout(n_pts: int, n_r: int) -> tuple[dict, int]:
 
 def _point_functions(job: Job) -> dict[str, ca.Function]:
     """main(y, c, p): y = (q, s q̇, s² q̈, mount, p_joint, p_wheel) at one point, c = N_MAIN_CONSTANTS ->
-    MAIN_OUTPUTS; angle(y, c, p) as in the single-seam NLP; defect(y, c, p) on one transit interval:
+    MAIN_OUTPUTS (keepout: the four corners against the point's edge, then against the next point's);
+    angle(y, c, p) as in the single-seam NLP; defect(y, c, p) on one transit interval:
     y = (q, v, a at its 3 points, r), c = Δτ -> the Hermite–Simpson defects in τ."""
     model, lim, opts = job.model, job.limits, job.solver
     y, c, p = ca.SX.sym("y", 35), ca.SX.sym("c", N_MAIN_CONSTANTS), ca.SX.sym("p", N_JOB_PARAMETERS)
@@ -225,8 +234,9 @@ def _point_functions(job: Job) -> dict[str, ca.Function]:
     frame = ca.reshape(c[3:12], 3, 3).T  # row-major in c
     half = np.asarray(model.platform.footprint) / 2
     cy, sy = ca.cos(q[2]), ca.sin(q[2])
-    gaps = [c[12] * (q[0] + cy * px - sy * py) + c[13] * (q[1] + sy * px + cy * py) - c[14]
-            for px, py in ((half[0], half[1]), (-half[0], half[1]), (-half[0], -half[1]), (half[0], -half[1]))]
+    gaps = [c[k] * (q[0] + cy * px - sy * py) + c[k + 1] * (q[1] + sy * px + cy * py) - c[k + 2]
+            for k in (12, 16) for px, py in ((half[0], half[1]), (-half[0], half[1]), (-half[0], -half[1]),
+                                            (half[0], -half[1]))]
     outputs = {"tip": ca.mtimes(frame, dyn["ee"] - c[0:3]), "joint": ca.vertcat(tau - p_joint, -tau - p_joint),
                "wheel": ca.vertcat(tau_w - p_wheel, -tau_w - p_wheel), "omega": dyn["omega_wheel"],
                "loads": dyn["normal_loads"], "keepout": ca.vertcat(*gaps)}
@@ -297,6 +307,7 @@ class JobNLP:
             reporter = IterationProgress("job_progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, opts.max_iter)
             ipopt = {"max_iter": opts.max_iter, "tol": opts.tol, "print_level": 5 if self.verbose else 0, "sb": "yes",
                      "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2}
+            ipopt["mu_init"] = START_MU
             if warm:
                 ipopt.update(WARM_START_OPTIONS)
             f = self.functions
@@ -463,7 +474,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
         ("worst wheel peak", "affine", 4, np.zeros(1, int), 0.0, np.inf, peak[1] - p_wheel),
         ("wheel speed", ("main", "omega"), 4, every, -omega_hi[None, :], omega_hi[None, :], None),
         ("wheel normal load", ("main", "loads"), 4, every, n_min, np.inf, None),
-        ("platform keep-out", ("main", "keepout"), 4, every, lim.keepout_clearance + CLEARANCE_MARGIN, np.inf, None),
+        ("platform keep-out", ("main", "keepout"), 8, every, lim.keepout_clearance + CLEARANCE_MARGIN, np.inf, None),
     ]
     r = var("r")
     transits = sorted({ph.index for ph in phases if not ph.weld})

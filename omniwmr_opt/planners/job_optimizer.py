@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from ..errors import InfeasibleError
 from ..plan import JobPlan, PhaseSpan
@@ -38,6 +39,7 @@ class JobSolution:
     iterations: int
     solve_time: float
     nlp: JobNLP
+    lam_g: np.ndarray | None = None  # constraint multipliers (for warm starts and diagnosis)
 
     def info(self) -> dict:
         n_int = sum(len(ph.nodes) - 1 for ph in self.nlp.phases)
@@ -53,9 +55,11 @@ def transit_scales(job: Job, start: JobPlan) -> np.ndarray:
     return np.clip(start.transit_durations(), tr.min_duration, tr.max_duration) if tr else np.zeros(0)
 
 
-def job_guess(job: Job, start: JobPlan) -> tuple[np.ndarray, dict, np.ndarray]:
+def job_guess(job: Job, start: JobPlan, on_seam: bool = False) -> tuple[np.ndarray, dict, np.ndarray]:
     """From the start: its joint positions at the collocation points (8, P) (they choose the keep-out
-    sides), the primal values by variable name, and T_ref of every transit (s)."""
+    sides), the primal values by variable name, and T_ref of every transit (s). ``on_seam``: the start's
+    welding phases already hold the torch on the seam (an optimized seam), so they are interpolated as
+    they are; else (a baseline's splines) the arm is re-solved by IK onto the seam at every point."""
     scales = transit_scales(job, start)
     phases = job_phases(job, scales)
     method = HermiteSimpson()
@@ -65,16 +69,21 @@ def job_guess(job: Job, start: JobPlan) -> tuple[np.ndarray, dict, np.ndarray]:
     plan = start.plan
     mount = plan.mount_offset
     for ph, span in zip(phases, start.phases):
-        if ph.weld:
-            local = method.point_times(ph.nodes)
-            problem = ph.problem
-            piece = _local_plan(plan, span)
-            cols = seam_start(problem, local, piece, mount)
-        else:
-            tau = method.point_times(ph.nodes)
-            t = span.t0 + tau * span.duration
+        if ph.weld and not on_seam:
+            cols = seam_start(ph.problem, method.point_times(ph.nodes), _local_plan(plan, span), mount)
+        elif ph.weld:
+            t = span.t0 + method.point_times(ph.nodes)
             cols = {name: np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
                     for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd))}
+        else:
+            # positions from the start; rates from a clamped spline through them, which the collocation's
+            # cubics follow (the start's own rates, ruckig's jerk-limited legs stopping at every corner,
+            # left defects of 0.1 m/s on 1 s intervals, and IPOPT ended in a 40 % worse optimum)
+            tau = method.point_times(ph.nodes)
+            t = span.t0 + tau * span.duration
+            q_t = np.stack([np.interp(t, plan.t, plan.q[:, j]) for j in range(8)])
+            spline = CubicSpline(t - t[0], q_t, axis=1, bc_type="clamped")
+            cols = {"q": q_t, "v": spline(t - t[0], 1), "a": spline(t - t[0], 2)}
             r[ph.duration_var] = span.duration / ph.scale
         q[:, ph.points] = cols["q"]
         v[:, ph.points] = cols["v"] * ph.scale
@@ -164,14 +173,43 @@ def solve_job_nlp(nlp: JobNLP, x0: np.ndarray, bounds=None, progress: bool = Tru
     x = np.clip(np.asarray(out["x"]).ravel(), lbx, ubx)  # IPOPT relaxes bounds by 1e-8
     status = stats.get("return_status", "unknown")
     return JobSolution(verify_job(nlp, x), x, float(out["f"]), status, status in SUCCESS,
-                       int(stats.get("iter_count", -1)), elapsed, nlp)
+                       int(stats.get("iter_count", -1)), elapsed, nlp, np.asarray(out["lam_g"]).ravel())
+
+
+def seams_first_start(job: Job, progress: bool = True) -> JobPlan:
+    """The start of the job optimizer: every seam optimized on its own (single-seam NLP, from its
+    baseline platform path: the given one or the automatic placement, which fixes its basin), joined by
+    the baseline's ruckig transits. From the baseline itself the transits' retract and approach
+    constraints pulled IPOPT into welding postures with 40 % higher gravity torques (stiffener job:
+    0.26 of the joint limit against 0.17 for each seam alone). Optimize from it with ``on_seam``."""
+    from dataclasses import replace
+
+    from .baseline import baseline_plan
+    from .basins import baseline_platform
+    from .job_baseline import job_with_transits
+    from .optimizer import optimize
+
+    seams = []
+    last_yaw = None
+    for problem in job.seams:
+        planned, _ = baseline_platform(problem)
+        single = replace(planned, solver=planned.solver.model_copy(update={"starts": "single"}))
+        plan = optimize(single, baseline_plan(planned), progress=progress).plan
+        if last_yaw is not None:  # headings continuous across seams, as in the baseline
+            q = plan.q.copy()
+            q[:, 2] += 2 * np.pi * np.round((last_yaw - q[0, 2]) / (2 * np.pi))
+            plan = replace(plan, q=q)
+        last_yaw = plan.q[-1, 2]
+        seams.append((planned, plan))
+    return job_with_transits(job, seams)
 
 
 def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool = False, weights=None,
-                 time_weight: float | None = None) -> JobSolution:
-    """Optimize ``job`` from ``start`` (its baseline, or any job plan with the same phases). Raises
-    :class:`InfeasibleError` naming the binding constraint when IPOPT fails."""
-    q_guess, values, scales = job_guess(job, start)
+                 time_weight: float | None = None, on_seam: bool = False) -> JobSolution:
+    """Optimize ``job`` from ``start`` (e.g. :func:`seams_first_start` with ``on_seam``, or the baseline:
+    any job plan with the job's phases). Raises :class:`InfeasibleError` naming the binding constraint
+    when IPOPT fails."""
+    q_guess, values, scales = job_guess(job, start, on_seam)
     nlp = build_job_nlp(job, q_guess, scales, verbose=verbose)
     sol = solve_job_nlp(nlp, nlp.pack(values), progress=progress, label=f"optimizing {job.name}", weights=weights,
                         time_weight=time_weight)
