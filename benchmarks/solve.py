@@ -2,6 +2,7 @@
 beside another revision, measured in one run.
 
     python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2]
+    python benchmarks/solve.py --job [--repeat 2]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
@@ -12,6 +13,10 @@ measurement runs on REV in a temporary worktree, and the ratios REV / this are p
 solve times are the fastest of ``--repeat`` runs each (the machine is shared). Targets
 (issue 10): at N = 100 build + solve >= 3x faster than 0035a89, torque objective within 0.5 %, seam
 error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
+
+``--job``: the four-seam job ``bracket_four_fillets`` (its multi-phase NLP built, and solved from every
+seam optimized alone joined by ruckig transits; the time to make that start is shown apart) beside the
+single seam of ``case2_zigzag_offset`` at the same total number of collocation intervals (issue 11).
 """
 
 from __future__ import annotations
@@ -28,6 +33,49 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
 
 PROBLEM = "problems/case2_zigzag_offset.yaml"
+JOB = "problems/bracket_four_fillets.yaml"
+
+
+def measure_job(repeat: int = 1) -> None:
+    """Worker: the four-seam job's build and solve beside the single seam at the same interval count."""
+    import numpy as np
+
+    from omniwmr_opt.planners import baseline_plan
+    from omniwmr_opt.planners.job_nlp import build_job_nlp
+    from omniwmr_opt.planners.job_optimizer import job_guess, seams_first_start, solve_job_nlp
+    from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
+    from omniwmr_opt.problem import load_job, load_problem
+
+    job = load_job(ROOT / JOB)
+    t0 = time.perf_counter()
+    start = seams_first_start(job, progress=False)
+    start_time = time.perf_counter() - t0
+    q_guess, values, scales = job_guess(job, start, on_seam=True)
+    builds, solves = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        nlp = build_job_nlp(job, q_guess, scales)
+        builds.append(time.perf_counter() - t0)
+        sol = solve_job_nlp(nlp, nlp.pack(values), progress=False)
+        solves.append(sol.solve_time)
+    n_job = sum(len(ph.nodes) - 1 for ph in nlp.phases)
+    lim = job.limits
+    emit({"case": f"job {job.name} ({len(job.seams)} seams, {len(nlp.phases)} phases)", "nodes": n_job,
+          "points": nlp.n_points, "start": start_time, "build": min(builds), "solve": min(solves),
+          "iterations": sol.iterations, "status": sol.status,
+          "peak_joint": float(np.max(np.abs(sol.job_plan.plan.tau_arm) / lim.joint_torque))})
+    problem = load_problem(ROOT / PROBLEM)
+    base = baseline_plan(problem)
+    builds, solves = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        single = build_nlp(problem, n_intervals=n_job, cache=False)
+        builds.append(time.perf_counter() - t0)
+        sol = solve_nlp(single, initial_guess(single, base), progress=False)
+        solves.append(sol.solve_time)
+    emit({"case": f"single seam {problem.name}", "nodes": n_job, "points": len(single.times), "start": None,
+          "build": min(builds), "solve": min(solves), "iterations": sol.iterations, "status": sol.status,
+          "peak_joint": float(np.max(np.abs(sol.plan.tau_arm) / problem.limits.joint_torque))})
 
 
 def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
@@ -103,11 +151,24 @@ def main() -> None:
     ap.add_argument("--against", metavar="REV", help="git revision to measure beside this checkout")
     ap.add_argument("--repeat", type=int, default=2,
                     help="runs per N; the fastest build and solve are kept (the machine is shared and noisy)")
+    ap.add_argument("--job", action="store_true", help="the four-seam job beside a single seam of as many intervals")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        measure(args.problem, args.nodes, args.repeat)
+        (measure_job(args.repeat) if args.job else measure(args.problem, args.nodes, args.repeat))
+        return
+    if args.job:
+        rows = run_worker(Path(__file__), ["--job", "--repeat", str(args.repeat)], ROOT)
+        print(f"\n{'case':48s} {'N':>5s} {'points':>6s} {'start':>7s} {'build':>7s} {'solve':>7s} {'iter':>5s} "
+              f"{'joint':>7s}  status")
+        for r in rows:
+            start = f"{r['start']:7.2f}" if r["start"] is not None else f"{'-':>7s}"
+            print(f"{r['case']:48s} {r['nodes']:5d} {r['points']:6d} {start} {r['build']:7.2f} {r['solve']:7.2f} "
+                  f"{r['iterations']:5d} {r['peak_joint']:7.4f}  {r['status']}")
+        job, single = rows
+        print(f"job / single seam: build {job['build'] / single['build']:.2f}, solve {job['solve'] / single['solve']:.2f}, "
+              f"per iteration {job['solve'] / job['iterations'] / (single['solve'] / single['iterations']):.2f}")
         return
     nodes = [str(n) for n in args.nodes]
     common = ["--nodes", *nodes, "--repeat", str(args.repeat)]

@@ -214,3 +214,35 @@ def test_weld_phase_of_the_job_nlp_matches_the_single_seam_nlp(tmp_path):
     pw = [np.max(np.abs(p.tau_wheel)) / lim.wheel_torque for p in (single.plan, phased.job_plan.plan)]
     assert pj[1] == pytest.approx(pj[0], rel=5e-3)
     assert pw[1] == pytest.approx(pw[0], rel=2e-2)
+
+
+def test_job_export_resamples_every_phase(short_job_results):
+    """``--export-rate`` on a job: a uniform grid over the whole cycle, every phase present in order, and
+    each sample the verified plan's motion at that time (both interpolate the same phase polynomials)."""
+    from omniwmr_opt.planners.job_optimizer import resample_job
+
+    sol = short_job_results[1]["optimized"].solution
+    export = resample_job(sol, 5.0)
+    t = export.plan.t
+    assert np.allclose(np.diff(t), 0.2) and t[0] == 0.0 and t[-1] == pytest.approx(sol.job_plan.cycle_time, abs=0.2)
+    stages = [s.stage for s in export.phases]
+    assert stages == [s.stage for s in sol.job_plan.phases]
+    fine = sol.job_plan.plan
+    # against the fine plan interpolated linearly: off by at most |q̈| h²/8 (h <= 0.15 s, |q̈| < 0.6)
+    for j in range(8):
+        assert np.allclose(np.interp(t, fine.t, fine.q[:, j]), export.plan.q[:, j], atol=2e-3)
+    assert np.allclose(export.plan.q[0], fine.q[0], atol=1e-12)
+
+
+def test_torques_command_reads_a_job_plan(short_job_results, tmp_path):
+    """``torques`` on a job's plan table (text ``phase`` column) with the job file: the same torques."""
+    from omniwmr_opt.cli import main
+    from omniwmr_opt.plan import plan_from_csv
+
+    job, results = short_job_results
+    plan = results["optimized"].job_plan.plan
+    table = plan.to_csv(tmp_path / "plan.csv")
+    out = tmp_path / "torques.csv"
+    assert main(["torques", "--problem", str(job.source), str(table), "-o", str(out)]) == 0
+    again = plan_from_csv(out)
+    assert np.allclose(again.tau_arm, plan.tau_arm, atol=1e-9) and np.allclose(again.tau_wheel, plan.tau_wheel, atol=1e-9)
