@@ -41,8 +41,8 @@ def measure_job(repeat: int = 1) -> None:
     import numpy as np
 
     from omniwmr_opt.planners import baseline_plan
-    from omniwmr_opt.planners.job_nlp import build_job_nlp
-    from omniwmr_opt.planners.job_optimizer import job_guess, seams_first_start, solve_job_nlp
+    from omniwmr_opt.planners.jobs.nlp import build_job_nlp
+    from omniwmr_opt.planners.jobs.optimizer import job_guess, seams_first_start, solve_job_nlp
     from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
     from omniwmr_opt.problem import load_job, load_problem
 

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .plan import JobPlan, PhaseSpan
-from .planners.job_baseline import job_baseline
-from .planners.job_optimizer import optimize_job, resample_job, seams_first_start
+from .planners.jobs.baseline import job_baseline
+from .planners.jobs.optimizer import optimize_job, resample_job, seams_first_start
 from .problem.job import Job
 from .report.job_report import job_comparison_markdown, job_summary
 from .report.output import atomic_directory, atomic_file, write_json

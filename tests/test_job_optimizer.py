@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from omniwmr_opt.dynamics import evaluate_coupled
-from omniwmr_opt.planners.job_nlp import Phase, build_job_nlp
-from omniwmr_opt.planners.job_optimizer import solve_job_nlp
+from omniwmr_opt.planners.jobs.nlp import Phase, build_job_nlp
+from omniwmr_opt.planners.jobs.optimizer import solve_job_nlp
 from omniwmr_opt.planners.nlp import LIMIT_MARGIN
 from omniwmr_opt.problem import problem_from_dict
 from omniwmr_opt.problem.job import Job, TransitLimits, TransitSpec
@@ -196,8 +196,8 @@ def test_weld_phase_of_the_job_nlp_matches_the_single_seam_nlp(tmp_path):
     """The multi-phase NLP with one weld phase is the single-seam NLP written phase-wise (per-point
     keep-out sides, the same objective): from the same start both reach the same verified peaks."""
     from omniwmr_opt.planners.baseline import baseline_plan
-    from omniwmr_opt.planners.job_baseline import job_baseline
-    from omniwmr_opt.planners.job_optimizer import optimize_job
+    from omniwmr_opt.planners.jobs.baseline import job_baseline
+    from omniwmr_opt.planners.jobs.optimizer import optimize_job
     from omniwmr_opt.planners.optimizer import optimize
     from omniwmr_opt.problem import load_job, load_problem
 
@@ -219,7 +219,7 @@ def test_weld_phase_of_the_job_nlp_matches_the_single_seam_nlp(tmp_path):
 def test_job_export_resamples_every_phase(short_job_results):
     """``--export-rate`` on a job: a uniform grid over the whole cycle, every phase present in order, and
     each sample the verified plan's motion at that time (both interpolate the same phase polynomials)."""
-    from omniwmr_opt.planners.job_optimizer import resample_job
+    from omniwmr_opt.planners.jobs.optimizer import resample_job
 
     sol = short_job_results[1]["optimized"].solution
     export = resample_job(sol, 5.0)

@@ -39,18 +39,18 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..dynamics.coupled import coupled_expressions
-from ..dynamics.rigid_body import tool_pose
-from ..errors import ProblemError
-from ..paths.keepout import platform_corners, workpiece_edges
-from ..problem import Problem
-from ..problem.job import Job
-from .baseline import seam_targets
-from .nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, WARM_START_OPTIONS,
+from ...dynamics.coupled import coupled_expressions
+from ...dynamics.rigid_body import tool_pose
+from ...errors import ProblemError
+from ...paths.keepout import platform_corners, workpiece_edges
+from ...problem import Problem
+from ...problem.job import Job
+from ..baseline import seam_targets
+from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, WARM_START_OPTIONS,
                   _clustered, _elbow_range, _quadrature_weights, _torch_error_directions, _welding_points, node_times)
-from .progress import IterationProgress
-from .structured import PlacedBlock, PointBlock, nlp_derivatives
-from .transcription import HermiteSimpson
+from ..progress import IterationProgress
+from ..structured import PlacedBlock, PointBlock, nlp_derivatives
+from ..transcription import HermiteSimpson
 
 TRANSIT_LINE_TOLERANCE = 1e-3  # m, sideways play of the tip about the retract/approach line [E]
 LIFT_MARGIN = 0.002  # m above the lift height at the collocation points, so that it holds between them

@@ -1,4 +1,4 @@
-"""Optimize a weld job: the multi-phase NLP of :mod:`.job_nlp` solved from the job's baseline, verified
+"""Optimize a weld job: the multi-phase NLP of :mod:`.nlp` solved from the job's baseline, verified
 on a grid ten times finer than every phase's nodes, and the binding constraint named when it fails.
 
 The start is the baseline (each seam's platform path from the file or from automatic placement, the
@@ -9,20 +9,20 @@ every point. Welding phases start from the seam's IK along that platform path, a
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..errors import InfeasibleError
-from ..plan import JobPlan, PhaseSpan
-from ..problem.job import Job
-from .baseline import output_grid
-from .evaluation import evaluate_motion, evaluate_transit_motion, join_phases
-from .job_nlp import JobNLP, build_job_nlp, job_phases
-from .nlp import LIMIT_MARGIN
-from .optimizer import SUCCESS, seam_start, start_peaks
-from .transcription import HermiteSimpson
+from ...errors import InfeasibleError
+from ...plan import JobPlan, PhaseSpan
+from ...problem.job import Job
+from ..baseline import output_grid
+from ..evaluation import evaluate_motion, evaluate_transit_motion, join_phases
+from .nlp import JobNLP, build_job_nlp, job_phases
+from ..nlp import LIMIT_MARGIN
+from ..optimizer import SUCCESS, seam_start, start_peaks
+from ..transcription import HermiteSimpson
 
 FINE_FACTOR = 10  # verification samples per collocation interval
 
@@ -93,8 +93,6 @@ def job_guess(job: Job, start: JobPlan, on_seam: bool = False) -> tuple[np.ndarr
 
 def _local_plan(plan, span: PhaseSpan):
     """The part of a job plan inside ``span``, with its time from the span's start."""
-    from dataclasses import replace
-
     keep = (plan.t >= span.t0 - 1e-9) & (plan.t <= span.t1 + 1e-9)
     fields = ("t", "q", "qd", "qdd", "tau_arm", "tau_wheel", "omega_wheel", "normal_loads", "planar_wrench", "ee")
     part = {f: getattr(plan, f)[keep] for f in fields}
@@ -116,9 +114,7 @@ def verify_job(nlp: JobNLP, x: np.ndarray, factor: int = FINE_FACTOR) -> JobPlan
             plan = evaluate_motion(ph.problem, t, pos, vel, acc, mount)
         else:
             plan = evaluate_transit_motion(ph.problem, t, pos, vel, acc, mount)
-        from dataclasses import replace
-
-        pieces.append((PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1]), replace(plan, t=plan.t + t0)))
+            pieces.append((PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1]), replace(plan, t=plan.t + t0)))
         t0 += nodes[-1]
     return join_phases(pieces, nlp.job.workpiece.height)
 
@@ -182,12 +178,10 @@ def seams_first_start(job: Job, progress: bool = True) -> JobPlan:
     the baseline's ruckig transits. From the baseline itself the transits' retract and approach
     constraints pulled IPOPT into welding postures with 40 % higher gravity torques (stiffener job:
     0.26 of the joint limit against 0.17 for each seam alone). Optimize from it with ``on_seam``."""
-    from dataclasses import replace
-
-    from .baseline import baseline_plan
-    from .basins import baseline_platform
-    from .job_baseline import job_with_transits
-    from .optimizer import optimize
+    from ..baseline import baseline_plan
+    from ..basins import baseline_platform
+    from .baseline import job_with_transits
+    from ..optimizer import optimize
 
     seams = []
     last_yaw = None
@@ -224,8 +218,6 @@ def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool 
 def resample_job(sol: JobSolution, rate: float) -> JobPlan:
     """The job plan on a uniform grid at ``rate`` Hz (for a controller): each sample interpolated in its
     phase as Hermite–Simpson defines, with the same evaluation as the verification."""
-    from dataclasses import replace
-
     nlp, method = sol.nlp, HermiteSimpson()
     mount = nlp.unpack(sol.x)["mount"]
     spans = sol.job_plan.phases
