@@ -114,7 +114,7 @@ def verify_job(nlp: JobNLP, x: np.ndarray, factor: int = FINE_FACTOR) -> JobPlan
             plan = evaluate_motion(ph.problem, t, pos, vel, acc, mount)
         else:
             plan = evaluate_transit_motion(ph.problem, t, pos, vel, acc, mount)
-            pieces.append((PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1]), replace(plan, t=plan.t + t0)))
+        pieces.append((PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1]), replace(plan, t=plan.t + t0)))
         t0 += nodes[-1]
     return join_phases(pieces, nlp.job.workpiece.height)
 
