@@ -48,7 +48,7 @@ def measure_job(repeat: int = 1) -> None:
 
     job = load_job(ROOT / JOB)
     t0 = time.perf_counter()
-    start = seams_first_start(job, progress=False)
+    start, _ = seams_first_start(job, progress=False)
     start_time = time.perf_counter() - t0
     q_guess, values, scales = job_guess(job, start, on_seam=True)
     builds, solves = [], []

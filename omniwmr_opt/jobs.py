@@ -51,9 +51,9 @@ def job_directory(job: Job, out: str | Path | None = None) -> Path:
 
 def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bool = False,
              time_weight: float | None = None) -> dict[str, JobResult]:
-    """Run the planners (no files written). The optimizer starts from each seam optimized alone on its
-    baseline platform path (which fixes the seam's basin: side and heading), joined by the baseline's
-    transits; ``time_weight`` (1/s) overrides ``solver.weights.time``."""
+    """Run the planners (no files written). The optimizer starts from each seam optimized alone in the best
+    of its basins (side and heading, as ``solver.starts`` selects), joined by the baseline's transits;
+    ``time_weight`` (1/s) overrides ``solver.weights.time``."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
     if job.single:
@@ -65,11 +65,11 @@ def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bo
         results["baseline"] = JobResult("baseline", base_plan, job_summary(base_plan, job, "baseline",
                                                                            {"platform_paths": paths}))
     if planner in ("optimized", "both"):
-        start = seams_first_start(job, progress)
+        start, seam_starts = seams_first_start(job, progress)
         sol = optimize_job(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
         info = sol.info()
-        info["start"] = {"from": "each seam optimized alone on its baseline platform path, joined by the baseline's "
-                                 "transits", "platform_paths": paths}
+        info["start"] = {"from": "each seam optimized alone in the best of its basins (solver.starts), joined by the "
+                                 "baseline's ruckig transits", "seams": seam_starts}
         results["optimized"] = JobResult("optimized", sol.job_plan, job_summary(sol.job_plan, job, "optimized", info),
                                          sol)
     return results

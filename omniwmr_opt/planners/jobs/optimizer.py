@@ -19,6 +19,7 @@ from ...plan import JobPlan, PhaseSpan
 from ...problem.job import Job
 from ..baseline import output_grid
 from ..evaluation import evaluate_motion, evaluate_transit_motion, join_phases
+from .baseline import job_with_transits
 from .nlp import JobNLP, build_job_nlp, job_phases
 from ..nlp import LIMIT_MARGIN
 from ..optimizer import SUCCESS, seam_start, start_peaks
@@ -172,30 +173,34 @@ def solve_job_nlp(nlp: JobNLP, x0: np.ndarray, bounds=None, progress: bool = Tru
                        int(stats.get("iter_count", -1)), elapsed, nlp, np.asarray(out["lam_g"]).ravel())
 
 
-def seams_first_start(job: Job, progress: bool = True) -> JobPlan:
-    """The start of the job optimizer: every seam optimized on its own (single-seam NLP, from its
-    baseline platform path: the given one or the automatic placement, which fixes its basin), joined by
-    the baseline's ruckig transits. From the baseline itself the transits' retract and approach
-    constraints pulled IPOPT into welding postures with 40 % higher gravity torques (stiffener job:
-    0.26 of the joint limit against 0.17 for each seam alone). Optimize from it with ``on_seam``."""
+def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[dict]]:
+    """The start of the job optimizer and, per seam, the report of its basins: every seam optimized on
+    its own over the basins its ``solver.starts`` selects (the given platform path and the automatic
+    placements of every side and heading, screened, as a single seam is), in the best of them, joined
+    by the baseline's ruckig transits between those plans. Each seam then starts at its own optimum
+    and the job optimizer only trades the seams against the transits. Optimize from it with
+    ``on_seam`` (the seams already hold the torch on the seam)."""
+    from ...errors import ReachError
     from ..baseline import baseline_plan
-    from ..basins import baseline_platform
-    from .baseline import job_with_transits
     from ..optimizer import optimize
 
-    seams = []
+    seams, reports = [], []
     last_yaw = None
     for problem in job.seams:
-        planned, _ = baseline_platform(problem)
-        single = replace(planned, solver=planned.solver.model_copy(update={"starts": "single"}))
-        plan = optimize(single, baseline_plan(planned), progress=progress).plan
+        try:
+            given = baseline_plan(problem) if problem.platform is not None else None
+        except ReachError:
+            given = None  # the given path does not reach: the placements still may
+        sol = optimize(problem, given, progress=progress)
+        plan = sol.plan
         if last_yaw is not None:  # headings continuous across seams, as in the baseline
             q = plan.q.copy()
             q[:, 2] += 2 * np.pi * np.round((last_yaw - q[0, 2]) / (2 * np.pi))
             plan = replace(plan, q=q)
         last_yaw = plan.q[-1, 2]
-        seams.append((planned, plan))
-    return job_with_transits(job, seams)
+        seams.append((problem, plan))
+        reports.append({"seam": problem.name, "starts": list(sol.starts)})
+    return job_with_transits(job, seams), reports
 
 
 def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool = False, weights=None,
