@@ -56,9 +56,10 @@ def _plans_to_show(paths: list[str], problem: str | None):
     robot model and the problem (None without ``--problem``)."""
     from .model import default_robot_model
     from .plan import plan_from_csv
-    from .problem import load_problem
+    from .problem import load_job
 
-    prob = load_problem(problem) if problem else None
+    job = load_job(problem) if problem else None
+    prob = None if job is None else job.seams[0] if job.single else job  # a job's scene draws all its seams
     folders = [Path(p).resolve().parent.parts for p in paths]
     # the shortest trailing part of the folder paths that tells the plans apart: optimized, or
     # case2_zigzag_offset/optimized beside case2_zigzag_free_mount/optimized

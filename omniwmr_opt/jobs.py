@@ -75,9 +75,11 @@ def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bo
     return results
 
 
-def write_job_results(results: dict[str, JobResult], job: Job, root: Path, export_rate: float | None = None) -> Path:
+def write_job_results(results: dict[str, JobResult], job: Job, root: Path, export_rate: float | None = None,
+                      progress: bool = False) -> Path:
     """Each planner's folder (``plan.csv`` with its ``phase`` column, ``summary.json``, plots, the optimized
-    plan resampled at ``export_rate`` Hz), and with both ``comparison.md``; ``timeline.png`` of every plan."""
+    plan resampled at ``export_rate`` Hz), and with both ``comparison.md``; ``timeline.png`` of every plan
+    and (with ``output.animation``) ``animation.gif``, the plans in 3-D side by side."""
     root.mkdir(parents=True, exist_ok=True)
     plots = job.seams[0].plots
     for name, res in results.items():
@@ -94,6 +96,14 @@ def write_job_results(results: dict[str, JobResult], job: Job, root: Path, expor
     if plots:
         plans = {name: res.job_plan for name, res in results.items()}
         atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
+        settings = job.seams[0].spec.output
+        if settings.animation:
+            from .report.animation import animate_plans
+
+            folder = root if len(results) > 1 else root / next(iter(results))
+            atomic_file(folder / "animation.gif", lambda tmp: animate_plans(
+                {name: jp.plan for name, jp in plans.items()}, tmp, job.model, job, fps=settings.animation_fps,
+                speed=settings.animation_speed, progress=progress))
     return root
 
 
@@ -109,7 +119,7 @@ def solve_job(job: Job, planner: str = "both", out: str | Path | None = None, wr
                   for name, r in results.items()}
         write_results(single, job.seams[0], results_directory(job.seams[0], out), export_rate or job.seams[0].export_rate)
     elif write:
-        write_job_results(results, job, job_directory(job, out), export_rate or job.seams[0].export_rate)
+        write_job_results(results, job, job_directory(job, out), export_rate or job.seams[0].export_rate, progress)
     return results
 
 

@@ -246,3 +246,22 @@ def test_torques_command_reads_a_job_plan(short_job_results, tmp_path):
     assert main(["torques", "--problem", str(job.source), str(table), "-o", str(out)]) == 0
     again = plan_from_csv(out)
     assert np.allclose(again.tau_arm, plan.tau_arm, atol=1e-9) and np.allclose(again.tau_wheel, plan.tau_wheel, atol=1e-9)
+
+
+def test_job_scene_draws_every_seam_and_what_is_welded(short_job_results):
+    """The 3-D scene of a job: every seam drawn with a gap between seams, the welded arclength rising
+    with each weld's own time law and holding at the seam's end through the transit."""
+    from omniwmr_opt.report.scene import SEAM_GAP, plan_scene, welded_cut, welded_part
+
+    job, results = short_job_results
+    jp = results["optimized"].job_plan
+    scene = plan_scene(jp.plan, job.model, job)
+    assert (~np.isfinite(scene.seam).all(axis=1)).sum() == len(job.seams) - 1
+    assert np.all(np.isfinite(scene.bounds()))
+    assert np.all(np.diff(scene.welded_s) >= -1e-12)
+    lengths = [p.seam.length for p in job.seams]
+    assert scene.welded_s[-1] == pytest.approx(sum(lengths) + SEAM_GAP, abs=1e-9)
+    cut = welded_cut(scene)
+    k = int(np.flatnonzero(jp.samples("move"))[len(np.flatnonzero(jp.samples("move"))) // 2])
+    assert scene.welded_s[k] == pytest.approx(lengths[0], abs=1e-9)
+    assert np.allclose(welded_part(cut, k)[-1], job.seams[0].seam.point(lengths[0]), atol=1e-9)

@@ -58,7 +58,7 @@ class Scene:
         """(3, 2) world box holding everything drawn, with ``margin`` (m) around it, z from 0."""
         pts = [self.deck.reshape(-1, 3), self.arm.reshape(-1, 3), self.torch_path]
         if self.seam is not None:
-            pts.append(self.seam)
+            pts.append(self.seam[np.isfinite(self.seam).all(axis=1)])  # a job's seams have NaN gaps
         if self.workpiece is not None:
             pts.append(self.workpiece)
         allp = np.concatenate(pts)
@@ -83,7 +83,8 @@ def welded_cut(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]
         return scene.torch_path, scene.index + 1, None
     w = np.clip(np.nan_to_num(scene.welded_s), scene.seam_s[0], scene.seam_s[-1])
     n = np.searchsorted(scene.seam_s, w, side="left")
-    end = np.column_stack([np.interp(w, scene.seam_s, scene.seam[:, k]) for k in range(3)])
+    drawn = np.isfinite(scene.seam).all(axis=1)  # not the NaN gaps between a job's seams
+    end = np.column_stack([np.interp(w, scene.seam_s[drawn], scene.seam[drawn, k]) for k in range(3)])
     return scene.seam, n, end
 
 
@@ -126,8 +127,9 @@ def nearest_samples(t: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,
                index: np.ndarray | None = None) -> Scene:
-    """The scene of ``plan`` at samples ``index`` (default: every sample). ``problem`` adds the
-    workpiece, the seam and its welded part, and the torque limits (else the model's)."""
+    """The scene of ``plan`` at samples ``index`` (default: every sample). ``problem`` (a problem or a
+    job) adds the workpiece, the seam (a job's seams) and its welded part, and the torque limits (else
+    the model's)."""
     idx = np.arange(len(plan.t)) if index is None else np.asarray(index, int)
     p = model.platform
     q = plan.q[idx]
@@ -156,7 +158,11 @@ def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,
 
     seam = seam_s = workpiece = None
     welded = np.full(len(idx), np.nan)
-    if problem is not None:
+    if problem is not None and len(getattr(problem, "seams", ())) > 1:
+        seam, seam_s, welded = _job_seams(problem, plan, plan.t[idx])
+        workpiece = _box(problem.workpiece)
+    elif problem is not None:
+        problem = problem.seams[0] if hasattr(problem, "seams") else problem
         seam_s = np.linspace(0.0, problem.seam.length, SEAM_SAMPLES)
         seam = problem.seam.point(seam_s)
         welded = problem.seam_law.sample(plan.t[idx])[0]
@@ -164,6 +170,32 @@ def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,
     return Scene(t=plan.t[idx], index=idx, deck=deck, wheels=wheels, arm=arm, seam=seam, seam_s=seam_s,
                  welded_s=welded, workpiece=workpiece, torch_path=plan.ee, platform_path=plan.q[:, :2],
                  peak_joint=running_joint[idx], peak_wheel=running_wheel[idx])
+
+
+SEAM_GAP = 1e-6  # m of arclength between two seams of a job on the drawn line (a NaN point in it)
+
+
+def _job_seams(job, plan: Plan, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A job's seams as one drawn line: every seam's samples in welding order with a NaN point between
+    seams (so no line joins them), their arclengths along that line (each seam offset by the ones
+    before it), and the arclength welded at ``times`` (s): during seam i's weld its time law, between
+    seams the end of the last one welded. The phases come from the plan's ``stage``/``phase`` columns."""
+    from ..plan import JobPlan
+
+    spans = [p for p in JobPlan.from_plan(plan).phases if p.stage == "weld"]
+    points, arclength, offsets, offset = [], [], [], 0.0
+    for problem in job.seams:
+        s = np.linspace(0.0, problem.seam.length, SEAM_SAMPLES)
+        points += [problem.seam.point(s), np.full((1, 3), np.nan)]
+        arclength += [offset + s, [offset + problem.seam.length + SEAM_GAP / 2]]
+        offsets.append(offset)
+        offset += problem.seam.length + SEAM_GAP
+    welded = np.zeros(len(times))
+    for span in spans:
+        problem, start = job.seams[span.index], offsets[span.index]
+        during = times >= span.t0
+        welded[during] = start + problem.seam_law.sample(np.clip(times[during] - span.t0, 0.0, problem.duration))[0]
+    return np.concatenate(points[:-1]), np.concatenate(arclength[:-1]), welded
 
 
 def _box(workpiece) -> np.ndarray:
