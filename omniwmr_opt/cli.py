@@ -108,6 +108,9 @@ def cmd_solve_job(args, job) -> int:
                         verbose=args.verbose)
     for name, res in results.items():
         s = res.summary
+        if res.job_plan is None:
+            print(f"{job.name} [{name}]: infeasible: {s['reason']}")
+            continue
         seam_err = max(seam["seam_error_m"]["max"] for seam in s["seams"]) * 1e3
         print(f"{job.name} [{name}]: cycle {s['cycle_time_s']:.2f} s (welding {s['welding_time_s']:.2f} s, transits "
               f"{s['transit_time_s']:.2f} s); peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, wheels "

@@ -14,7 +14,8 @@ from .plan import JobPlan, PhaseSpan
 from .planners.jobs.baseline import job_baseline
 from .planners.jobs.optimizer import optimize_job, resample_job, seams_first_start
 from .problem.job import Job
-from .report.job_report import job_comparison_markdown, job_summary
+from .errors import ReachError
+from .report.job_report import job_comparison_markdown, job_optimized_only_markdown, job_summary
 from .report.output import atomic_directory, atomic_file, write_json
 from .report.plots import job_plan_plots
 from .report.timeline import plot_timeline
@@ -59,11 +60,18 @@ def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bo
     if job.single:
         return {name: _single_seam_result(res) for name, res in plan_problem(job.seams[0], planner, None, progress,
                                                                               verbose).items()}
-    base_plan, paths = job_baseline(job)
     results = {}
     if planner in ("baseline", "both"):
-        results["baseline"] = JobResult("baseline", base_plan, job_summary(base_plan, job, "baseline",
-                                                                           {"platform_paths": paths}))
+        try:
+            base_plan, paths = job_baseline(job)
+            results["baseline"] = JobResult("baseline", base_plan, job_summary(base_plan, job, "baseline",
+                                                                               {"platform_paths": paths}))
+        except ReachError as exc:
+            if planner == "baseline":
+                raise
+            # the optimizer places the platform itself: plan without the baseline, and say why it failed
+            results["baseline"] = JobResult("baseline", None, {"problem": job.name, "planner": "baseline",
+                                                               "feasible": False, "reason": str(exc).split(": ", 1)[-1]})
     if planner in ("optimized", "both"):
         start, seam_starts = seams_first_start(job, progress)
         sol = optimize_job(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
@@ -85,6 +93,8 @@ def write_job_results(results: dict[str, JobResult], job: Job, root: Path, expor
     for name, res in results.items():
         with atomic_directory(root / name) as tmp:
             write_json(res.summary, tmp / "summary.json")
+            if res.job_plan is None:  # an infeasible baseline: its reason only
+                continue
             res.job_plan.plan.to_csv(tmp / "plan.csv")
             if plots:
                 job_plan_plots(res.job_plan, job, tmp, name)
@@ -92,9 +102,11 @@ def write_job_results(results: dict[str, JobResult], job: Job, root: Path, expor
                 resample_job(res.solution, export_rate).plan.to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
     if {"baseline", "optimized"} <= set(results):
         b, o = results["baseline"].summary, results["optimized"].summary
-        atomic_file(root / "comparison.md", lambda p: p.write_text(job_comparison_markdown(job.name, b, o)))
-    if plots:
-        plans = {name: res.job_plan for name, res in results.items()}
+        text = (job_comparison_markdown(job.name, b, o) if results["baseline"].job_plan is not None
+                else job_optimized_only_markdown(job.name, b, o))
+        atomic_file(root / "comparison.md", lambda p: p.write_text(text))
+    plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
+    if plots and plans:
         atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
         settings = job.seams[0].spec.output
         if settings.animation:

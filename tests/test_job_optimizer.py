@@ -265,3 +265,21 @@ def test_job_scene_draws_every_seam_and_what_is_welded(short_job_results):
     k = int(np.flatnonzero(jp.samples("move"))[len(np.flatnonzero(jp.samples("move"))) // 2])
     assert scene.welded_s[k] == pytest.approx(lengths[0], abs=1e-9)
     assert np.allclose(welded_part(cut, k)[-1], job.seams[0].seam.point(lengths[0]), atol=1e-9)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["seams"][1]["torch"].update(elbow="down"), "same torch.elbow"),
+    (lambda d: d["solver"].update(transcription="trapezoidal"), "Hermite–Simpson only"),
+])
+def test_job_settings_the_transits_cannot_serve_are_refused(tmp_path, change, message):
+    """A transit cannot swing the elbow through its straight posture, and the free durations are
+    Hermite–Simpson's: both refused when the file is read, in one line."""
+    from omniwmr_opt.errors import ProblemError
+    from omniwmr_opt.problem import load_job
+
+    data = yaml.safe_load(SHORT_STIFFENER)
+    change(data)
+    path = tmp_path / "job.yaml"
+    path.write_text(yaml.safe_dump(data, allow_unicode=True))
+    with pytest.raises(ProblemError, match=message):
+        load_job(path)

@@ -219,6 +219,12 @@ def job_from_dict(data: dict, source: str | Path | None = None) -> Job:
     job = Job(name=spec.name, description=spec.description, source=src, seams=tuple(seams), transit=transit,
               spec=spec)
     check_lift(job, where)
+    elbows = sorted({p.torch.elbow for p in seams})
+    if len(elbows) > 1:  # a transit cannot flip the elbow through its straight posture on the way
+        raise ProblemError(f"{where}: every seam of a job must weld with the same torch.elbow; got {elbows}")
+    if seams[0].solver.transcription != "hermite_simpson":
+        raise ProblemError(f"{where}: solver.transcription: a job of several seams is transcribed by Hermite–Simpson "
+                           f"only (its transits' free durations); got {seams[0].solver.transcription!r}")
     return job
 
 

@@ -106,7 +106,8 @@ def transit_clearance(job_plan: JobPlan, job) -> list[dict]:
         lift = float(job.transit.lift_height)
         move_min, move_t = _lowest(height, plan.t, job_plan.samples("move", i))
         fp_min, fp_t = _lowest(height, plan.t, job_plan.samples("transit", i) & footprint)
-        move_ok = move_min is not None and move_min >= lift - CLEARANCE_TOLERANCE
+        # a move of no length (a seam ending where the next begins, with the same torch axis) is clear
+        move_ok = move_min is None or move_min >= lift - CLEARANCE_TOLERANCE
         footprint_ok = fp_min is None or fp_min >= -fp_tol
         stages = {s: float(sum(p.duration for p in job_plan.spans(s, i))) for s in STAGES[1:]}
         out.append({
@@ -128,6 +129,32 @@ def transit_clearance(job_plan: JobPlan, job) -> list[dict]:
     return out
 
 
+def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
+    """The transit limits (speeds and accelerations of the joints, platform x, y and yaw; wheel speeds)
+    each exceeded anywhere in a transit, as ``limit_violations`` rows. The jerks are the baseline's
+    ruckig setting only (the collocation leaves them free), so they are not checked."""
+    if job.transit is None or not job_plan.transit_count:
+        return []
+    from .summary import _worst
+
+    lim, plan = job.transit.limits, job_plan.plan
+    mask = job_plan.samples("transit")
+    if not mask.any():
+        return []
+    t = plan.t[mask]
+    joints = tuple(f"q{i}" for i in range(1, 6))
+    found = (_worst("transit joint speed", joints, plan.qd[mask, 3:], lim.joint_speed, t, "rad/s")
+             + _worst("transit joint acceleration", joints, plan.qdd[mask, 3:], lim.joint_acceleration, t, "rad/s^2")
+             + _worst("transit platform speed", ("x", "y"), plan.qd[mask, :2], lim.platform_speed, t, "m/s")
+             + _worst("transit platform acceleration", ("x", "y"), plan.qdd[mask, :2], lim.platform_acceleration, t,
+                      "m/s^2")
+             + _worst("transit yaw rate", ("yaw",), plan.qd[mask, 2:3], lim.yaw_rate, t, "rad/s")
+             + _worst("transit yaw acceleration", ("yaw",), plan.qdd[mask, 2:3], lim.yaw_acceleration, t, "rad/s^2")
+             + _worst("transit wheel speed", ("FL", "FR", "RL", "RR"), plan.omega_wheel[mask], lim.wheel_speed, t,
+                      "rad/s"))
+    return [vars(v) | {"text": v.describe()} for v in found]
+
+
 def job_summary(job_plan: JobPlan, job, planner: str, info: dict | None = None) -> dict:
     """Metrics of a job plan as a JSON-ready dict (see module doc); ``info`` (e.g. solver, starts) is added
     last."""
@@ -144,7 +171,7 @@ def job_summary(job_plan: JobPlan, job, planner: str, info: dict | None = None) 
         summary["min_reach_margin_m"] = float(np.min(ex["reach_margin"]))
     if "keepout_clearance" in ex:
         summary["min_keepout_clearance_m"] = float(np.min(ex["keepout_clearance"]))
-    summary["limit_violations"] = violations
+    summary["limit_violations"] = violations + transit_limit_violations(job_plan, job)
     clearance = transit_clearance(job_plan, job)
     summary.update({
         "cycle_time_s": float(job_plan.cycle_time),

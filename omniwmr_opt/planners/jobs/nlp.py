@@ -25,7 +25,7 @@ furthest beyond at that point and at the next one (per point, so a platform can 
 workpiece; the next point's edge too, so that it cannot cut a corner between two points). Objective:
 
     w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) + w_T Σ transit durations
-      + σ Σ_welds (1/T)∫|q̈|²dt + σ_T Σ_transits Σ (τ-normalized |q̈|²) + ε (q5 − q5_ref)²
+      + σ Σ_welds (1/T)∫|q̈|²dt + σ_T Σ_transits ∫|T_ref² q̈|² dτ + ε (q5 − q5_ref)²
 
 with the single-seam NLP's ρ, σ, ε; w_T = ``solver.weights.time`` (1/s). Parameters p = (w_J, w_W, w_T,
 ω_s). The keep-out sides and T_ref come from the start, so the NLP is built per start (no disk cache).
@@ -55,7 +55,7 @@ from ..transcription import HermiteSimpson
 TRANSIT_LINE_TOLERANCE = 1e-3  # m, sideways play of the tip about the retract/approach line [E]
 LIFT_MARGIN = 0.002  # m above the lift height at the collocation points, so that it holds between them
 MIN_PHASE_DURATION = 0.1  # s, shortest retract, move or approach (keeps every phase's grid non-degenerate)
-TRANSIT_SMOOTHNESS = 1e-6  # σ_T: on τ-normalized accelerations; only makes the transit optimum unique
+TRANSIT_SMOOTHNESS = 1e-6  # σ_T: on the stored T_ref²·q̈ of the transits; only makes their optimum unique
 TRANSIT_SHARES = {"retract": 0.2, "move": 0.6, "approach": 0.2}  # of a transit's nodes
 N_JOB_PARAMETERS = 4  # w_J, w_W, w_T, ω_s
 # IPOPT's first barrier parameter. The start (every seam at its own optimum, joined by ruckig moves) is
@@ -139,7 +139,7 @@ def _transit_ends(job: Job, i: int) -> dict:
 
 
 def point_constants(job: Job, phases: list[Phase], owner: np.ndarray, edges: np.ndarray):
-    """Per point: the main function's constants (16, P), the tip rows' bounds (3, P) each, and the angle
+    """Per point: the main function's constants (N_MAIN_CONSTANTS, P), the tip rows' bounds (3, P) each, and the angle
     points with their two error directions (6, n)."""
     n_pts = len(owner)
     opts = job.solver
@@ -254,7 +254,10 @@ def _point_functions(job: Job) -> dict[str, ca.Function]:
                vv[:, 2] - vv[:, 0] - h / 6 * (aa[:, 0] + 4 * aa[:, 1] + aa[:, 2]),
                qq[:, 1] - (qq[:, 0] + qq[:, 2]) / 2 - h / 8 * (vv[:, 0] - vv[:, 2]),
                vv[:, 1] - (vv[:, 0] + vv[:, 2]) / 2 - h / 8 * (aa[:, 0] - aa[:, 2])]
-    defect = ca.Function("defect", [yd, dt, p], [ca.vertcat(*defects)], ["y", "c", "p"], ["defect"])
+    # the Bezier control points of the cubic q̇ over the interval (from q̇, q̈ at its ends, h q̈/3 inside):
+    # q̇ stays between them, so bounding them bounds the speed everywhere between the points
+    speed = ca.vertcat(vv[:, 0] + h / 3 * aa[:, 0], vv[:, 2] - h / 3 * aa[:, 2])
+    defect = ca.Function("defect", [yd, dt, p], [ca.vertcat(*defects), speed], ["y", "c", "p"], ["defect", "speed"])
     return {"main": main, "angle": angle, "defect": defect}
 
 
@@ -385,7 +388,8 @@ def _variable_bounds(job: Job, phases, layout, n_x, n_r, transit_scales):
         # a weld's end keeps its rest bounds (a later weld sets its own start at rest after this)
         inner = np.array([k for k in pts if not ((v_lo[:, k] == 0).all() and (v_hi[:, k] == 0).all())], int)
         if inner.size:
-            v_lo[:, inner], v_hi[:, inner] = (-speed * (1 - LIMIT_MARGIN))[:, None], (speed * (1 - LIMIT_MARGIN))[:, None]
+            cap = speed * (1 - LIMIT_MARGIN)
+            v_lo[:, inner], v_hi[:, inner] = -cap[:, None], cap[:, None]
             a_lo[:, inner], a_hi[:, inner] = (-acc * (1 - LIMIT_MARGIN))[:, None], (acc * (1 - LIMIT_MARGIN))[:, None]
     lbx[qs], ubx[qs] = q_lo.ravel(order="F"), q_hi.ravel(order="F")
     lbx[vs], ubx[vs] = v_lo.ravel(order="F"), v_hi.ravel(order="F")
@@ -463,8 +467,12 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
             for i, d in enumerate(method.defects(h, q[:, cols], v[:, cols] / ph.scale, a[:, cols] / ph.scale**2)):
                 spec.append((f"collocation defect {i} (seam {ph.index})", "affine", 8, ph.points[0:-2:2], 0.0, 0.0, d))
     if intervals:
-        spec.append(("transit collocation defect", ("defect", "defect"), 32, np.array([k for k, _, _ in intervals]),
-                     0.0, 0.0, None))
+        starts = np.array([k for k, _, _ in intervals])
+        spec.append(("transit collocation defect", ("defect", "defect"), 32, starts, 0.0, 0.0, None))
+        tl = job.transit.limits
+        speed = np.concatenate([[tl.platform_speed] * 2, [tl.yaw_rate], tl.joint_speed])
+        cap = np.stack([np.tile(speed * ph.scale * (1 - LIMIT_MARGIN), 2) for _, ph, _ in intervals], axis=1)
+        spec.append(("transit speed between points", ("defect", "speed"), 16, starts, -cap, cap, None))
     spec += [
         ("torch tip", ("main", "tip"), 3, every, tip_lo, tip_hi, None),
     ] + ([("torch angle", ("angle", "angle"), 2, angle_pts, -1.0, 1.0, None)] if len(angle_pts) else []) + [
@@ -477,6 +485,19 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
         ("platform keep-out", ("main", "keepout"), 8, every, lim.keepout_clearance + CLEARANCE_MARGIN, np.inf, None),
     ]
     r = var("r")
+    # a transit's q̈ is a quadratic on each interval through its three points; it stays within the
+    # acceleration limits over the whole interval when its Bezier control point 2 a_m - (a_0 + a_1)/2 does
+    # (convex hull; at the points themselves the variable bounds hold it): affine rows
+    for ph in phases:
+        if ph.weld or ph.free:
+            continue
+        tl = job.transit.limits
+        acc = np.concatenate([[tl.platform_acceleration] * 2, [tl.yaw_acceleration], tl.joint_acceleration])
+        cap = (acc * ph.scale**2 * (1 - LIMIT_MARGIN))[:, None]
+        pts = ph.points
+        control = 2 * a[:, pts[1::2]] - (a[:, pts[0:-2:2]] + a[:, pts[2::2]]) / 2
+        spec.append((f"transit acceleration between points ({ph.stage} {ph.index})", "affine", 8, pts[0:-2:2],
+                     -cap, cap, control))
     transits = sorted({ph.index for ph in phases if not ph.weld})
     if transits:
         total = ca.vertcat(*[sum(r[ph.duration_var] * ph.scale for ph in phases if not ph.weld and ph.index == i)
@@ -511,9 +532,10 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
         start_row += size
     placed = [PlacedBlock(blocks[name], np.vstack(rows)) for name, rows in rows_of.items()]
 
+    roll = np.array([phases[o].problem.torch.roll for o in owner])  # each seam's own q5 (a transit: the one before)
     objective = (p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5)
                  + p[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4)
-                 + ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - job.seams[0].torch.roll) / n_pts)
+                 + ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - ca.DM(roll).T) / n_pts)
     for ph in phases:
         acc = a[:, ph.points]
         quad = _quadrature_weights(method, ph.nodes)

@@ -20,7 +20,7 @@ from ...problem.job import Job
 from ..baseline import output_grid
 from ..evaluation import evaluate_motion, evaluate_transit_motion, join_phases
 from .baseline import job_with_transits
-from .nlp import JobNLP, build_job_nlp, job_phases
+from .nlp import MIN_PHASE_DURATION, JobNLP, build_job_nlp, job_phases
 from ..nlp import LIMIT_MARGIN
 from ..optimizer import SUCCESS, seam_start, start_peaks
 from ..transcription import HermiteSimpson
@@ -83,9 +83,12 @@ def job_guess(job: Job, start: JobPlan, on_seam: bool = False) -> tuple[np.ndarr
             tau = method.point_times(ph.nodes)
             t = span.t0 + tau * span.duration
             q_t = np.stack([np.interp(t, plan.t, plan.q[:, j]) for j in range(8)])
-            spline = CubicSpline(t - t[0], q_t, axis=1, bc_type="clamped")
-            cols = {"q": q_t, "v": spline(t - t[0], 1), "a": spline(t - t[0], 2)}
-            r[ph.duration_var] = span.duration / ph.scale
+            if span.duration > 1e-9:
+                spline = CubicSpline(t - t[0], q_t, axis=1, bc_type="clamped")
+                cols = {"q": q_t, "v": spline(t - t[0], 1), "a": spline(t - t[0], 2)}
+            else:  # a move of no length (the next seam starts where this one ends, the torch as it is)
+                cols = {"q": q_t, "v": np.zeros_like(q_t), "a": np.zeros_like(q_t)}
+            r[ph.duration_var] = max(span.duration, MIN_PHASE_DURATION) / ph.scale
         q[:, ph.points] = cols["q"]
         v[:, ph.points] = cols["v"] * ph.scale
         a[:, ph.points] = cols["a"] * ph.scale**2
@@ -187,6 +190,8 @@ def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[di
     seams, reports = [], []
     last_yaw = None
     for problem in job.seams:
+        # every seam at the job's mount: the transits join them there (a free mount is the job NLP's choice)
+        problem = problem.with_mount(job.mount_offset, free=False)
         try:
             given = baseline_plan(problem) if problem.platform is not None else None
         except ReachError:
