@@ -133,8 +133,8 @@ def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
     """The transit limits (speeds and accelerations of the joints, platform x, y and yaw; wheel speeds)
     each exceeded anywhere in a transit, as ``limit_violations`` rows. The jerks are the baseline's
     ruckig setting only (the collocation leaves them free), so they are not checked."""
-    if job.transit is None or not job_plan.transit_count:
-        return []
+    if job.transit is None or job.transit.limits is None or not job_plan.transit_count:
+        return []  # nothing to check (a job of one seam, or transit settings without limits)
     from .summary import _worst
 
     lim, plan = job.transit.limits, job_plan.plan
