@@ -86,8 +86,9 @@ def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bo
 def write_job_results(results: dict[str, JobResult], job: Job, root: Path, export_rate: float | None = None,
                       progress: bool = False) -> Path:
     """Each planner's folder (``plan.csv`` with its ``phase`` column, ``summary.json``, plots, the optimized
-    plan resampled at ``export_rate`` Hz), and with both ``comparison.md``; ``timeline.png`` of every plan
-    and (with ``output.animation``) ``animation.gif``, the plans in 3-D side by side."""
+    plan resampled at ``export_rate`` Hz), and with both ``comparison.md``; ``timeline.png`` of every plan,
+    (with ``output.animation``) ``animation.gif`` and (with ``output.viewer``) ``viewer.html``: the plans in
+    3-D side by side."""
     root.mkdir(parents=True, exist_ok=True)
     plots = job.seams[0].plots
     for name, res in results.items():
@@ -106,13 +107,18 @@ def write_job_results(results: dict[str, JobResult], job: Job, root: Path, expor
                 else job_optimized_only_markdown(job.name, b, o))
         atomic_file(root / "comparison.md", lambda p: p.write_text(text))
     plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
+    settings = job.seams[0].spec.output
+    folder = root if len(results) > 1 else root / next(iter(results))
+    if settings.viewer and plans:
+        from .report.viewer import write_plan_viewer  # plotly: imported only when a viewer is written
+
+        write_plan_viewer({name: jp.plan for name, jp in plans.items()}, job.model, folder / "viewer.html",
+                          problem=job, title=job.name)
     if plots and plans:
         atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
-        settings = job.seams[0].spec.output
         if settings.animation:
             from .report.animation import animate_plans
 
-            folder = root if len(results) > 1 else root / next(iter(results))
             atomic_file(folder / "animation.gif", lambda tmp: animate_plans(
                 {name: jp.plan for name, jp in plans.items()}, tmp, job.model, job, fps=settings.animation_fps,
                 speed=settings.animation_speed, progress=progress))

@@ -283,3 +283,38 @@ def test_job_settings_the_transits_cannot_serve_are_refused(tmp_path, change, me
     path.write_text(yaml.safe_dump(data, allow_unicode=True))
     with pytest.raises(ProblemError, match=message):
         load_job(path)
+
+
+def test_job_viewer_page_holds_every_seam(short_job_results):
+    """The interactive viewer of a job: its page data is strict JSON (the NaN gaps between seams become
+    nulls) and draws both seams."""
+    import json
+    import re
+
+    from omniwmr_opt.report.viewer import viewer_html, viewer_scene
+
+    job, results = short_job_results
+    scene = viewer_scene(results["optimized"].job_plan.plan, job.model, job)
+    page = viewer_html({"optimized": scene}, job.name)
+    data = json.loads(re.search(r'<script type="application/json" id="viewer-data">(.*?)</script>', page, re.S)
+                      .group(1).replace("<\\/", "</"))
+    assert data["title"] == job.name
+    assert (~np.isfinite(scene.seam).all(axis=1)).sum() == 1
+
+
+def test_job_results_folder(short_job_results, tmp_path):
+    """What ``solve`` writes for a job: each planner's plan table and summary, the comparison with the
+    cycle times, and the optimized plan exported at a controller rate."""
+    import json
+
+    from omniwmr_opt.jobs import write_job_results
+
+    job, results = short_job_results
+    root = write_job_results(results, job, tmp_path / "out", export_rate=5.0)
+    for name in ("baseline", "optimized"):
+        summary = json.loads((root / name / "summary.json").read_text())
+        assert summary["cycle_time_s"] == pytest.approx(results[name].summary["cycle_time_s"])
+        assert {"phase", "stage", "torch_height"} <= set((root / name / "plan.csv").read_text().splitlines()[0].split(","))
+    assert "transit time" in (root / "comparison.md").read_text()
+    export = (root / "optimized" / "trajectory_5hz.csv").read_text().splitlines()
+    assert len(export) - 1 == int(results["optimized"].job_plan.cycle_time * 5.0) + 1
