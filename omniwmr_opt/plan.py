@@ -58,6 +58,8 @@ _GROUPS = (
     ("tau_wheel", WHEEL_TORQUES), ("omega_wheel", WHEEL_SPEEDS), ("normal_loads", NORMAL_LOADS),
     ("planar_wrench", PLANAR_WRENCH), ("ee", TORCH_TIP),
 )
+#: the Plan's arrays with one row per sample (``t`` and every group): what selecting samples takes
+SAMPLED = ("t",) + tuple(attr for attr, _ in _GROUPS)
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,7 +11,7 @@ from ..dynamics import tool_poses, world_to_mount, wrist_reach
 from ..dynamics.kinematics import torch_pitch
 from ..paths import seam_distance, torch_angles
 from ..paths.keepout import keepout_clearance
-from ..plan import STAGES, JobPlan, PhaseSpan, Plan, plan_from_motion
+from ..plan import SAMPLED, STAGES, JobPlan, PhaseSpan, Plan, plan_from_motion
 from ..problem import Problem
 
 
@@ -69,8 +69,7 @@ def join_phases(pieces: list[tuple[PhaseSpan, Plan]], workpiece_height: float) -
             mask &= plan.t < pieces[k + 1][0].t0 - 1e-9
         keep.append(mask)
     common = set.intersection(*(set(p.extras) for _, p in pieces))
-    fields = ("t", "q", "qd", "qdd", "tau_arm", "tau_wheel", "omega_wheel", "normal_loads", "planar_wrench", "ee")
-    joined = {f: np.concatenate([getattr(p, f)[m] for (_, p), m in zip(pieces, keep)]) for f in fields}
+    joined = {f: np.concatenate([getattr(p, f)[m] for (_, p), m in zip(pieces, keep)]) for f in SAMPLED}
     extras = {k: np.concatenate([p.extras[k][m] for (_, p), m in zip(pieces, keep)])
               for k in pieces[0][1].extras if k in common}
     extras["phase"] = np.concatenate([np.full(m.sum(), s.label) for (s, _), m in zip(pieces, keep)])

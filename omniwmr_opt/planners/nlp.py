@@ -124,13 +124,7 @@ class CollocationNLP:
         key = (warm, max_iter)
         if key not in self._solvers:
             reporter = IterationProgress("progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, max_iter)
-            # MUMPS with AMF ordering: the KKT matrix is banded in time plus a few dense columns (mount,
-            # peaks); METIS (the automatic choice at N = 400) costs twice as much per iteration there,
-            # AMD twice as much at N = 100 (measured)
-            ipopt = {"max_iter": max_iter, "tol": opts.tol, "print_level": 5 if self.verbose else 0, "sb": "yes",
-                     "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2}
-            if warm:
-                ipopt.update(WARM_START_OPTIONS)
+            ipopt = ipopt_options(opts, max_iter, self.verbose, warm)
             f = self.functions
             solver = ca.nlpsol("collocation_warm" if warm else "collocation", "ipopt", f["nlp"],
                                {"grad_f": f["grad_f"], "jac_g": f["jac_g"], "hess_lag": f["hess_lag"],
@@ -183,18 +177,36 @@ class CollocationNLP:
     def mount_bounds(self, mount_offset=None) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx with the mount fixed at ``mount_offset`` or, if None, free within the problem's bounds
         (when the problem frees it; else fixed at the problem's offset)."""
-        lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        sl = self.layout["mount"][0]
-        if mount_offset is None and self.problem.mount_free:
-            lbx[sl], ubx[sl] = self.problem.mount_bounds[:, 0], self.problem.mount_bounds[:, 1]
-        else:
-            m = np.asarray(self.problem.mount_offset if mount_offset is None else mount_offset, float)
-            lbx[sl], ubx[sl] = m, m
-        return lbx, ubx
+        return mount_bounds(self.problem, self.layout, self.lbx, self.ubx, mount_offset)
 
     def info(self) -> dict:
         """Build facts for the summary."""
         return {"build_time_s": self.build_time, "cache": self.cache}
+
+
+def ipopt_options(opts, max_iter: int, verbose: bool, warm: bool) -> dict:
+    """IPOPT's settings for a collocation NLP (``opts``: the problem's solver section)."""
+    # MUMPS with AMF ordering: the KKT matrix is banded in time plus a few dense columns (mount,
+    # peaks); METIS (the automatic choice at N = 400) costs twice as much per iteration there,
+    # AMD twice as much at N = 100 (measured)
+    ipopt = {"max_iter": max_iter, "tol": opts.tol, "print_level": 5 if verbose else 0, "sb": "yes",
+             "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2}
+    if warm:
+        ipopt.update(WARM_START_OPTIONS)
+    return ipopt
+
+
+def mount_bounds(problem: Problem, layout: dict, lbx, ubx, mount_offset=None) -> tuple[np.ndarray, np.ndarray]:
+    """Copies of lbx, ubx with the mount variables fixed at ``mount_offset`` or, if None, free within
+    ``problem``'s bounds (when it frees the mount; else fixed at its offset)."""
+    lbx, ubx = np.array(lbx, float), np.array(ubx, float)
+    sl = layout["mount"][0]
+    if mount_offset is None and problem.mount_free:
+        lbx[sl], ubx[sl] = problem.mount_bounds[:, 0], problem.mount_bounds[:, 1]
+    else:
+        m = np.asarray(problem.mount_offset if mount_offset is None else mount_offset, float)
+        lbx[sl], ubx[sl] = m, m
+    return lbx, ubx
 
 
 def keepout_side(problem: Problem, pose0) -> tuple[np.ndarray, float]:
@@ -207,10 +219,12 @@ def keepout_side(problem: Problem, pose0) -> tuple[np.ndarray, float]:
     return best.normal, best.offset
 
 
-def _layout(n_pts: int) -> tuple[dict, int]:
+def _layout(n_pts: int, extra: tuple = ()) -> tuple[dict, int]:
+    """Variable name -> (slice of x, shape) and the size of x: the collocation points' q, v, a, then the
+    shared ones, then ``extra`` (name, shape) pairs."""
     layout, offset = {}, 0
     for name, shape in (("q", (8, n_pts)), ("v", (8, n_pts)), ("a", (8, n_pts)), ("mount", (2,)),
-                        ("p_joint", (5,)), ("p_wheel", (4,)), ("P", (2,))):
+                        ("p_joint", (5,)), ("p_wheel", (4,)), ("P", (2,))) + tuple(extra):
         size = int(np.prod(shape))
         layout[name] = (slice(offset, offset + size), shape)
         offset += size
@@ -332,14 +346,19 @@ def _point_functions(problem: Problem, duration: float) -> dict[str, ca.Function
     }
     main = ca.Function("main", [y, c, p], ca.cse([outputs[k] for k in MAIN_OUTPUTS]), ["y", "c", "p"],
                        list(MAIN_OUTPUTS))
-    # torch axis: its components along the travel direction and across the seam, both perpendicular to
-    # the requested axis, within ±sin(tolerance) (travel and work angle errors); a dot product with the
-    # requested axis would have no gradient where it is best, and IPOPT would stall on it
-    ya, ca_ = ca.SX.sym("y", 10), ca.SX.sym("c", 6)
+    return {"main": main, "angle": torch_angle_function(model, opts, N_PARAMETERS)}
+
+
+def torch_angle_function(model, opts, n_parameters: int) -> ca.Function:
+    """angle(y, c, p): y = (q (8), mount (2)), c = two unit directions perpendicular to the requested torch
+    axis (3 + 3) -> the achieved axis's components along them in units of sin(``angle_tolerance_deg``)
+    (travel and work angle errors); p, the NLP's parameters (unused). A dot product with the requested
+    axis would have no gradient where it is best, and IPOPT would stall on it."""
+    ya, c, p = ca.SX.sym("y", 10), ca.SX.sym("c", 6), ca.SX.sym("p", n_parameters)
     _, axis = tool_pose(model, ya[0:8], ya[8:10])
     sin_tol = np.sin(np.deg2rad(opts.angle_tolerance_deg))
-    angle = ca.vertcat(ca.dot(axis, ca_[0:3]), ca.dot(axis, ca_[3:6])) / sin_tol
-    return {"main": main, "angle": ca.Function("angle", [ya, ca_, p], [angle], ["y", "c", "p"], ["angle"])}
+    angle = ca.vertcat(ca.dot(axis, c[0:3]), ca.dot(axis, c[3:6])) / sin_tol
+    return ca.Function("angle", [ya, c, p], [angle], ["y", "c", "p"], ["angle"])
 
 
 def _point_blocks(problem: Problem, layout: dict, times: np.ndarray, fns: dict) -> dict[str, PointBlock]:

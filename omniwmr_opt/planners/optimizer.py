@@ -50,6 +50,12 @@ class Solution:
         return info
 
 
+def sampled_motion(plan: Plan, t: np.ndarray) -> dict[str, np.ndarray]:
+    """q, q̇, q̈ (8, len(t)) of ``plan`` at times t (s), linear between its samples."""
+    return {name: np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
+            for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd))}
+
+
 def seam_start(problem: Problem, t: np.ndarray, plan: Plan, mount) -> dict[str, np.ndarray]:
     """q, q̇, q̈ (8, len(t)) of a start on the seam at times t (s, the seam's own): the plan's platform
     motion, and the arm joints re-solved by IK at every t so that the start lies on the seam (a spline
@@ -60,9 +66,7 @@ def seam_start(problem: Problem, t: np.ndarray, plan: Plan, mount) -> dict[str, 
     from ..dynamics import torch_pitch, world_ik
     from ..errors import ReachError
 
-    cols = {}
-    for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd)):
-        cols[name] = np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
+    cols = sampled_motion(plan, t)
     tip, axis, _ = seam_targets(problem, t)
     try:
         q_arm = world_ik(problem.model, cols["q"][:3].T, mount, tip, torch_pitch(axis),

@@ -42,10 +42,15 @@ def plot_top_view(plan: Plan, problem: Problem, path: Path, title: str = "") -> 
     for k, alpha in ((0, 0.9), (len(plan.t) // 2, 0.5), (len(plan.t) - 1, 0.9)):
         corners = platform_corners(plan.q[k, :3], problem.model.platform.footprint)[0]
         ax.add_patch(plt.Polygon(corners, fill=False, ec="b", alpha=alpha, lw=0.8))
+    return _finish_top_view(fig, ax, path, title or f"{problem.name}: top view")
+
+
+def _finish_top_view(fig, ax, path: Path, title: str) -> Path:
+    """World x-y axes at equal scale, labelled in m, with the legend beside them; saved to ``path``."""
     ax.set_aspect("equal")
     ax.set_xlabel("world x [m]")
     ax.set_ylabel("world y [m]")
-    ax.set_title(title or f"{problem.name}: top view")
+    ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -159,14 +164,8 @@ def plot_job_top_view(job_plan, job, path: Path, title: str = "") -> Path:
         corners = platform_corners(plan.q[k, :3], job.model.platform.footprint)[0]
         ax.add_patch(plt.Polygon(corners, fill=False, ec="b", alpha=0.35 + 0.55 * (n in (0, len(times) - 1)), lw=0.8,
                                  label="platform at weld starts / ends" if n == 0 else None))
-    ax.set_aspect("equal")
     ax.autoscale_view()
-    ax.set_xlabel("world x [m]")
-    ax.set_ylabel("world y [m]")
-    ax.set_title(title or f"{job.name}: top view")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
-    ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return _finish_top_view(fig, ax, path, title or f"{job.name}: top view")
 
 
 def plot_job_seam_error(job_plan, path: Path, title: str = "") -> Path:

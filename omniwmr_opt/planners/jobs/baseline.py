@@ -206,6 +206,19 @@ def _sampled(moves: list[tuple[np.ndarray, Move]], t0: float = 0.0):
     return np.concatenate(ts), np.concatenate(qs), np.concatenate(vs), np.concatenate(accs), offset
 
 
+def continued_heading(plan: Plan, last_yaw: float | None) -> Plan:
+    """``plan`` with its yaw shifted by whole turns to start nearest ``last_yaw`` (rad; None: as it is), so
+    that a job's headings are continuous from seam to seam (the same poses, the dynamics unchanged)."""
+    if last_yaw is None:
+        return plan
+    turns = np.round((last_yaw - plan.q[0, 2]) / (2 * np.pi))
+    if not turns:
+        return plan
+    q = plan.q.copy()
+    q[:, 2] += 2 * np.pi * turns
+    return replace(plan, q=q)
+
+
 def seam_baselines(job: Job) -> list[tuple[Problem, Plan, str]]:
     """Each seam planned the paper's way on its given platform path or automatic placement: (the problem
     with that platform motion, its plan, how the path came about). Headings are made continuous: a
@@ -213,13 +226,7 @@ def seam_baselines(job: Job) -> list[tuple[Problem, Plan, str]]:
     out, last_yaw = [], None
     for problem in job.seams:
         planned, path = baseline_platform(problem)
-        plan = baseline_plan(planned)
-        if last_yaw is not None:
-            turns = np.round((last_yaw - plan.q[0, 2]) / (2 * np.pi))
-            if turns:
-                q = plan.q.copy()
-                q[:, 2] += 2 * np.pi * turns
-                plan = replace(plan, q=q)
+        plan = continued_heading(baseline_plan(planned), last_yaw)
         last_yaw = plan.q[-1, 2]
         out.append((planned, plan, path))
     return out

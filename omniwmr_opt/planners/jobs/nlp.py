@@ -40,13 +40,13 @@ import casadi as ca
 import numpy as np
 
 from ...dynamics.coupled import coupled_expressions
-from ...dynamics.rigid_body import tool_pose
 from ...errors import ProblemError
 from ...paths.keepout import platform_corners, workpiece_edges
 from ...problem import Problem
 from ...problem.job import Job
 from ..baseline import seam_targets
-from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, WARM_START_OPTIONS,
+from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, Block, _layout,
+                   ipopt_options, mount_bounds, torch_angle_function,
                   _clustered, _elbow_range, _quadrature_weights, _torch_error_directions, _welding_points, node_times)
 from ..progress import IterationProgress
 from ..structured import PlacedBlock, PointBlock, nlp_derivatives
@@ -208,16 +208,6 @@ def keepout_edges(job: Job, q_guess: np.ndarray) -> np.ndarray:
     return np.array([[edges[b].normal[0], edges[b].normal[1], edges[b].offset] for b in best]).T
 
 
-def _layout(n_pts: int, n_r: int) -> tuple[dict, int]:
-    layout, offset = {}, 0
-    for name, shape in (("q", (8, n_pts)), ("v", (8, n_pts)), ("a", (8, n_pts)), ("mount", (2,)),
-                        ("p_joint", (5,)), ("p_wheel", (4,)), ("P", (2,)), ("r", (n_r,))):
-        size = int(np.prod(shape))
-        layout[name] = (slice(offset, offset + size), shape)
-        offset += size
-    return layout, offset
-
-
 def _point_functions(job: Job) -> dict[str, ca.Function]:
     """main(y, c, p): y = (q, s q̇, s² q̈, mount, p_joint, p_wheel) at one point, c = N_MAIN_CONSTANTS ->
     MAIN_OUTPUTS (keepout: the four corners against the point's edge, then against the next point's);
@@ -242,11 +232,7 @@ def _point_functions(job: Job) -> dict[str, ca.Function]:
                "loads": dyn["normal_loads"], "keepout": ca.vertcat(*gaps)}
     main = ca.Function("main", [y, c, p], ca.cse([outputs[k] for k in MAIN_OUTPUTS]), ["y", "c", "p"],
                        list(MAIN_OUTPUTS))
-    ya, cd = ca.SX.sym("y", 10), ca.SX.sym("c", 6)
-    _, axis = tool_pose(model, ya[0:8], ya[8:10])
-    sin_tol = np.sin(np.deg2rad(opts.angle_tolerance_deg))
-    angle = ca.Function("angle", [ya, cd, p], [ca.vertcat(ca.dot(axis, cd[0:3]), ca.dot(axis, cd[3:6])) / sin_tol],
-                        ["y", "c", "p"], ["angle"])
+    angle = torch_angle_function(model, opts, N_JOB_PARAMETERS)
     yd, dt = ca.SX.sym("y", 73), ca.SX.sym("c", 1)
     qq, vv, aa = (ca.reshape(yd[24 * k:24 * k + 24], 8, 3) for k in range(3))
     h = yd[72] * dt[0]
@@ -259,18 +245,6 @@ def _point_functions(job: Job) -> dict[str, ca.Function]:
     speed = ca.vertcat(vv[:, 0] + h / 3 * aa[:, 0], vv[:, 2] - h / 3 * aa[:, 2])
     defect = ca.Function("defect", [yd, dt, p], [ca.vertcat(*defects), speed], ["y", "c", "p"], ["defect", "speed"])
     return {"main": main, "angle": angle, "defect": defect}
-
-
-@dataclass(frozen=True)
-class Block:
-    """A named group of constraint rows g[start:start+size] (``per_point`` rows per point of ``points``)."""
-
-    name: str
-    start: int
-    size: int
-    per_point: int
-    points: np.ndarray
-    labels: tuple = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -308,11 +282,8 @@ class JobNLP:
         if warm not in self._solvers:
             opts = self.job.solver
             reporter = IterationProgress("job_progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, opts.max_iter)
-            ipopt = {"max_iter": opts.max_iter, "tol": opts.tol, "print_level": 5 if self.verbose else 0, "sb": "yes",
-                     "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2}
-            ipopt["mu_init"] = START_MU
-            if warm:
-                ipopt.update(WARM_START_OPTIONS)
+            # the start's small barrier parameter; a warm start's own settings override it
+            ipopt = {"mu_init": START_MU, **ipopt_options(opts, opts.max_iter, self.verbose, warm)}
             f = self.functions
             self._solvers[warm] = (ca.nlpsol("job", "ipopt", f["nlp"], {
                 "grad_f": f["grad_f"], "jac_g": f["jac_g"], "hess_lag": f["hess_lag"], "print_time": False,
@@ -346,15 +317,8 @@ class JobNLP:
         return x
 
     def mount_bounds(self, mount_offset=None):
-        lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        sl = self.layout["mount"][0]
-        first = self.job.seams[0]
-        if mount_offset is None and first.mount_free:
-            lbx[sl], ubx[sl] = first.mount_bounds[:, 0], first.mount_bounds[:, 1]
-        else:
-            m = np.asarray(first.mount_offset if mount_offset is None else mount_offset, float)
-            lbx[sl], ubx[sl] = m, m
-        return lbx, ubx
+        """lbx, ubx with the mount fixed or free as for a single seam (the job's settings are seam 0's)."""
+        return mount_bounds(self.job.seams[0], self.layout, self.lbx, self.ubx, mount_offset)
 
 
 def _variable_bounds(job: Job, phases, layout, n_x, n_r, transit_scales):
@@ -418,7 +382,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     phases = job_phases(job, transit_scales) if phases is None else list(phases)
     n_pts = int(phases[-1].points[-1]) + 1
     n_r = sum(1 for ph in phases if not ph.weld)
-    layout, n_x = _layout(n_pts, n_r)
+    layout, n_x = _layout(n_pts, (("r", (n_r,)),))
     owner = _owner(phases, n_pts)
     edges = keepout_edges(job, q_guess)
     const, tip_lo, tip_hi, angle_pts, angle_dirs = point_constants(job, phases, owner, edges)

@@ -15,14 +15,14 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ...errors import InfeasibleError
-from ...plan import JobPlan, PhaseSpan
+from ...plan import SAMPLED, JobPlan, PhaseSpan
 from ...problem.job import Job
 from ..baseline import output_grid
 from ..evaluation import evaluate_motion, evaluate_transit_motion, join_phases
-from .baseline import job_with_transits
+from .baseline import continued_heading, job_with_transits
 from .nlp import MIN_PHASE_DURATION, JobNLP, build_job_nlp, job_phases
 from ..nlp import LIMIT_MARGIN
-from ..optimizer import SUCCESS, seam_start, start_peaks
+from ..optimizer import SUCCESS, sampled_motion, seam_start, start_peaks
 from ..transcription import HermiteSimpson
 
 FINE_FACTOR = 10  # verification samples per collocation interval
@@ -73,16 +73,14 @@ def job_guess(job: Job, start: JobPlan, on_seam: bool = False) -> tuple[np.ndarr
         if ph.weld and not on_seam:
             cols = seam_start(ph.problem, method.point_times(ph.nodes), _local_plan(plan, span), mount)
         elif ph.weld:
-            t = span.t0 + method.point_times(ph.nodes)
-            cols = {name: np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
-                    for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd))}
+            cols = sampled_motion(plan, span.t0 + method.point_times(ph.nodes))
         else:
             # positions from the start; rates from a clamped spline through them, which the collocation's
             # cubics follow (the start's own rates, ruckig's jerk-limited legs stopping at every corner,
             # left defects of 0.1 m/s on 1 s intervals, and IPOPT ended in a 40 % worse optimum)
             tau = method.point_times(ph.nodes)
             t = span.t0 + tau * span.duration
-            q_t = np.stack([np.interp(t, plan.t, plan.q[:, j]) for j in range(8)])
+            q_t = sampled_motion(plan, t)["q"]
             if span.duration > 1e-9:
                 spline = CubicSpline(t - t[0], q_t, axis=1, bc_type="clamped")
                 cols = {"q": q_t, "v": spline(t - t[0], 1), "a": spline(t - t[0], 2)}
@@ -98,29 +96,33 @@ def job_guess(job: Job, start: JobPlan, on_seam: bool = False) -> tuple[np.ndarr
 def _local_plan(plan, span: PhaseSpan):
     """The part of a job plan inside ``span``, with its time from the span's start."""
     keep = (plan.t >= span.t0 - 1e-9) & (plan.t <= span.t1 + 1e-9)
-    fields = ("t", "q", "qd", "qdd", "tau_arm", "tau_wheel", "omega_wheel", "normal_loads", "planar_wrench", "ee")
-    part = {f: getattr(plan, f)[keep] for f in fields}
+    part = {f: getattr(plan, f)[keep] for f in SAMPLED}
     part["t"] = part["t"] - span.t0
     return replace(plan, **part, extras={})
 
 
-def verify_job(nlp: JobNLP, x: np.ndarray, factor: int = FINE_FACTOR) -> JobPlan:
-    """Every phase re-evaluated on a grid ``factor`` times finer than its nodes, interpolated as
-    Hermite–Simpson defines, and the phases joined in job time."""
+def evaluate_phases(nlp: JobNLP, x: np.ndarray, local_times) -> JobPlan:
+    """The solution ``x`` evaluated in every phase at ``local_times(k, nodes, span)`` (s from the phase's
+    start; ``nodes`` its physical node times, ``span`` its place in job time), interpolated as
+    Hermite–Simpson defines, evaluated as weld or torch-off motion, and the phases joined in job time."""
     method = HermiteSimpson()
     mount = nlp.unpack(x)["mount"]
     pieces, t0 = [], 0.0
     for k, ph in enumerate(nlp.phases):
         nodes, q, v, a = nlp.phase_motion(x, k)
-        t = output_grid(nodes, factor)
+        span = PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1])
+        t = local_times(k, nodes, span)
         pos, vel, acc = method.interpolate(nodes, q, v, a, t)
-        if ph.weld:
-            plan = evaluate_motion(ph.problem, t, pos, vel, acc, mount)
-        else:
-            plan = evaluate_transit_motion(ph.problem, t, pos, vel, acc, mount)
-        pieces.append((PhaseSpan(ph.stage, ph.index, t0, t0 + nodes[-1]), replace(plan, t=plan.t + t0)))
+        evaluate = evaluate_motion if ph.weld else evaluate_transit_motion
+        plan = evaluate(ph.problem, t, pos, vel, acc, mount)
+        pieces.append((span, replace(plan, t=plan.t + t0)))
         t0 += nodes[-1]
     return join_phases(pieces, nlp.job.workpiece.height)
+
+
+def verify_job(nlp: JobNLP, x: np.ndarray, factor: int = FINE_FACTOR) -> JobPlan:
+    """Every phase re-evaluated on a grid ``factor`` times finer than its nodes."""
+    return evaluate_phases(nlp, x, lambda k, nodes, span: output_grid(nodes, factor))
 
 
 def diagnose_job(nlp: JobNLP, x: np.ndarray, top: int = 3) -> list[str]:
@@ -198,10 +200,7 @@ def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[di
             given = None  # the given path does not reach: the placements still may
         sol = optimize(problem, given, progress=progress)
         plan = sol.plan
-        if last_yaw is not None:  # headings continuous across seams, as in the baseline
-            q = plan.q.copy()
-            q[:, 2] += 2 * np.pi * np.round((last_yaw - q[0, 2]) / (2 * np.pi))
-            plan = replace(plan, q=q)
+        plan = continued_heading(plan, last_yaw)
         last_yaw = plan.q[-1, 2]
         seams.append((problem, plan))
         reports.append({"seam": problem.name, "starts": list(sol.starts)})
@@ -228,21 +227,14 @@ def optimize_job(job: Job, start: JobPlan, progress: bool = True, verbose: bool 
 def resample_job(sol: JobSolution, rate: float) -> JobPlan:
     """The job plan on a uniform grid at ``rate`` Hz (for a controller): each sample interpolated in its
     phase as Hermite–Simpson defines, with the same evaluation as the verification."""
-    nlp, method = sol.nlp, HermiteSimpson()
-    mount = nlp.unpack(sol.x)["mount"]
-    spans = sol.job_plan.phases
-    end = spans[-1].t1
+    end = sol.job_plan.phases[-1].t1
     grid = np.arange(0.0, end + 0.5 / rate, 1.0 / rate)
     grid = grid[grid <= end + 1e-6 / rate]  # keep the last sample (see optimizer.resample)
-    pieces = []
-    for k, (ph, span) in enumerate(zip(nlp.phases, spans)):
-        last = k + 1 == len(spans)
-        t = grid[(grid >= span.t0 - 1e-12) & ((grid < span.t1) | last)]
-        nodes, q, v, a = nlp.phase_motion(sol.x, k)
-        if t.size == 0:  # a phase shorter than one step: its start only, so every phase is listed
-            t = np.array([span.t0])
-        pos, vel, acc = method.interpolate(nodes, q, v, a, t - span.t0)
-        evaluate = evaluate_motion if ph.weld else evaluate_transit_motion
-        plan = evaluate(ph.problem, t - span.t0, pos, vel, acc, mount)
-        pieces.append((span, replace(plan, t=t)))
-    return join_phases(pieces, nlp.job.workpiece.height)
+    last = len(sol.nlp.phases) - 1
+
+    def local_times(k, nodes, span):
+        t = grid[(grid >= span.t0 - 1e-12) & ((grid < span.t1) | (k == last))]
+        # a phase shorter than one step: its start only, so every phase is listed
+        return (t if t.size else np.array([span.t0])) - span.t0
+
+    return evaluate_phases(sol.nlp, sol.x, local_times)
