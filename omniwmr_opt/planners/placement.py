@@ -162,28 +162,46 @@ def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount, t
     mount = np.asarray(mount, float)
     targets = targets or _Targets.of(problem)
     facing = float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading])
-    tried = [_place_at_yaw(problem, edge, heading, facing + tilt, mount, targets) for tilt in HEADING_TILTS]
+    grids = [_standoff_grid(problem, edge, facing + tilt, mount, targets) for tilt in HEADING_TILTS]
+    # every tilt's postures in one batch: the static costs are per posture, and one call in place of
+    # one per tilt halves the screen of a study point (it is mostly per-call overhead)
+    n_tilts, n_lv = len(grids), STANDOFF_LEVELS
+    reach, cost = static_postures(problem, np.concatenate([g[1] for g in grids]), mount,
+                                  np.tile(np.repeat(targets.tip, n_lv, axis=0), (n_tilts, 1)),
+                                  np.tile(np.repeat(targets.pitch, n_lv), n_tilts),
+                                  np.tile(np.repeat(targets.axis, n_lv, axis=0), (n_tilts, 1)))
+    tried = [_place_on_grid(problem, edge, heading, facing + tilt, mount, targets, levels, r.reshape(-1, n_lv),
+                            c.reshape(-1, n_lv))
+             for tilt, (levels, _), r, c in zip(HEADING_TILTS, grids, np.split(reach, n_tilts), np.split(cost, n_tilts))]
     return min(tried, key=lambda p: (not p.feasible, p.path_cost, p.miss))
 
 
-def _place_at_yaw(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: float, mount: np.ndarray,
-                  targets: _Targets) -> Placement:
-    model = problem.model
-    knots, tip, pitch, s = targets.knots, targets.tip, targets.pitch, targets.s
+def _standoff_grid(problem: Problem, edge: WorkpieceEdge, yaw: float, mount: np.ndarray, targets: _Targets
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The standoff levels (L,) m searched beyond ``edge`` at heading ``yaw`` and the platform poses
+    (K·L, 3) that put the arm base at each knot's along-edge coordinate and each level (knot-major)."""
     n = edge.normal
     e = np.array([-n[1], n[0]])
     r_mount = _rotation(yaw) @ mount
-    corners = platform_corners([0.0, 0.0, yaw], model.platform.footprint)[0]
+    corners = platform_corners([0.0, 0.0, yaw], problem.model.platform.footprint)[0]
     # the footprint's corners stay beyond the edge by the clearance: n·b >= w_min for the arm base b
     w_min = edge.offset + problem.limits.keepout_clearance + PLACEMENT_CLEARANCE + n @ r_mount - np.min(corners @ n)
     levels = w_min + STANDOFF_STEP * np.arange(STANDOFF_LEVELS)
-    u = tip[:, :2] @ e
+    u = targets.tip[:, :2] @ e
     base = u[:, None, None] * e + levels[None, :, None] * n  # (K, L, 2)
-    k, n_lv = base.shape[:2]
-    poses = np.column_stack([(base - r_mount).reshape(-1, 2), np.full(k * n_lv, yaw)])
-    reach, cost = static_postures(problem, poses, mount, np.repeat(tip, n_lv, axis=0), np.repeat(pitch, n_lv),
-                                  np.repeat(targets.axis, n_lv, axis=0))
-    reach, cost = reach.reshape(k, n_lv), cost.reshape(k, n_lv)
+    poses = np.column_stack([(base - r_mount).reshape(-1, 2), np.full(base.shape[0] * base.shape[1], yaw)])
+    return levels, poses
+
+
+def _place_on_grid(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: float, mount: np.ndarray,
+                   targets: _Targets, levels: np.ndarray, reach: np.ndarray, cost: np.ndarray) -> Placement:
+    """The placement at heading ``yaw`` from the reach margins and static costs (K, L) on its standoff
+    grid (:func:`_standoff_grid`)."""
+    knots, tip, s = targets.knots, targets.tip, targets.s
+    n = edge.normal
+    e = np.array([-n[1], n[0]])
+    r_mount = _rotation(yaw) @ mount
+    k, n_lv = cost.shape
 
     blocked = ~np.isfinite(cost).any(axis=1)
     if blocked.any():
