@@ -298,8 +298,11 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
     tasks = []
     for k, r in enumerate(sorted(seeds, key=lambda r: r["index"])):
         seed = next(p for p in study.points if p.index == r["index"])
+        # warm from the family's best point only ("single": no cold start from the basin screened best at
+        # the free mount as well; the families already cover the basins, and on case 2 that cold solve
+        # took 30 iterations, most of this pass's time, and was never the one kept)
         tasks.append(Task(study.problem_path, "optimized", (seed, StudyPoint(len(study.points) + k, None, None, "free")),
-                          str(store), study.starts))
+                          str(store), "single"))
     free_indices = {t.points[1].index for t in tasks}
     found = [r for r in run(tasks, progress=False) if r["index"] in free_indices]
     solved = [r for r in found if r.get("success")]
