@@ -1,12 +1,13 @@
 """Design-study costs, measured in one run (case2_zigzag_offset, local process pool).
 
-    python benchmarks/study.py [--workers 2] [--part basins|sweep|both]
+    python benchmarks/study.py [--workers 2] [--part basins|sweep|both] [--repeat 2]
 
 ``basins`` (default): the 2-D mount study of ``results/README.md`` (x -0.22..0.22 m in 12 steps, y
 -0.12..0.12 m in 3: 36 points) twice in one run, basin-aware (``--starts auto``: chains begin at the
 best-screened basin, then basin propagation until no neighbour improves a point) and single-basin
-(``--starts single``: the given path, no propagation); prints both wall times, the ratio (target: at
-most 1.5) and how many points the basin-aware study found lower.
+(``--starts single``: the given path, no propagation), ``--repeat`` times each, alternating, the
+fastest of each kept; prints both wall times, the ratio (target: at most 1.5) and how many points the
+basin-aware study found lower.
 
 ``sweep``: a 21-point 1-D sweep (x from -0.2 to 0.2 m) against 21 independent cold solves; the sweep
 reuses one NLP per worker and warm-starts each point from its neighbour (target: at most a third).
@@ -61,10 +62,20 @@ def grid_rows(table):
     return {(round(r["mount_x"], 6), round(r["mount_y"], 6)): r for r in table.rows if r["label"] == "grid"}
 
 
-def basins(workers: int) -> None:
+def basins(workers: int, repeat: int = 1) -> None:
+    """Both studies ``repeat`` times, alternating (single, auto, single, ...), the fastest run of each
+    kept: the shared machine's speed drifts over minutes, and one study after the other would put the
+    drift into the ratio (the same iterations took 34 % longer in one run than in the next)."""
     x, y = (-0.22, 0.22, 12), (-0.12, 0.12, 3)
-    t_single, cpu_single, single = timed_study("single", x, y, workers, with_cpu=True)
-    t_auto, cpu_auto, auto = timed_study("auto", x, y, workers, with_cpu=True)
+    runs = {"single": [], "auto": []}
+    for _ in range(repeat):
+        for starts in runs:
+            runs[starts].append(timed_study(starts, x, y, workers, with_cpu=True))
+    (t_single, cpu_single, single), (t_auto, cpu_auto, auto) = (
+        (min(r[0] for r in runs[k]), min(r[1] for r in runs[k]), runs[k][0][2]) for k in ("single", "auto"))
+    if repeat > 1:
+        print("wall times of the runs [s]: " + "; ".join(f"{k} " + ", ".join(f"{r[0]:.1f}" for r in v)
+                                                         for k, v in runs.items()))
     rs, ra = grid_rows(single), grid_rows(auto)
     lower = sum(1 for k in ra if ra[k]["success"] and (not rs[k]["success"]
                                                        or ra[k]["peak_joint_norm"] < rs[k]["peak_joint_norm"] - 1e-4))
@@ -124,6 +135,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--part", choices=("basins", "sweep", "both"), default="basins")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="basins: runs of each study, alternating; the fastest wall and CPU time of each are kept")
     ap.add_argument("--against", metavar="REV", help="git revision to run the sweep on beside this checkout")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=PROBLEM, help=argparse.SUPPRESS)
@@ -132,7 +145,7 @@ def main() -> None:
         sweep_measure(args.workers, args.problem)
         return
     if args.part in ("basins", "both"):
-        basins(args.workers)
+        basins(args.workers, args.repeat)
     if args.part in ("sweep", "both"):
         sweep(args.workers, args.against)
 
