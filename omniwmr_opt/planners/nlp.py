@@ -56,11 +56,13 @@ WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strat
                       "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
                       "warm_start_mult_bound_push": 1e-9}
 N_PARAMETERS = 6  # w_J, w_W, n_x, n_y, d, ω_s
-# IPOPT's objective is scaled by N / REFERENCE_INTERVALS (the default solver.nodes, where its settings
-# were tuned). A torque limit held at N points shares the peak's unit gradient among ~N multipliers,
-# and the barrier adds ~(number of bounds) x mu to the objective: both shrink with 1/N unless the
-# objective grows with N. Measured on case 2: 52 -> 44 iterations at N = 400, 45 -> 42 at N = 100, the
-# objective lower at every N from 100 to 400 and within 0.005 % at N = 50
+# Above REFERENCE_INTERVALS (the default solver.nodes, where IPOPT's settings were tuned) IPOPT's
+# objective is scaled by N / REFERENCE_INTERVALS. A torque limit held at N points shares the peak's unit
+# gradient among ~N multipliers, and the barrier adds ~(number of bounds) x mu to the objective: the
+# barrier's pull grows with N unless the objective does. Measured on case 2: 52 -> 44 iterations at
+# N = 400, 45 -> 42 at N = 100, the objective lower at every N from 100 to 400. Scaling down below the
+# reference did not pay: 38 -> 40 iterations at N = 50, and the 30-interval seams of the weld jobs
+# started from other local optima (bracket job objective 0.6 % worse)
 REFERENCE_INTERVALS = 60
 
 
@@ -131,7 +133,7 @@ class CollocationNLP:
         if key not in self._solvers:
             reporter = IterationProgress("progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, max_iter)
             ipopt = ipopt_options(opts, max_iter, self.verbose, warm)
-            if len(self.nodes) - 1 != REFERENCE_INTERVALS:
+            if len(self.nodes) - 1 > REFERENCE_INTERVALS:
                 ipopt["obj_scaling_factor"] = (len(self.nodes) - 1) / REFERENCE_INTERVALS
             f = self.functions
             solver = ca.nlpsol("collocation_warm" if warm else "collocation", "ipopt", f["nlp"],
