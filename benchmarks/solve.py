@@ -10,7 +10,7 @@ and, from the verified fine-grid plan, the torque objective w_J (P_J + ρ mean p
 p_w) (comparable across revisions, whose regularization terms differ), the largest joint and wheel
 peaks and the seam error. With ``--against REV`` (a git revision: ``0035a89``, ``HEAD~3``) the same
 measurement runs on REV in a temporary worktree, and the ratios REV / this are printed. Build and
-solve times are the fastest of ``--repeat`` runs each (the machine is shared). Targets
+solve times are the fastest of ``--repeat`` rounds over all N each (the machine is shared). Targets
 (issue 10): at N = 100 build + solve >= 3x faster than 0035a89, torque objective within 0.5 %, seam
 error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
 
@@ -95,16 +95,20 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
     kwargs = {"initial": base} if "initial" in params else {}
     has_cache = "cache" in params
     w, lim = problem.solver.weights, problem.limits
-    for n in nodes:
-        builds, solves, cpus = [], [], []
-        for _ in range(repeat):
+    # the sizes in turn, ``repeat`` rounds (50, 100, 200, 400, 50, ...): the shared machine's speed drifts
+    # over minutes, and the repeats of one size back to back would all fall into one slow spell
+    builds, solves, cpus, solutions = ({n: [] for n in nodes} for _ in range(4))
+    for _ in range(repeat):
+        for n in nodes:
             start, cpu = time.perf_counter(), time.process_time()
             nlp = build_nlp(problem, n_intervals=n, **kwargs, **({"cache": False} if has_cache else {}))
-            builds.append(time.perf_counter() - start)
-            sol = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
-            solves.append(sol.solve_time)
-            cpus.append(time.process_time() - cpu)  # all threads of this process: build, start, solve, verify
-        built = min(builds)
+            builds[n].append(time.perf_counter() - start)
+            solutions[n] = solve_nlp(nlp, initial_guess(nlp, base), progress=False)
+            solves[n].append(solutions[n].solve_time)
+            cpus[n].append(time.process_time() - cpu)  # all threads of this process: build, start, solve, verify
+    for n in nodes:
+        sol = solutions[n]
+        built = min(builds[n])
         cached = None
         if has_cache:
             with tempfile.TemporaryDirectory() as tmp:
@@ -118,7 +122,8 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
         pj = np.abs(plan.tau_arm).max(0) / lim.joint_torque
         pw = np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
         seam = np.linalg.norm(plan.ee - seam_targets(problem, plan.t)[0], axis=1).max()
-        emit({"nodes": n, "build": built, "cached": cached, "solve": min(solves), "cpu": min(cpus), "iterations": sol.iterations,
+        emit({"nodes": n, "build": built, "cached": cached, "solve": min(solves[n]), "cpu": min(cpus[n]),
+              "iterations": sol.iterations,
               "status": sol.status, "objective": sol.objective,
               "torque_objective": w.joints * (pj.max() + PEAK_SPREAD * pj.mean())
               + w.wheels * (pw.max() + PEAK_SPREAD * pw.mean()),
