@@ -131,15 +131,11 @@ class CollocationNLP:
         max_iter = opts.max_iter if max_iter is None else max_iter
         key = (warm, max_iter)
         if key not in self._solvers:
-            reporter = IterationProgress("progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, max_iter)
             ipopt = ipopt_options(opts, max_iter, self.verbose, warm)
             if len(self.nodes) - 1 > REFERENCE_INTERVALS:
                 ipopt["obj_scaling_factor"] = (len(self.nodes) - 1) / REFERENCE_INTERVALS
-            f = self.functions
-            solver = ca.nlpsol("collocation_warm" if warm else "collocation", "ipopt", f["nlp"],
-                               {"grad_f": f["grad_f"], "jac_g": f["jac_g"], "hess_lag": f["hess_lag"],
-                                "print_time": False, "iteration_callback": reporter, "ipopt": ipopt})
-            self._solvers[key] = (solver, reporter)
+            self._solvers[key] = ipopt_solver("collocation_warm" if warm else "collocation", self.functions,
+                                              self.n_x, self.lbg, self.ubg, max_iter, ipopt)
         return self._solvers[key]
 
     @property
@@ -204,6 +200,18 @@ def ipopt_options(opts, max_iter: int, verbose: bool, warm: bool) -> dict:
     if warm:
         ipopt.update(WARM_START_OPTIONS)
     return ipopt
+
+
+def ipopt_solver(name: str, functions: dict, n_x: int, lbg, ubg, max_iter: int,
+                 ipopt: dict) -> tuple[ca.Function, IterationProgress]:
+    """IPOPT with the ``ipopt`` settings on an NLP given by ``functions`` (nlp, grad_f, jac_g, hess_lag, as
+    :func:`.structured.nlp_derivatives` makes them; ``n_x`` variables, constraint bounds ``lbg``,
+    ``ubg``), and the progress reporter it calls every iteration."""
+    reporter = IterationProgress(f"{name}_progress", (n_x, len(lbg)), lbg, ubg, max_iter)
+    solver = ca.nlpsol(name, "ipopt", functions["nlp"],
+                       {"grad_f": functions["grad_f"], "jac_g": functions["jac_g"], "hess_lag": functions["hess_lag"],
+                        "print_time": False, "iteration_callback": reporter, "ipopt": ipopt})
+    return solver, reporter
 
 
 def mount_bounds(problem: Problem, layout: dict, lbx, ubx, mount_offset=None) -> tuple[np.ndarray, np.ndarray]:

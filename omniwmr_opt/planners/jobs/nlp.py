@@ -46,7 +46,7 @@ from ...problem import Problem
 from ...problem.job import Job
 from ..baseline import seam_targets
 from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, Block, _layout,
-                   ipopt_options, mount_bounds, torch_angle_function,
+                   ipopt_options, ipopt_solver, mount_bounds, torch_angle_function,
                   _clustered, _elbow_range, _quadrature_weights, _torch_error_directions, _welding_points, node_times)
 from ..progress import IterationProgress
 from ..structured import PlacedBlock, PointBlock, nlp_derivatives
@@ -281,13 +281,9 @@ class JobNLP:
         """IPOPT on this NLP (the single-seam NLP's settings) and its progress reporter."""
         if warm not in self._solvers:
             opts = self.job.solver
-            reporter = IterationProgress("job_progress", (self.n_x, len(self.lbg)), self.lbg, self.ubg, opts.max_iter)
             # the start's small barrier parameter; a warm start's own settings override it
             ipopt = {"mu_init": START_MU, **ipopt_options(opts, opts.max_iter, self.verbose, warm)}
-            f = self.functions
-            self._solvers[warm] = (ca.nlpsol("job", "ipopt", f["nlp"], {
-                "grad_f": f["grad_f"], "jac_g": f["jac_g"], "hess_lag": f["hess_lag"], "print_time": False,
-                "iteration_callback": reporter, "ipopt": ipopt}), reporter)
+            self._solvers[warm] = ipopt_solver("job", self.functions, self.n_x, self.lbg, self.ubg, opts.max_iter, ipopt)
         return self._solvers[warm]
 
     def durations(self, x) -> np.ndarray:
