@@ -285,6 +285,21 @@ def test_job_settings_the_transits_cannot_serve_are_refused(tmp_path, change, me
         load_job(path)
 
 
+def test_job_built_in_code_with_another_transcription_is_refused():
+    """A job assembled in code, not read from a file, with trapezoidal seams: the job NLP refuses it
+    with the loader's message instead of transcribing its free durations wrongly."""
+    import dataclasses
+
+    from omniwmr_opt.errors import ProblemError
+
+    job = _single_joint_job(10.0)
+    seam = job.seams[0]
+    seam = dataclasses.replace(seam, solver=seam.solver.model_copy(update={"transcription": "trapezoidal"}))
+    job = dataclasses.replace(job, seams=(seam,))
+    with pytest.raises(ProblemError, match="Hermite–Simpson only"):
+        build_job_nlp(job, np.zeros((8, 1)), [])
+
+
 def test_job_viewer_page_holds_every_seam(short_job_results):
     """The interactive viewer of a job: its page data is strict JSON (the NaN gaps between seams become
     nulls) and draws both seams."""

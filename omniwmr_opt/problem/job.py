@@ -222,10 +222,16 @@ def job_from_dict(data: dict, source: str | Path | None = None) -> Job:
     elbows = sorted({p.torch.elbow for p in seams})
     if len(elbows) > 1:  # a transit cannot flip the elbow through its straight posture on the way
         raise ProblemError(f"{where}: every seam of a job must weld with the same torch.elbow; got {elbows}")
-    if seams[0].solver.transcription != "hermite_simpson":
-        raise ProblemError(f"{where}: solver.transcription: a job of several seams is transcribed by Hermite–Simpson "
-                           f"only (its transits' free durations); got {seams[0].solver.transcription!r}")
+    check_job_transcription(seams[0].solver.transcription, where)
     return job
+
+
+def check_job_transcription(transcription: str, where: str) -> None:
+    """Raise :class:`ProblemError` unless ``transcription`` (``solver.transcription``) is one a job of
+    several seams can be transcribed by: Hermite–Simpson only."""
+    if transcription != "hermite_simpson":
+        raise ProblemError(f"{where}: solver.transcription: a job of several seams is transcribed by Hermite–Simpson "
+                           f"only (its transits' free durations); got {transcription!r}")
 
 
 def load_job(path: str | Path) -> Job:

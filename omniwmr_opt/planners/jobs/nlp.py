@@ -40,10 +40,9 @@ import casadi as ca
 import numpy as np
 
 from ...dynamics.coupled import coupled_expressions
-from ...errors import ProblemError
 from ...paths.keepout import platform_corners, workpiece_edges
 from ...problem import Problem
-from ...problem.job import Job
+from ...problem.job import Job, check_job_transcription
 from ..baseline import seam_targets
 from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, Block, _layout,
                    ipopt_options, ipopt_solver, mount_bounds, torch_angle_function,
@@ -370,9 +369,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     """Transcribe ``job`` for a start whose joint positions at the collocation points are ``q_guess``
     (8, P) (for the keep-out sides) and whose transits take ``transit_scales`` (s). ``phases``: another
     phase list than :func:`job_phases` gives (the same point numbering rules)."""
-    if job.solver.transcription != "hermite_simpson":
-        raise ProblemError(f"{job.source or job.name}: a job of several seams is transcribed by Hermite–Simpson "
-                           f"only; solver.transcription is {job.solver.transcription!r}")
+    check_job_transcription(job.solver.transcription, job.source or job.name)  # jobs built in code skip the loader
     start = time.perf_counter()
     method = HermiteSimpson()
     phases = job_phases(job, transit_scales) if phases is None else list(phases)
