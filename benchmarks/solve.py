@@ -122,8 +122,9 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
         pj = np.abs(plan.tau_arm).max(0) / lim.joint_torque
         pw = np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
         seam = np.linalg.norm(plan.ee - seam_targets(problem, plan.t)[0], axis=1).max()
+        times = getattr(getattr(sol, "nlp", None), "times", None)
         emit({"nodes": n, "build": built, "cached": cached, "solve": min(solves[n]), "cpu": min(cpus[n]),
-              "iterations": sol.iterations,
+              "iterations": sol.iterations, "points": None if times is None else len(times),
               "status": sol.status, "objective": sol.objective,
               "torque_objective": w.joints * (pj.max() + PEAK_SPREAD * pj.mean())
               + w.wheels * (pw.max() + PEAK_SPREAD * pw.mean()),
@@ -147,6 +148,14 @@ def table(name: str, rows: list[dict]) -> None:
         line = f"t(400)/t(100) = {by_n[400] / by_n[100]:.2f} (build + solve, wall; target <= 4)"
         if cpu[100] and cpu[400]:
             line += f"; CPU time (build, start, solve, verification) {cpu[400] / cpu[100]:.2f}"
+        print(line)
+        # the ratio's two factors: what one iteration costs (linear work: about the points' ratio) and
+        # how many iterations each size takes
+        r100, r400 = (next(r for r in rows if r["nodes"] == n) for n in (100, 400))
+        per_iteration = (r400["solve"] / r400["iterations"]) / (r100["solve"] / r100["iterations"])
+        line = f"  solve time per iteration {per_iteration:.2f}, iterations {r400['iterations'] / r100['iterations']:.2f}"
+        if r100.get("points") and r400.get("points"):
+            line += f", collocation points {r400['points'] / r100['points']:.2f} ({r400['points']} / {r100['points']})"
         print(line)
 
 
