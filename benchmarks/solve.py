@@ -142,22 +142,21 @@ def table(name: str, rows: list[dict]) -> None:
         print(f"{r['nodes']:5d} {r['build']:7.2f} {cached} {r['solve']:7.2f} {r['build'] + r['solve']:7.2f} {cpu_cell} "
               f"{r['iterations']:5d} {r['objective']:10.5f} {r['torque_objective']:10.5f} {r['peak_joint']:7.4f} "
               f"{r['peak_wheel']:7.4f} {r['seam_mm']:8.4f}  {r['status']}")
-    by_n = {r["nodes"]: r["build"] + r["solve"] for r in rows}
-    cpu = {r["nodes"]: r.get("cpu") for r in rows}
+    by_n = {r["nodes"]: r for r in rows}
     if 100 in by_n and 400 in by_n:
-        line = f"t(400)/t(100) = {by_n[400] / by_n[100]:.2f} (build + solve, wall; target <= 4)"
-        if cpu[100] and cpu[400]:
-            line += f"; CPU time (build, start, solve, verification) {cpu[400] / cpu[100]:.2f}"
+        r100, r400 = by_n[100], by_n[400]
+        total = (r400["build"] + r400["solve"]) / (r100["build"] + r100["solve"])
+        line = f"t(400)/t(100) = {total:.2f} (build + solve, wall; target <= 4)"
+        if r100.get("cpu") and r400.get("cpu"):
+            line += f"; CPU time (build, start, solve, verification) {r400['cpu'] / r100['cpu']:.2f}"
         print(line)
         # the ratio's two factors: what one iteration costs (linear work: about the points' ratio) and
         # how many iterations each size takes
-        r100, r400 = (next(r for r in rows if r["nodes"] == n) for n in (100, 400))
         per_iteration = (r400["solve"] / r400["iterations"]) / (r100["solve"] / r100["iterations"])
         line = f"  solve time per iteration {per_iteration:.2f}, iterations {r400['iterations'] / r100['iterations']:.2f}"
         if r100.get("points") and r400.get("points"):
             line += f", collocation points {r400['points'] / r100['points']:.2f} ({r400['points']} / {r100['points']})"
         print(line)
-
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
