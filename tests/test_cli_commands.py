@@ -193,12 +193,13 @@ def case1_small(tmp_path_factory):
 
 def test_warm_start_from_a_plan_gives_the_same_plan_in_fewer_iterations(case1_small, tmp_path):
     """A second solve started from the first one's optimized plan.csv ends at the same plan (torques within
-    1e-4 of each limit; measured 1e-11 N·m) in fewer IPOPT iterations (measured 41 -> 34).
+    1e-4 of each limit; measured 1e-11 N·m) in fewer IPOPT iterations (measured 50 -> 17).
 
     The given start only: with the default ``solver.starts: auto`` every automatic placement is solved as
     well and the best kept, so ``solver.iterations`` need not be the warm start's. Not on gravity_posture:
-    there a cold solve takes 23 iterations, about the fewest IPOPT's monotone barrier allows from
-    mu_init = 0.1, and a start from its own optimum 24-31 (a plan table is a primal start only)."""
+    there a cold solve took 23 iterations (from IPOPT's default first barrier parameter, 0.1), about the
+    fewest its monotone barrier allows, and a start from its own optimum 24-31 (a plan table is a primal
+    start only)."""
     problem = case1_small
     cold, warm = tmp_path / "cold", tmp_path / "warm"
     assert cli("solve", problem, "--planner", "optimized", "--out", cold, "--quiet")[0] == 0
@@ -320,13 +321,15 @@ def test_2d_mount_study_serial_equals_pool(tmp_path):
                                   f"summary in {out / 'README.md'}")
         results[workers] = (rows, (out / "README.md").read_text())
     serial, readme = results["1"]
-    # serpentine: y = -0.05 with x rising, then y = 0.05 with x falling; then the free-mount optimum
+    # serpentine: y = -0.05 with x rising, then y = 0.05 with x falling; then the free-mount optima
     grid_rows = [r for r in serial if r["label"] == "grid"]
     assert [int(r["index"]) for r in grid_rows] == list(range(6))
     np.testing.assert_allclose([[float(r["mount_x"]), float(r["mount_y"])] for r in grid_rows],
                                [[0.1, -0.05], [0.15, -0.05], [0.2, -0.05], [0.2, 0.05], [0.15, 0.05], [0.1, 0.05]],
                                atol=1e-12)
-    assert [r["label"] for r in serial[6:]] == ["free"]
+    # one free-mount polish per family of basins on the grid (side, heading axis), the best labelled free
+    families = {(r["basin"].split(" ")[0], round(float(r["heading_deg"]) / 90.0) % 2) for r in grid_rows}
+    assert sorted(r["label"] for r in serial[6:]) == ["free"] + ["free-start"] * (len(families) - 1)
     assert all(r["success"] == "True" for r in serial)
     pooled, pooled_readme = results["2"]
     assert list(pooled[0]) == list(serial[0])

@@ -142,6 +142,26 @@ def test_warm_start_needs_fewer_iterations(zigzag_nlp, zigzag_cold):
     assert warm.objective == pytest.approx(cold.objective, rel=1e-4)
 
 
+def test_a_cold_start_ends_in_the_basin_it_names(zigzag_nlp, zigzag_cold):
+    """The start that faces the work with the platform's left side (yaw -90°, base joint +90°) converges in
+    that basin: heading and base joint within 5° of the start's all along, at a higher optimum than facing
+    it with the front. The summary reports each start's result under its basin's name, so a start that
+    wandered into the front basin would report the front's optimum as the left's. With IPOPT's default
+    first barrier parameter (0.1) this start turned the platform by 90° into the front basin (measured)."""
+    from omniwmr_opt.planners.basins import candidate_starts, start_plan
+
+    problem, base, nlp = zigzag_nlp
+    start = next(st for st in candidate_starts(problem, base, selection=["left"]) if st.name == "x- left")
+    begin = start_plan(problem, start)
+    sol = solve_nlp(nlp, initial_guess(nlp, begin, start.mount_offset), start.mount_offset, progress=False)
+    assert sol.success
+    for joint in (2, 3):  # platform yaw, base joint q1 (rad)
+        assert np.ptp(begin.q[:, joint]) < 1e-9
+        assert np.max(np.abs(sol.plan.q[:, joint] - begin.q[0, joint])) < np.radians(5.0)
+    assert begin.q[0, 2] == pytest.approx(-np.pi / 2) and begin.q[0, 3] == pytest.approx(np.pi / 2)
+    assert sol.objective > 1.05 * zigzag_cold.objective
+
+
 def test_export_resamples_on_the_transcription_interpolant(zigzag_nlp, zigzag_cold):
     """Between the nodes the export follows Hermite–Simpson's own interpolant, rebuilt here with SciPy
     from the solution's values: q and v cubic Hermite from (q, v) and (v, a) at the nodes, a the

@@ -55,6 +55,13 @@ WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strat
                       "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
                       "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
                       "warm_start_mult_bound_push": 1e-9}
+# IPOPT's first barrier parameter in a cold solve (its default is 0.1). Every start is on the seam and
+# nearly feasible, and it sits on many bounds (a weld job's speeds at their limits): a large barrier first
+# pushes it into the interior, and on the way into another basin. Measured: a short stiffener job ended at
+# 0.258 of the joint torque limit from 0.1 (0.258 from 1e-3) against 0.170 from 1e-5; over the seven
+# single-seam problems at N = 50, 60, 100, 200, 400 the iterations summed 1494 from 0.1, 1286 from 1e-4,
+# 1278 from 1e-5, and the multi-start of eight problems 1735 against 1204, every chosen plan the same
+COLD_START_MU = 1e-5
 N_PARAMETERS = 6  # w_J, w_W, n_x, n_y, d, ω_s
 # Above REFERENCE_INTERVALS (the default solver.nodes, where IPOPT's settings were tuned) IPOPT's
 # objective is scaled by N / REFERENCE_INTERVALS. A torque limit held at N points shares the peak's unit
@@ -196,7 +203,7 @@ def ipopt_options(opts, max_iter: int, verbose: bool, warm: bool) -> dict:
     # peaks); METIS (the automatic choice at N = 400) costs twice as much per iteration there,
     # AMD twice as much at N = 100 (measured)
     ipopt = {"max_iter": max_iter, "tol": opts.tol, "print_level": 5 if verbose else 0, "sb": "yes",
-             "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2}
+             "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2, "mu_init": COLD_START_MU}
     if warm:
         ipopt.update(WARM_START_OPTIONS)
     return ipopt

@@ -57,11 +57,6 @@ MIN_PHASE_DURATION = 0.1  # s, shortest retract, move or approach (keeps every p
 TRANSIT_SMOOTHNESS = 1e-6  # σ_T: on the stored T_ref²·q̈ of the transits; only makes their optimum unique
 TRANSIT_SHARES = {"retract": 0.2, "move": 0.6, "approach": 0.2}  # of a transit's nodes
 N_JOB_PARAMETERS = 4  # w_J, w_W, w_T, ω_s
-# IPOPT's first barrier parameter. The start (every seam at its own optimum, joined by ruckig moves) is
-# nearly feasible and sits on many bounds (speeds at their limits); with the default 0.1 the barrier
-# pushed it off them into another basin: a short stiffener job ended at 0.258 of the joint torque limit
-# (the platform turned 53 deg, the arm stretched up), against 0.170 from 1e-5 (measured; 1e-3: 0.258)
-START_MU = 1e-5
 MAIN_OUTPUTS = ("tip", "joint", "wheel", "omega", "loads", "keepout")
 N_MAIN_CONSTANTS = 19  # p0 (3), F (3x3, row-major), keep-out edge (n_x, n_y, d), 1 / velocity scale, next edge
 
@@ -280,8 +275,7 @@ class JobNLP:
         """IPOPT on this NLP (the single-seam NLP's settings) and its progress reporter."""
         if warm not in self._solvers:
             opts = self.job.solver
-            # the start's small barrier parameter; a warm start's own settings override it
-            ipopt = {"mu_init": START_MU, **ipopt_options(opts, opts.max_iter, self.verbose, warm)}
+            ipopt = ipopt_options(opts, opts.max_iter, self.verbose, warm)
             self._solvers[warm] = ipopt_solver("job", self.functions, self.n_x, self.lbg, self.ubg, opts.max_iter, ipopt)
         return self._solvers[warm]
 
