@@ -60,7 +60,10 @@ WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strat
 # pushes it into the interior, and on the way into another basin. Measured: a short stiffener job ended at
 # 0.258 of the joint torque limit from 0.1 (0.258 from 1e-3) against 0.170 from 1e-5; over the seven
 # single-seam problems at N = 50, 60, 100, 200, 400 the iterations summed 1494 from 0.1, 1286 from 1e-4,
-# 1278 from 1e-5, and the multi-start of eight problems 1735 against 1204, every chosen plan the same
+# 1278 from 1e-5, and the multi-start of eight problems 1735 against 1204, every chosen plan the same.
+# With 0.1 side-facing starts of case 2 turned into the front basin and reported its optimum as theirs.
+# Costs seen: a start that breaks limits (speed study, s >= 10) takes more iterations (case 1b: 113-192
+# against 64-83), and the two weld jobs end 0.5 % and 0.2 % higher from their changed seam plans
 COLD_START_MU = 1e-5
 N_PARAMETERS = 6  # w_J, w_W, n_x, n_y, d, ω_s
 # Above REFERENCE_INTERVALS (the default solver.nodes, where IPOPT's settings were tuned) IPOPT's
