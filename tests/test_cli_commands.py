@@ -25,6 +25,7 @@ from omniwmr_opt.plan import WHEELS
 from omniwmr_opt.problem import load_problem
 from omniwmr_opt.report.summary import JOINTS
 from omniwmr_opt.studies import paper
+from omniwmr_opt.studies.design import basin_family
 
 from .conftest import PROBLEMS, problem_data
 
@@ -328,7 +329,7 @@ def test_2d_mount_study_serial_equals_pool(tmp_path):
                                [[0.1, -0.05], [0.15, -0.05], [0.2, -0.05], [0.2, 0.05], [0.15, 0.05], [0.1, 0.05]],
                                atol=1e-12)
     # one free-mount polish per family of basins on the grid (side, heading axis), the best labelled free
-    families = {(r["basin"].split(" ")[0], round(float(r["heading_deg"]) / 90.0) % 2) for r in grid_rows}
+    families = {basin_family(r) for r in grid_rows}
     assert sorted(r["label"] for r in serial[6:]) == ["free"] + ["free-start"] * (len(families) - 1)
     assert all(r["success"] == "True" for r in serial)
     pooled, pooled_readme = results["2"]

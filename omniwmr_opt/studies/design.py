@@ -277,6 +277,13 @@ def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> 
     return pairs
 
 
+def basin_family(row: dict) -> tuple[str, int]:
+    """The family of basins a free mount connects, of a study row: its workpiece side and its mean heading's
+    axis (0: front/rear, 1: left/right; with the mount free, turning the platform round is the mount
+    mirrored)."""
+    return str(row.get("basin") or "").split(" ")[0], int(round(float(row.get("heading_deg", 0.0)) / 90.0)) % 2
+
+
 def _free_optimum(study: Study, rows, run) -> list[dict]:
     """The optimizer's own choice of mount (for the heat maps): the mount freed, warm, from the best grid
     point of each family of basins the grid holds (the best point overall need not be in the basin of the free
@@ -285,14 +292,11 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
     ok = [r for r in rows if r["planner"] == "optimized" and r.get("success") and r.get("label") == "grid"]
     if not ok:
         return []
-    # one polish per family of basins that a free mount can connect: a side of the workpiece and the
-    # heading's axis (front/rear, or left/right: with the mount free, turning the platform round is the
-    # mount mirrored). Polishing every basin cost 1.84 x the single-basin study on case 2 against 1.5 x.
+    # one polish per family of basins a free mount can connect (basin_family). Polishing every basin cost
+    # 1.84 x the single-basin study on case 2 against 1.5 x.
     best_per_family = {}
     for r in sorted(ok, key=lambda r: r["objective"]):
-        side = str(r.get("basin") or "").split(" ")[0]
-        axis = int(round(r.get("heading_deg", 0.0) / 90.0)) % 2
-        best_per_family.setdefault((side, axis), r)
+        best_per_family.setdefault(basin_family(r), r)
     seeds = list(best_per_family.values())
     store = study.out / "points" / "optimized"
     tasks = []
