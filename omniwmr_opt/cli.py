@@ -120,6 +120,8 @@ def cmd_solve_job(args, job) -> int:
             sv = s["solver"]
             print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s; NLP built in "
                   f"{sv['build_time_s']:.2f} s")
+        if not s.get("baseline_check", {}).get("holds", True):
+            print(f"  WARNING: {s['baseline_check']['message']}")
         for v in s["limit_violations"]:
             print(f"  violation: {v['text']}")
     print(f"results in {job_directory(job, args.out)}")
@@ -159,6 +161,8 @@ def cmd_solve(args) -> int:
         if skipped:
             print(f"  {len(skipped)} start(s) skipped (out of reach, inside the keep-out or pruned by the screen; "
                   f"reasons in summary.json and comparison.md)")
+        if not s.get("baseline_check", {}).get("holds", True):
+            print(f"  WARNING: {s['baseline_check']['message']}")
         for v in s["limit_violations"]:
             print(f"  violation: {v['text']}")
     print(f"results in {results_directory(problem, args.out)}")
@@ -282,9 +286,10 @@ def build_parser() -> argparse.ArgumentParser:
             k.description = (
                 "Speed factor s compresses every time law of the problem by s in time: duration / s (or travel_speed "
                 "× s), max speed × s, max acceleration × s², max jerk × s³, for the seam and for the baseline's "
-                "platform path alike (the optimizer's smoothness weight × s⁻⁴, so that it keeps its weight against "
-                "the torque peaks). Every path stays the same, every velocity scales with s, every acceleration "
-                "with s²; s = 1 is the problem as given. At each speed the planners' torque peaks, the coupling "
+                "platform path alike (the optimizer's smoothness term is normalized by the torch tip's "
+                "own acceleration, so it keeps its weight against the torque peaks at every s). Every path stays "
+                "the same, every velocity scales with s, every acceleration with s²; s = 1 is the problem as given. "
+                "At each speed the planners' torque peaks, the coupling "
                 "share of each joint's peak (max|coupling part of τ| / max|τ|) and the smallest normal load are "
                 "recorded in results/<name>/study_speed/ (points.csv, plots/speed.png); README.md says at which "
                 "speed the coupling first reaches 15 % of a joint's peak.")

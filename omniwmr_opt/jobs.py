@@ -19,7 +19,7 @@ from .report.job_report import job_comparison_markdown, job_optimized_only_markd
 from .report.output import atomic_directory, atomic_file, write_json
 from .report.plots import job_plan_plots
 from .report.timeline import plot_timeline
-from .solve import plan_problem, results_directory, write_results
+from .solve import baseline_check, plan_problem, results_directory, write_results
 
 PLANNERS = ("baseline", "optimized", "both")
 
@@ -78,8 +78,14 @@ def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bo
         info = sol.info()
         info["start"] = {"from": "each seam optimized alone in the best of its basins (solver.starts), joined by the "
                                  "baseline's ruckig transits", "seams": seam_starts}
-        results["optimized"] = JobResult("optimized", sol.job_plan, job_summary(sol.job_plan, job, "optimized", info),
-                                         sol)
+        summary = job_summary(sol.job_plan, job, "optimized", info)
+        base = results.get("baseline")
+        if base is not None and base.job_plan is not None:
+            check = baseline_check(job.solver.weights, job.limits, base.job_plan.plan, base.summary, sol.job_plan.plan,
+                                   summary)
+            if check is not None:
+                summary["baseline_check"] = check
+        results["optimized"] = JobResult("optimized", sol.job_plan, summary, sol)
     return results
 
 

@@ -7,13 +7,14 @@ leaves the previous results as they were.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import ReachError
 from .plan import Plan
 from .planners import baseline_plan
 from .planners.basins import baseline_platform
+from .planners.nlp import TORQUE_TERMS, torque_objective
 from .planners.optimizer import Solution, optimize, resample
 from .problem import Problem
 from .report.comparison import comparison_markdown, comparison_plot
@@ -91,9 +92,54 @@ def plan_problem(problem: Problem, planner: str = "both", warm_start: Plan | Non
     if planner in ("optimized", "both"):
         given = base.plan if base is not None and problem.platform is not None else None
         failure = base.summary.get("reason") if base is not None and base.plan is None else None
-        results["optimized"] = run_optimizer(problem, warm_start if warm_start is not None else given, progress, verbose,
-                                             failure if warm_start is None else None)
+        opt = run_optimizer(problem, warm_start if warm_start is not None else given, progress, verbose,
+                            failure if warm_start is None else None)
+        results["optimized"] = against_baseline(problem, base, opt, baseline_started=warm_start is None)
     return results
+
+
+def baseline_check(weights, limits, base_plan: Plan, base_summary: dict, opt_plan: Plan, opt_summary: dict) -> dict | None:
+    """The optimized plan's torque objective (w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) on the
+    verification grid) against the baseline's, when the baseline breaks no limit (else None): both, whether
+    the optimized is not above, and if it is, the NLP objective term that outweighed the torques."""
+    if base_summary["limit_violations"]:
+        return None
+    w = (weights.joints, weights.wheels)
+    baseline, optimized = torque_objective(base_plan, limits, w), torque_objective(opt_plan, limits, w)
+    check = {"baseline_torque_objective": baseline, "optimized_torque_objective": optimized,
+             "holds": bool(optimized <= baseline), "fallback": False}
+    if not check["holds"]:
+        terms = opt_summary["objective_terms"]
+        other = max((k for k in terms if k not in TORQUE_TERMS), key=lambda k: terms[k])
+        check["outweighing_term"] = other
+        check["message"] = (f"the optimized plan's torque objective {optimized:.4f} is above the baseline's "
+                            f"{baseline:.4f}: the NLP objective's {other} term ({terms[other]:.4g}) outweighed its "
+                            f"torque terms ({sum(terms[k] for k in TORQUE_TERMS):.4g})")
+    return check
+
+
+def against_baseline(problem: Problem, base: PlannerResult | None, opt: PlannerResult,
+                     baseline_started: bool = True) -> PlannerResult:
+    """The optimized result checked against the baseline: when the baseline plan exists and breaks no limit,
+    the optimized plan's torque objective (w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) on the
+    verification grid) must not be above the baseline's. The summary's ``baseline_check`` records both and
+    whether it holds; when it does not, it names the objective term that outweighed the torques and, if
+    the baseline was one of the starts (``baseline_started`` and a solved ``given`` start), the baseline's
+    plan is returned as the optimized result (``baseline_check.fallback``), never a worse one."""
+    if base is None or base.plan is None or opt.plan is None:
+        return opt
+    check = baseline_check(problem.solver.weights, problem.limits, base.plan, base.summary, opt.plan, opt.summary)
+    if check is None or check["holds"]:
+        return opt if check is None else replace(opt, summary={**opt.summary, "baseline_check": check})
+    given = next((r for r in opt.summary.get("starts", ()) if r["start"] == "given"), None)
+    if not (baseline_started and given is not None and given.get("objective") is not None):
+        return replace(opt, summary={**opt.summary, "baseline_check": check})
+    check["fallback"] = True
+    check["message"] += "; the baseline's plan (a start of the optimizer) is reported as the optimized plan"
+    info = {k: opt.summary[k] for k in ("solver", "starts", "objective_terms", "torque_objective") if k in opt.summary}
+    summary = plan_summary(base.plan, problem, "optimized", {**info, "torque_objective": check["baseline_torque_objective"],
+                                                             "baseline_check": check})
+    return PlannerResult("optimized", base.plan, summary, None)
 
 
 def write_planner(result: PlannerResult, problem: Problem, directory: Path, plots: bool = True,
@@ -158,4 +204,5 @@ def solve(problem: Problem, planner: str = "both", out: str | Path | None = None
     return results
 
 
-__all__ = ["PLANNERS", "PlannerResult", "baseline_problem", "plan_problem", "results_directory", "solve", "write_results"]
+__all__ = ["PLANNERS", "PlannerResult", "against_baseline", "baseline_problem", "plan_problem", "results_directory", "solve",
+           "write_results"]

@@ -5,7 +5,7 @@ import casadi as ca
 import pytest
 
 from omniwmr_opt.planners import baseline_plan
-from omniwmr_opt.planners.nlp import build_nlp
+from omniwmr_opt.planners.nlp import N_PARAMETERS, build_nlp
 from omniwmr_opt.planners.optimizer import initial_guess, keepout_side, solve_nlp
 from omniwmr_opt.problem import load_problem, problem_from_dict
 
@@ -25,7 +25,7 @@ def test_assembled_jacobian_and_hessian_equal_casadis_own(small, rng):
     variable or a missed objective term would show)."""
     problem, nlp = small
     f = nlp.functions
-    x_sym, p_sym = ca.SX.sym("x", nlp.n_x), ca.SX.sym("p", 6)
+    x_sym, p_sym = ca.SX.sym("x", nlp.n_x), ca.SX.sym("p", N_PARAMETERS)
     obj, g = f["nlp"].expand()(x_sym, p_sym)
     lam_f, lam_g = ca.SX.sym("lf"), ca.SX.sym("lg", g.shape[0])
     ref_jac = ca.Function("rj", [x_sym, p_sym], [ca.jacobian(g, x_sym)])

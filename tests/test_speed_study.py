@@ -12,6 +12,7 @@ from omniwmr_opt.cli import main
 from omniwmr_opt.dynamics import torque_decomposition
 from omniwmr_opt.planners import baseline_plan
 from omniwmr_opt.problem import load_problem
+from omniwmr_opt.planners.nlp import smoothness_weight
 from omniwmr_opt.studies.design import run_study
 from omniwmr_opt.studies.speed import SHARE_THRESHOLD, coupling_metrics, speed_factors, speed_study
 
@@ -32,7 +33,10 @@ def test_scaled_problem_visits_the_same_path_at_t_over_s(case1b):
     s = 3.7
     fast = case1b.scaled_in_time(s)
     assert fast.duration == pytest.approx(case1b.duration / s, rel=1e-12)
-    assert fast.solver.smoothness == pytest.approx(case1b.solver.smoothness / s**4, rel=1e-12)
+    # the file's share is kept; the optimizer's weight σ = share / (1/T)∫|p̈|²dt falls as s⁻⁴, because the
+    # torch tip's own mean square acceleration grows as s⁴ (the term it divides grows alike)
+    assert fast.solver.smoothness == case1b.solver.smoothness
+    assert smoothness_weight(fast) == pytest.approx(smoothness_weight(case1b) / s**4, rel=1e-9)
     np.testing.assert_array_equal(fast.limits.joint_speed, case1b.limits.joint_speed)  # the robot's, unchanged
 
     t = np.linspace(0.0, case1b.duration, 2001)

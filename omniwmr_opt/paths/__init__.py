@@ -6,6 +6,7 @@ from .seam import (
     Seam,
     arc_seam,
     line_seam,
+    mean_square_tip_acceleration,
     polyline_seam,
     sample_seam,
     seam_distance,
@@ -16,5 +17,6 @@ from .timelaw import TimeLaw, make_segment_trajectory, rest_to_rest, stationary
 
 __all__ = [
     "ArcSegment", "LineSegment", "Seam", "TimeLaw", "arc_seam", "line_seam", "make_segment_trajectory",
+    "mean_square_tip_acceleration",
     "polyline_seam", "rest_to_rest", "sample_seam", "seam_distance", "stationary", "torch_angles", "torch_axis",
 ]

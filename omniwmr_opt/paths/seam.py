@@ -382,6 +382,12 @@ class Seam:
         arc = p["sign"][idx][..., None] * np.stack([-np.sin(th), np.cos(th), np.zeros_like(th)], axis=-1)
         return np.where(p["is_arc"][idx][..., None], arc, p["direction"][idx])
 
+    def curvature(self, s) -> np.ndarray:
+        """Curvature (1/m) at global arclength s: 0 on lines, 1/radius on arcs; shape of ``s``."""
+        idx, _ = self.locate(s)
+        p = self._params
+        return np.where(p["is_arc"][idx], 1.0 / p["radius"][idx], 0.0)
+
     def corners(self) -> np.ndarray:
         """Indices k (1 ≤ k < n_segments) of the boundaries at the start of segment k where the tangent
         direction jumps by more than 1e-6 rad."""
@@ -507,6 +513,24 @@ def torch_angles(axis, tangent, surface_normal) -> tuple[np.ndarray, np.ndarray]
     up = np.broadcast_to(up, t.shape)
     un, ub, ut = (np.sum(up * e, axis=1) for e in (n, b, t))
     return np.arctan2(un, ub), np.arctan2(-ut, np.hypot(un, ub))
+
+
+def mean_square_tip_acceleration(seam: Seam, law) -> float:
+    """(1/T)∫|p̈|² dt (m²/s⁴) of a point driven along ``seam`` by the time law ``law`` (a
+    :class:`.timelaw.TimeLaw`): the scheduled torch tip's own acceleration scale. p̈ = s̈·t + ṡ²κ·n, so
+    |p̈|² = s̈² + ṡ⁴κ²; within a phase of constant jerk that is a polynomial of degree 8 at most, and
+    five Gauss–Legendre points per phase integrate it exactly. It grows as (speed)⁴ and (size)² on
+    the same geometry."""
+    if law.duration <= 0:
+        raise ValueError(f"the time law must last > 0 s, got {law.duration}")
+    edges = np.unique(np.concatenate([law.phase_starts, [0.0, law.duration]]))
+    edges = edges[(edges >= 0.0) & (edges <= law.duration)]
+    x, w = np.polynomial.legendre.leggauss(5)
+    half = np.diff(edges) / 2
+    t = (edges[:-1] + half)[:, None] + half[:, None] * x[None, :]
+    s, sd, sdd = law.sample(t)
+    integrand = sdd**2 + sd**4 * seam.curvature(s) ** 2
+    return float(np.sum(half[:, None] * w[None, :] * integrand) / law.duration)
 
 
 def seam_distance(points, seam: Seam) -> np.ndarray:

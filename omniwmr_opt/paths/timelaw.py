@@ -127,6 +127,11 @@ class TimeLaw:
         sdd = a + dt * j
         return s, sd, sdd
 
+    @property
+    def phase_starts(self) -> np.ndarray:
+        """Start times (s) of the law's constant-jerk phases (zero-duration ones included)."""
+        return self._t0.copy()
+
     def jerk(self, t) -> np.ndarray:
         """Jerk (m/s³) at times t (s); at a switching instant the value of the phase that starts there."""
         k, _ = self._phase(t)

@@ -27,12 +27,19 @@ from ..paths.keepout import keepout_clearance
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import baseline_plan, knot_times, seam_targets
+from .evaluation import limit_violations
+from .nlp import smoothness_weight, torque_objective
 from .placement import HEADINGS, Placement, placements, static_postures
 
 # a placement whose static joint peak exceeds this times the best start's is not solved (the given
 # path always is): on case 2 the optimized peaks of all solved starts of one side agree within 0.1 %,
 # while sides and headings whose static peak is 25 % worse ended 25-45 % worse
 SCREEN_RATIO = 1.25
+# factors on the regularizer's weight σ tried in turn when the chosen optimum's torques come out above the
+# user's own plan's by more than CONTINUATION_TOLERANCE (relative; the same optimum reached twice differs
+# by ~1e-9) (see lighter_regularizer)
+CONTINUATION = (0.1, 0.01)
+CONTINUATION_TOLERANCE = 1e-3
 SELECTIONS = ("auto", "single")  # or a list of start names: "given" and any of HEADINGS
 
 
@@ -180,8 +187,6 @@ def baseline_platform(problem: Problem) -> tuple[Problem, str]:
 def solution_key(sol) -> tuple:
     """Order of preference among solutions: converged, then no limit violated on the fine grid, then
     the lowest objective."""
-    from ..report.summary import limit_violations
-
     return (not sol.success, len(limit_violations(sol.plan, sol.nlp.problem.limits)) > 0, sol.objective)
 
 
@@ -221,6 +226,36 @@ def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = T
     return best[0], reports
 
 
+def lighter_regularizer(nlp, sol, reference: float, progress: bool = True):
+    """``sol`` and, when its verified torque objective is above ``reference`` (the user's own plan's, a
+    point the optimizer could have stayed at; by more than ``CONTINUATION_TOLERANCE``), the solutions warm
+    from it with the regularizer's weight σ lighter by each of ``CONTINUATION`` in turn until one is not
+    above: the regularizer makes the optimum
+    unique and the iterations few, and here it has cost torque instead. Returns the best converged
+    solution (by verified torque objective) and one report per extra solve."""
+    from .optimizer import solve_nlp
+
+    lim, steps = nlp.problem.limits, []
+    best, best_value = sol, torque_objective(sol.plan, lim, sol.weights)
+    sigma = smoothness_weight(nlp.problem) if sol.smoothness is None else sol.smoothness
+    current = sol
+    for factor in CONTINUATION:
+        if best_value <= reference * (1 + CONTINUATION_TOLERANCE):
+            break
+        current = solve_nlp(nlp, current.x, None, warm=current, progress=progress,
+                            label=f"regularizer x{factor:g}", weights=sol.weights, smoothness=sigma * factor)
+        value = torque_objective(current.plan, lim, sol.weights)
+        steps.append({"smoothness_factor": factor, "status": current.status, "iterations": current.iterations,
+                      "torque_objective": value})
+        if not current.success:
+            break
+        if value < best_value and not limit_violations(current.plan, lim):
+            best, best_value = current, value
+    if steps:
+        best = replace(best, iterations=sol.iterations + sum(st["iterations"] for st in steps))
+    return best, steps
+
+
 def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True):
     """The optimizer over the basins ``problem.solver.starts`` selects; returns the best Solution, with
     every start's report in its ``starts``. Raises InfeasibleError when none converges (with the
@@ -229,6 +264,13 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True)
 
     starts = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
     sol, reports = solve_starts(nlp, starts, progress=progress)
+    own = next((s for s in starts if s.name == "given" and s.feasible), None)
+    if sol.success and own is not None and not limit_violations(own.plan, problem.limits):
+        sol, steps = lighter_regularizer(nlp, sol, torque_objective(own.plan, problem.limits, sol.weights), progress)
+        if steps:
+            chosen = next(r for r in reports if r.get("chosen"))
+            chosen["continuation"] = steps
+            chosen.update(objective=sol.objective, iterations=chosen["iterations"] + sum(st["iterations"] for st in steps))
     if not sol.success:
         reasons = diagnose(nlp, sol.x, sol.keepout)
         detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"

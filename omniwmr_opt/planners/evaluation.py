@@ -5,14 +5,18 @@ Shared by every planner so that baseline and optimized plans are judged by the s
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..dynamics import tool_poses, world_to_mount, wrist_reach
 from ..dynamics.kinematics import torch_pitch
 from ..paths import seam_distance, torch_angles
 from ..paths.keepout import keepout_clearance
-from ..plan import SAMPLED, STAGES, JobPlan, PhaseSpan, Plan, plan_from_motion
-from ..problem import Problem
+from ..plan import SAMPLED, STAGES, WHEELS, JobPlan, PhaseSpan, Plan, plan_from_motion
+from ..problem import Limits, Problem
+
+JOINTS = ("q1", "q2", "q3", "q4", "q5")
 
 
 def evaluate_motion(problem: Problem, t, q, qd, qdd, mount_offset, extras: dict | None = None) -> Plan:
@@ -77,3 +81,57 @@ def join_phases(pieces: list[tuple[PhaseSpan, Plan]], workpiece_height: float) -
     extras["torch_height"] = joined["ee"][:, 2] - workpiece_height
     plan = Plan(**joined, mount_offset=pieces[0][1].mount_offset, extras=extras)
     return JobPlan(plan, tuple(s for s, _ in pieces))
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One limit exceeded: which limit, where, the worst value, the limit, when (s)."""
+
+    limit: str
+    where: str
+    value: float
+    bound: float
+    time: float
+    unit: str
+
+    def describe(self) -> str:
+        return (f"{self.limit} {self.where}: {self.value:.4g} {self.unit} vs limit {self.bound:.4g} {self.unit} "
+                f"at t = {self.time:.2f} s")
+
+
+def worst_violations(limit, names, values, bounds, t, unit, upper=True) -> list[Violation]:
+    """Violations of values (N, k) against bounds (k,): upper bounds (|v| <= b) or lower (v >= b)."""
+    out = []
+    bounds = np.broadcast_to(np.asarray(bounds, float), (values.shape[1],))
+    excess = (np.abs(values) - bounds) if upper else (bounds - values)
+    for j, name in enumerate(names):
+        k = int(np.argmax(excess[:, j]))
+        if excess[k, j] > 1e-9 * max(1.0, abs(bounds[j])):
+            out.append(Violation(limit, name, float(values[k, j]), float(bounds[j]), float(t[k]), unit))
+    return out
+
+
+def limit_violations(plan: Plan, limits: Limits) -> list[Violation]:
+    """Every limit the plan exceeds, with its worst value and time."""
+    t = plan.t
+    q_arm = plan.q[:, 3:]
+    v = []
+    lo, hi = limits.joint_position[:, 0], limits.joint_position[:, 1]
+    for j, name in enumerate(JOINTS):
+        k_hi, k_lo = int(np.argmax(q_arm[:, j] - hi[j])), int(np.argmax(lo[j] - q_arm[:, j]))
+        if q_arm[k_hi, j] > hi[j] + 1e-9:
+            v.append(Violation("joint position", name, np.rad2deg(q_arm[k_hi, j]), np.rad2deg(hi[j]), t[k_hi], "deg"))
+        if q_arm[k_lo, j] < lo[j] - 1e-9:
+            v.append(Violation("joint position", name, np.rad2deg(q_arm[k_lo, j]), np.rad2deg(lo[j]), t[k_lo], "deg"))
+    v += worst_violations("joint speed", JOINTS, plan.qd[:, 3:], limits.joint_speed, t, "rad/s")
+    v += worst_violations("joint torque", JOINTS, plan.tau_arm, limits.joint_torque, t, "N·m")
+    v += worst_violations("wheel speed", WHEELS, plan.omega_wheel, limits.wheel_speed, t, "rad/s")
+    v += worst_violations("wheel torque", WHEELS, plan.tau_wheel, limits.wheel_torque, t, "N·m")
+    v += worst_violations("normal load", WHEELS, plan.normal_loads, limits.min_normal_load, t, "N", upper=False)
+    if "reach_margin" in plan.extras:
+        v += worst_violations("reach margin", ("wrist",), plan.extras["reach_margin"][:, None], limits.reach_margin,
+                    t, "m", upper=False)
+    if "keepout_clearance" in plan.extras:
+        v += worst_violations("keep-out clearance", ("platform",), plan.extras["keepout_clearance"][:, None],
+                    limits.keepout_clearance, t, "m", upper=False)
+    return v

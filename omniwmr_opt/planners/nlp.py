@@ -8,14 +8,16 @@ wheels. Minimize
 
     w_J (P_J + ρ·mean_j p_j) + w_W (P_W + ρ·mean_w p_w) + σ/T ∫ |q̈|² dt + ε (q5 − q5_ref)²,
 
-ρ = 0.1, σ = ``solver.smoothness``, ε = 1e-6, subject to the collocation defects, the torch tip on
+ρ = 0.1, σ = ``solver.smoothness`` / ((1/T)∫|p̈|²dt) (the share over the scheduled torch tip's own mean
+square acceleration, :func:`smoothness_weight`, so that the term keeps its size against the torque
+peaks at every speed and size), ε = 1e-6, subject to the collocation defects, the torch tip on
 the scheduled seam point (box of ± ``seam_tolerance`` per axis) and the torch axis within
 ``angle_tolerance_deg`` of the requested one at every point, joint position/speed limits, reach margin
 (a bound on the elbow angle), wheel speed limits, p ≤ 1 (torque limits), minimum wheel normal load,
 the platform footprint keeping its clearance from one workpiece edge, and rest at both ends.
 
-The NLP's parameters are p = (w_J, w_W, n_x, n_y, d, ω_s): the weights, the workpiece edge n·p ≤ d
-the platform keeps beyond, and the rolling-resistance sign smoothing ω_s (rad/s). Everything that is a
+The NLP's parameters are p = (w_J, w_W, n_x, n_y, d, ω_s, σ): the weights, the workpiece edge n·p ≤ d
+the platform keeps beyond, the rolling-resistance sign smoothing ω_s (rad/s) and the smoothness weight. Everything that is a
 bound (limits, the mount when fixed) or a parameter can change between solves without a rebuild; the
 symbolic functions are cached on disk (:mod:`.nlp_cache`).
 """
@@ -31,6 +33,7 @@ import numpy as np
 from ..dynamics.coupled import coupled_expressions
 from ..dynamics.kinematics import ArmGeometry
 from ..dynamics.rigid_body import tool_pose
+from ..paths import mean_square_tip_acceleration
 from ..paths.keepout import platform_corners, workpiece_edges
 from ..problem import Problem
 from . import nlp_cache
@@ -65,7 +68,7 @@ WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strat
 # Costs seen: a start that breaks limits (speed study, s >= 10) takes more iterations (case 1b: 113-192
 # against 64-83), and the two weld jobs end 0.5 % and 0.2 % higher from their changed seam plans
 COLD_START_MU = 1e-5
-N_PARAMETERS = 6  # w_J, w_W, n_x, n_y, d, ω_s
+N_PARAMETERS = 7  # w_J, w_W, n_x, n_y, d, ω_s, σ
 # Above REFERENCE_INTERVALS (the default solver.nodes, where IPOPT's settings were tuned) IPOPT's
 # objective is scaled by N / REFERENCE_INTERVALS. A torque limit held at N points shares the peak's unit
 # gradient among ~N multipliers, and the barrier adds ~(number of bounds) x mu to the objective: the
@@ -152,11 +155,13 @@ class CollocationNLP:
     def duration(self) -> float:
         return float(self.nodes[-1] - self.nodes[0])
 
-    def parameters(self, weights, keepout, sign_speed: float | None = None) -> np.ndarray:
+    def parameters(self, weights, keepout, sign_speed: float | None = None, smoothness: float | None = None) -> np.ndarray:
         """The NLP parameter vector: weights (w_J, w_W), keep-out edge (n_x, n_y, d), sign smoothing
-        ω_s in rad/s (None: the model's physical value)."""
+        ω_s in rad/s (None: the model's physical value), smoothness weight σ in s⁴/m² (None: the
+        problem's, :func:`smoothness_weight`)."""
         omega_s = self.problem.model.platform.smooth_sign_speed if sign_speed is None else sign_speed
-        return np.concatenate([np.asarray(weights, float), np.asarray(keepout, float), [omega_s]])
+        sigma = smoothness_weight(self.problem) if smoothness is None else smoothness
+        return np.concatenate([np.asarray(weights, float), np.asarray(keepout, float), [omega_s, sigma]])
 
     def constraints(self, x, keepout) -> np.ndarray:
         """g(x) with the platform kept beyond edge ``keepout`` = (n_x, n_y, d), physical smoothing."""
@@ -171,6 +176,15 @@ class CollocationNLP:
         g = np.asarray(g).ravel()
         viol = np.concatenate([self.lbg - g, g - self.ubg, lbx - x, x - ubx])
         return float(f), float(np.max(viol[np.isfinite(viol)], initial=0.0))
+
+    def objective_terms(self, x, weights, smoothness: float | None = None) -> dict[str, float]:
+        """Each term of the objective (see :func:`objective_terms`) at the primal point ``x``, with the weights
+        (w_J, w_W) and the smoothness weight σ (None: the problem's, :func:`smoothness_weight`)."""
+        v = {k: ca.DM(val) for k, val in self.unpack(x).items()}
+        sigma = smoothness_weight(self.problem) if smoothness is None else smoothness
+        terms = objective_terms(self.problem, self.method, self.nodes, v["q"], v["a"], v["p_joint"], v["p_wheel"],
+                                v["P"], np.asarray(weights, float), sigma)
+        return {k: float(val) for k, val in terms.items()}
 
     def unpack(self, x) -> dict:
         """Variables in physical units (v in m/s or rad/s, a in m/s² or rad/s²), as copies: editing them
@@ -411,8 +425,6 @@ def _point_blocks(problem: Problem, layout: dict, times: np.ndarray, fns: dict) 
 
 def _symbolic_functions(problem: Problem, method, nodes, times, layout, n_x, blocks) -> dict[str, ca.Function]:
     """Build the oracle and its exact derivatives (the expensive part the cache saves)."""
-    opts = problem.solver
-    n_pts = len(times)
     duration = float(nodes[-1] - nodes[0])
     x = ca.MX.sym("x", n_x)
     p = ca.MX.sym("p", N_PARAMETERS)
@@ -449,13 +461,34 @@ def _symbolic_functions(problem: Problem, method, nodes, times, layout, n_x, blo
         g.append(expr)
     placed = [PlacedBlock(point_blocks[name], np.vstack(rows)) for name, rows in rows_of.items()]
 
+    terms = objective_terms(problem, method, nodes, q, a, p_joint, p_wheel, peak, p[0:2], p[6])
+    return nlp_derivatives(x, p, sum(terms.values()), ca.vertcat(*g), np.concatenate(affine_rows), placed)
+
+
+def objective_terms(problem: Problem, method, nodes, q, a, p_joint, p_wheel, peak, weights, smoothness) -> dict:
+    """The NLP objective's terms by name (CasADi symbols, or DM numbers for numeric arguments): the two
+    torque terms w (P + ρ·mean p), the smoothness regularizer σ/T ∫|q̈|²dt (σ = ``smoothness``, q̈ = ``a``,
+    SI) and the roll regularization. Their sum is the objective."""
     quad = _quadrature_weights(method, nodes)
-    smooth = ca.sum2(ca.sum1(a**2) * ca.DM(quad).T) / duration
-    objective = (p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5)
-                 + p[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4)
-                 + opts.smoothness * smooth
-                 + ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - problem.torch.roll) / n_pts)
-    return nlp_derivatives(x, p, objective, ca.vertcat(*g), np.concatenate(affine_rows), placed)
+    duration = float(nodes[-1] - nodes[0])
+    return {
+        "joint torque peaks": weights[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5),
+        "wheel torque peaks": weights[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4),
+        "smoothness": smoothness * ca.sum2(ca.sum1(a**2) * ca.DM(quad).T) / duration,
+        "roll regularization": ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - problem.torch.roll) / q.shape[1],
+    }
+
+
+TORQUE_TERMS = ("joint torque peaks", "wheel torque peaks")
+
+
+def torque_objective(plan, limits, weights) -> float:
+    """The objective's torque terms w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) of ``plan`` on its own
+    samples (the fine verification grid of a solution): p the per-actuator peak |τ| / τ_max, P their
+    largest. The quantity the optimizer minimizes, measured where the limits are checked."""
+    pj = np.abs(plan.tau_arm).max(0) / limits.joint_torque
+    pw = np.abs(plan.tau_wheel).max(0) / limits.wheel_torque
+    return float(weights[0] * (pj.max() + PEAK_SPREAD * pj.mean()) + weights[1] * (pw.max() + PEAK_SPREAD * pw.mean()))
 
 
 def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | None = None, verbose: bool = False,
@@ -494,8 +527,16 @@ def _structure_key(problem: Problem, method, nodes, times) -> str:
     opts, lim = problem.solver, problem.limits
     return nlp_cache.structure_key(
         repr(problem.model), method.name, nodes, target, travel, across, welding, opts.seam_tolerance,
-        opts.angle_tolerance_deg, opts.smoothness, problem.torch.roll, lim.joint_torque, lim.wheel_torque,
+        opts.angle_tolerance_deg, problem.torch.roll, lim.joint_torque, lim.wheel_torque,
         PEAK_SPREAD, ROLL_REGULARIZATION)
+
+
+def smoothness_weight(problem: Problem) -> float:
+    """σ (s⁴/m²): the weight of the regularizer (1/T)∫|q̈|²dt, ``solver.smoothness`` divided by the
+    scheduled torch tip's own (1/T)∫|p̈|²dt. Both grow as (speed)⁴ and (size)² on the same geometry, so
+    the term keeps its share of the torque objective on a seam welded faster, slower or larger:
+    ``solver.smoothness`` is the term's value for a plan that accelerates as much as the tip must."""
+    return problem.solver.smoothness / mean_square_tip_acceleration(problem.seam, problem.seam_law)
 
 
 def _seam_constants(problem: Problem, times) -> tuple[np.ndarray, ...]:

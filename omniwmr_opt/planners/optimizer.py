@@ -16,7 +16,8 @@ from ..plan import Plan
 from ..problem import Problem
 from .baseline import output_grid, seam_targets
 from .evaluation import evaluate_motion
-from .nlp import LIMIT_MARGIN, PEAK_SPREAD, CollocationNLP, build_nlp, keepout_side, node_times  # noqa: F401 (the API)
+from .nlp import (LIMIT_MARGIN, PEAK_SPREAD, CollocationNLP, build_nlp, keepout_side, node_times,  # noqa: F401 (the API)
+                  smoothness_weight, torque_objective)
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -39,12 +40,15 @@ class Solution:
     weights: np.ndarray  # (w_J, w_W) used
     keepout: np.ndarray  # (n_x, n_y, d): the workpiece edge n·p <= d the platform kept beyond
     starts: tuple = ()  # one report per start of a multi-start (see planners.basins)
+    smoothness: float | None = None  # σ solved with, s⁴/m² (None: the problem's, nlp.smoothness_weight)
 
     def info(self) -> dict:
         info = {"solver": {"status": self.status, "success": self.success, "iterations": self.iterations,
                            "time_s": self.solve_time, "objective": self.objective,
                            "transcription": self.nlp.method.name, "nodes": len(self.nlp.nodes) - 1,
-                           **self.nlp.info()}}
+                           **self.nlp.info()},
+                "objective_terms": self.nlp.objective_terms(self.x, self.weights, self.smoothness),
+                "torque_objective": torque_objective(self.plan, self.nlp.problem.limits, self.weights)}
         if self.starts:
             info["starts"] = list(self.starts)
         return info
@@ -94,15 +98,27 @@ def initial_guess(nlp: CollocationNLP, plan: Plan, mount_offset=None) -> np.ndar
     return nlp.pack({**cols, "mount": m, **start_peaks(plan, nlp.problem.limits)})
 
 
+def weighted_share(values: dict, weights) -> float:
+    """The torque terms w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) of a point's peak variables with
+    ``weights``, over the same with unit weights: the factor that keeps the regularizer's share of the
+    torque terms when the weights are not (1, 1) (a Pareto sweep's w_J = 0.02 would otherwise leave the
+    wheels' peak to the regularizer). 1 at unit weights."""
+    pj, pw = np.asarray(values["p_joint"], float), np.asarray(values["p_wheel"], float)
+    parts = np.array([pj.max() + PEAK_SPREAD * pj.mean(), pw.max() + PEAK_SPREAD * pw.mean()])
+    total = parts.sum()
+    return float(np.dot(weights, parts) / total) if total > 0 else 1.0
+
+
 def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solution | None = None,
               progress: bool = True, label: str = "optimizing", weights=None, sign_speed: float | None = None,
-              max_iter: int | None = None) -> Solution:
+              max_iter: int | None = None, smoothness: float | None = None) -> Solution:
     """Solve from ``x0`` (primal) or, with ``warm``, from a previous solution's primal and dual values.
     ``mount_offset`` fixes the mount there (None: the problem's choice); ``weights`` = (w_J, w_W)
     overrides the problem's ``solver.weights``. The platform keeps beyond the workpiece edge it starts
     beyond (the warm solution's edge, else the one at the first pose of ``x0``). ``sign_speed`` (rad/s)
     overrides the rolling-resistance sign smoothing (None: the model's physical value); ``max_iter`` overrides the
-    problem's iteration budget."""
+    problem's iteration budget; ``smoothness`` the weight σ of the regularizer (None: the problem's, scaled by
+    :func:`weighted_share` of the start's peaks with ``weights``)."""
     lbx, ubx = nlp.mount_bounds(mount_offset)
     w = nlp.problem.solver.weights
     p_w = np.array([w.joints, w.wheels] if weights is None else weights, float)
@@ -111,8 +127,12 @@ def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solu
     else:
         normal, offset = keepout_side(nlp.problem, nlp.unpack(x0)["q"][:3, 0])
         side = np.append(normal, offset)
+    if smoothness is None and warm is not None and warm.smoothness is not None and np.array_equal(warm.weights, p_w):
+        smoothness = warm.smoothness  # a warm restart keeps the objective it continues
+    elif smoothness is None:
+        smoothness = smoothness_weight(nlp.problem) * weighted_share(nlp.unpack(x0), p_w)
     args = {"x0": np.clip(x0, lbx, ubx), "lbx": lbx, "ubx": ubx, "lbg": nlp.lbg, "ubg": nlp.ubg,
-            "p": nlp.parameters(p_w, side, sign_speed)}
+            "p": nlp.parameters(p_w, side, sign_speed, smoothness)}
     if warm is not None:
         lam_x = warm.lam_x.copy()
         sl = nlp.layout["mount"][0]
@@ -135,7 +155,7 @@ def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solu
     status = stats.get("return_status", "unknown")
     return Solution(plan, x, np.asarray(out["lam_x"]).ravel(), np.asarray(out["lam_g"]).ravel(),
                     float(out["f"]), status, status in SUCCESS, int(stats.get("iter_count", -1)), elapsed,
-                    values["mount"].copy(), nlp, p_w, side)
+                    values["mount"].copy(), nlp, p_w, side, smoothness=smoothness)
 
 
 def verify(nlp: CollocationNLP, values: dict, factor: int = 10) -> Plan:

@@ -52,8 +52,8 @@ class PlacedBlock:
 
 def nlp_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, affine_rows: np.ndarray,
                     blocks: list[PlacedBlock]) -> dict[str, ca.Function]:
-    """nlpsol's ``nlp`` oracle and its ``grad_f``, ``jac_g``, ``hess_lag`` for f(x, p) quadratic with a
-    constant Hessian, the g rows ``affine_rows`` affine in x (constant Jacobian, independent of p) and
+    """nlpsol's ``nlp`` oracle and its ``grad_f``, ``jac_g``, ``hess_lag`` for f(x, p) quadratic in x (its
+    Hessian constant in x; it may depend on p), the g rows ``affine_rows`` affine in x (constant Jacobian, independent of p) and
     every other row produced by exactly one point of one block."""
     n_x, n_g = x.shape[0], g.shape[0]
     zeros_x, zeros_p = np.zeros(n_x), np.zeros(p.shape[0])
@@ -96,10 +96,10 @@ def nlp_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, affine_rows: np.ndar
 
     # Hessian of the Lagrangian (upper triangle): lam_f times the objective's constant Hessian, plus
     # every point's Hessian of its multiplier-weighted rows
-    h_f = ca.Function("hess_f", [x, p], [ca.triu(ca.hessian(f, x)[0])])(zeros_x, zeros_p)
-    fr, fc = (np.asarray(v, int) for v in h_f.sparsity().get_triplet())
+    hess_f = ca.Function("hess_f", [x, p], [ca.triu(ca.hessian(f, x)[0])])
+    fr, fc = (np.asarray(v, int) for v in hess_f.sparsity_out(0).get_triplet())
     hess_sp, hess_gather = _scatter(n_x, n_x, np.concatenate([fr] + hess_rows), np.concatenate([fc] + hess_cols))
-    values = [lam_f * ca.DM(np.asarray(h_f.nonzeros()))]
+    values = [lam_f * hess_f(zeros_x, p).nz[:]]
     for pb, hess_fn in hess_blocks:
         y = _local(x, pb.block)
         lam = ca.reshape(lam_g[pb.rows.ravel(order="F").tolist()], pb.rows.shape[0], pb.block.n_points)

@@ -140,10 +140,8 @@ class Problem:
         Limits, tolerances and the geometry are the robot's and the problem's, unchanged; s = 1 is the
         problem as given.
 
-        ``solver.smoothness`` is scaled by s⁻⁴: the optimizer's regularizer σ/T ∫|q̈|² dt (q̈ in SI) grows
-        as s⁴ on the same path, and at s = 10 would outweigh the torque peaks 10⁴ times over; scaled, it
-        keeps the weight relative to the peaks it was chosen with (and the NLP in its duration-scaled
-        variables is the problem's own up to the constraint bounds and the dynamics)."""
+        ``solver.smoothness`` needs no scaling: the optimizer divides it by the torch tip's own mean
+        square acceleration, which grows as s⁴ like the regularizer it weighs."""
         s = float(factor)
         if not np.isfinite(s) or s <= 0:
             raise ValueError(f"time-scaling factor must be a finite number > 0, got {factor}")
@@ -164,7 +162,6 @@ class Problem:
             data["platform"].update(max_speed=spec.platform.max_speed * s,
                                     max_acceleration=spec.platform.max_acceleration * s**2,
                                     max_jerk=spec.platform.max_jerk * s**3)
-        data.setdefault("solver", {})["smoothness"] = spec.solver.smoothness / s**4
         if s != 1.0:
             data["description"] = f"{spec.description} (time laws {s:g}x faster)".strip()
         return problem_from_dict(data, self.source)

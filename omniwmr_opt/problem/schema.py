@@ -258,11 +258,12 @@ class SolverSection(_Section):
                                                       "the 10x verification grid must stay within 0.1 mm")
     angle_tolerance_deg: Positive = Field(5.0, description="deg, torch work/travel angle error")
     weights: WeightsSection = WeightsSection()
-    smoothness: NonNegative = Field(1000.0, description="weight σ of (1/T)∫|q̈|²dt (q̈ in rad/s² and m/s²) [E]: it "
-                                                      "makes the optimum unique; with σ = 1 the optimizer cancels "
-                                                      "gravity with inertia at the collocation points, the verified "
-                                                      "peaks are 1 % worse and IPOPT needs 2-4x the iterations on a "
-                                                      "flat optimum (benchmarks/solve.py)")
+    smoothness: NonNegative = Field(0.0386748, description="share σ' of the regularizer σ'·(1/T)∫|q̈|²dt / (1/T)∫|p̈|²dt "
+                                                        "(q̈ of all coordinates in SI, p̈ the scheduled torch tip's "
+                                                        "acceleration): its value for a plan that accelerates as much "
+                                                        "as the tip must, so it keeps its share of the torque "
+                                                        "objective at every speed and size [E]; it makes the optimum "
+                                                        "unique and keeps IPOPT's iterations few")
     max_iter: int = Field(500, ge=1)
     tol: Positive = 1e-6
     starts: Literal["auto", "single"] | list[Literal["given", "front", "left", "right", "rear"]] = Field(

@@ -32,6 +32,29 @@ def starts_markdown(optimized: dict) -> list[str]:
     return lines + [""]
 
 
+def objective_markdown(optimized: dict) -> list[str]:
+    """The NLP objective's terms at the chosen solution, and the check of its torque objective against the
+    baseline's (see :func:`omniwmr_opt.solve.against_baseline`)."""
+    terms = optimized.get("objective_terms")
+    lines = []
+    check = optimized.get("baseline_check")
+    if check and not check["holds"]:
+        lines += [f"**Warning**: {check['message']}.", ""]
+    if terms:
+        total = sum(terms.values())
+        lines += ["## Objective", "", "The NLP objective's terms at the chosen solution (collocation points):", "",
+                  "| term | value | share |", "|---|---|---|"]
+        lines += [f"| {name} | {value:.5g} | {100 * value / total:.1f} % |" for name, value in terms.items()]
+        lines += [f"| total | {total:.5g} | |", ""]
+    if "torque_objective" in optimized:
+        text = f"Torque objective on the verification grid: {optimized['torque_objective']:.5f}"
+        if check:
+            text += (f" (baseline {check['baseline_torque_objective']:.5f}: "
+                     f"{'not above it' if check['holds'] else 'above it'})")
+        lines += [text + ".", ""]
+    return lines
+
+
 def optimized_only_markdown(problem_name: str, baseline: dict, optimized: dict) -> str:
     """When the baseline could not plan: why, and the optimized plan's peaks."""
     lines = [f"# {problem_name}: baseline vs optimized", "",
@@ -45,7 +68,7 @@ def optimized_only_markdown(problem_name: str, baseline: dict, optimized: dict) 
     lines += ["", f"Seam error max {1e3 * optimized['seam_error_m']['max']:.4f} mm; "
               f"{len(optimized['limit_violations'])} limit violation(s); mount offset "
               f"{[round(v, 4) for v in optimized['mount_offset_m']]} m.", ""]
-    return "\n".join(lines + starts_markdown(optimized))
+    return "\n".join(lines + objective_markdown(optimized) + starts_markdown(optimized))
 
 
 def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> str:
@@ -91,7 +114,7 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
         for v in s["limit_violations"]:
             lines.append(f"- {title} violates: {v['text']}")
     lines.append("")
-    return "\n".join(lines + starts_markdown(optimized))
+    return "\n".join(lines + objective_markdown(optimized) + starts_markdown(optimized))
 
 
 def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Path) -> Path:

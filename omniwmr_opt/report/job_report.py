@@ -14,8 +14,8 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..plan import STAGES, JobPlan, Plan
-from .comparison import _pct, starts_markdown
-from .summary import _rms, _trapz, plan_summary
+from .comparison import _pct, objective_markdown, starts_markdown
+from .summary import _rms, _trapz, plan_summary, worst_violations
 
 # extras defined only while welding (NaN elsewhere): measured per seam, not over the whole plan
 WELD_EXTRAS = ("seam_error", "tracking_error", "work_angle_deg", "travel_angle_deg")
@@ -135,7 +135,6 @@ def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
     ruckig setting only (the collocation leaves them free), so they are not checked."""
     if job.transit is None or job.transit.limits is None or not job_plan.transit_count:
         return []  # nothing to check (a job of one seam, or transit settings without limits)
-    from .summary import _worst
 
     lim, plan = job.transit.limits, job_plan.plan
     mask = job_plan.samples("transit")
@@ -143,14 +142,14 @@ def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
         return []
     t = plan.t[mask]
     joints = tuple(f"q{i}" for i in range(1, 6))
-    found = (_worst("transit joint speed", joints, plan.qd[mask, 3:], lim.joint_speed, t, "rad/s")
-             + _worst("transit joint acceleration", joints, plan.qdd[mask, 3:], lim.joint_acceleration, t, "rad/s^2")
-             + _worst("transit platform speed", ("x", "y"), plan.qd[mask, :2], lim.platform_speed, t, "m/s")
-             + _worst("transit platform acceleration", ("x", "y"), plan.qdd[mask, :2], lim.platform_acceleration, t,
+    found = (worst_violations("transit joint speed", joints, plan.qd[mask, 3:], lim.joint_speed, t, "rad/s")
+             + worst_violations("transit joint acceleration", joints, plan.qdd[mask, 3:], lim.joint_acceleration, t, "rad/s^2")
+             + worst_violations("transit platform speed", ("x", "y"), plan.qd[mask, :2], lim.platform_speed, t, "m/s")
+             + worst_violations("transit platform acceleration", ("x", "y"), plan.qdd[mask, :2], lim.platform_acceleration, t,
                       "m/s^2")
-             + _worst("transit yaw rate", ("yaw",), plan.qd[mask, 2:3], lim.yaw_rate, t, "rad/s")
-             + _worst("transit yaw acceleration", ("yaw",), plan.qdd[mask, 2:3], lim.yaw_acceleration, t, "rad/s^2")
-             + _worst("transit wheel speed", ("FL", "FR", "RL", "RR"), plan.omega_wheel[mask], lim.wheel_speed, t,
+             + worst_violations("transit yaw rate", ("yaw",), plan.qd[mask, 2:3], lim.yaw_rate, t, "rad/s")
+             + worst_violations("transit yaw acceleration", ("yaw",), plan.qdd[mask, 2:3], lim.yaw_acceleration, t, "rad/s^2")
+             + worst_violations("transit wheel speed", ("FL", "FR", "RL", "RR"), plan.omega_wheel[mask], lim.wheel_speed, t,
                       "rad/s"))
     return [vars(v) | {"text": v.describe()} for v in found]
 
@@ -269,7 +268,7 @@ def job_comparison_markdown(job_name: str, baseline: dict, optimized: dict) -> s
         if q not in o_names:
             lines.append(f"| {q} | {shown} | — | |")
     lines.append("")
-    lines += _solver_line(optimized)
+    lines += _solver_line(optimized) + objective_markdown(optimized)
     lines += _violations([("Baseline", baseline), ("Optimized", optimized)])
     return "\n".join(lines + starts_markdown(optimized))
 
@@ -281,6 +280,6 @@ def job_optimized_only_markdown(job_name: str, baseline: dict, optimized: dict) 
              "| quantity | optimized |", "|---|---|"]
     lines += [f"| {q} | {shown} |" for q, shown, _ in _rows(optimized)]
     lines.append("")
-    lines += _solver_line(optimized)
+    lines += _solver_line(optimized) + objective_markdown(optimized)
     lines += _violations([("Optimized", optimized)])
     return "\n".join(lines + starts_markdown(optimized))

@@ -6,15 +6,11 @@ All numbers in SI; ``*_normalized`` is |τ| / τ_limit. Energy is the absolute m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..plan import WHEELS, Plan
-from ..problem import Limits, Problem
-
-JOINTS = ("q1", "q2", "q3", "q4", "q5")
-
+from ..planners.evaluation import JOINTS, Violation, limit_violations, worst_violations  # noqa: F401 (the API)
+from ..problem import Problem
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
@@ -22,60 +18,6 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
 
 def _rms(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sqrt(_trapz(y**2, t) / max(t[-1] - t[0], 1e-12)))
-
-
-@dataclass(frozen=True)
-class Violation:
-    """One limit exceeded: which limit, where, the worst value, the limit, when (s)."""
-
-    limit: str
-    where: str
-    value: float
-    bound: float
-    time: float
-    unit: str
-
-    def describe(self) -> str:
-        return (f"{self.limit} {self.where}: {self.value:.4g} {self.unit} vs limit {self.bound:.4g} {self.unit} "
-                f"at t = {self.time:.2f} s")
-
-
-def _worst(limit, names, values, bounds, t, unit, upper=True) -> list[Violation]:
-    """Violations of values (N, k) against bounds (k,): upper bounds (|v| <= b) or lower (v >= b)."""
-    out = []
-    bounds = np.broadcast_to(np.asarray(bounds, float), (values.shape[1],))
-    excess = (np.abs(values) - bounds) if upper else (bounds - values)
-    for j, name in enumerate(names):
-        k = int(np.argmax(excess[:, j]))
-        if excess[k, j] > 1e-9 * max(1.0, abs(bounds[j])):
-            out.append(Violation(limit, name, float(values[k, j]), float(bounds[j]), float(t[k]), unit))
-    return out
-
-
-def limit_violations(plan: Plan, limits: Limits) -> list[Violation]:
-    """Every limit the plan exceeds, with its worst value and time."""
-    t = plan.t
-    q_arm = plan.q[:, 3:]
-    v = []
-    lo, hi = limits.joint_position[:, 0], limits.joint_position[:, 1]
-    for j, name in enumerate(JOINTS):
-        k_hi, k_lo = int(np.argmax(q_arm[:, j] - hi[j])), int(np.argmax(lo[j] - q_arm[:, j]))
-        if q_arm[k_hi, j] > hi[j] + 1e-9:
-            v.append(Violation("joint position", name, np.rad2deg(q_arm[k_hi, j]), np.rad2deg(hi[j]), t[k_hi], "deg"))
-        if q_arm[k_lo, j] < lo[j] - 1e-9:
-            v.append(Violation("joint position", name, np.rad2deg(q_arm[k_lo, j]), np.rad2deg(lo[j]), t[k_lo], "deg"))
-    v += _worst("joint speed", JOINTS, plan.qd[:, 3:], limits.joint_speed, t, "rad/s")
-    v += _worst("joint torque", JOINTS, plan.tau_arm, limits.joint_torque, t, "N·m")
-    v += _worst("wheel speed", WHEELS, plan.omega_wheel, limits.wheel_speed, t, "rad/s")
-    v += _worst("wheel torque", WHEELS, plan.tau_wheel, limits.wheel_torque, t, "N·m")
-    v += _worst("normal load", WHEELS, plan.normal_loads, limits.min_normal_load, t, "N", upper=False)
-    if "reach_margin" in plan.extras:
-        v += _worst("reach margin", ("wrist",), plan.extras["reach_margin"][:, None], limits.reach_margin,
-                    t, "m", upper=False)
-    if "keepout_clearance" in plan.extras:
-        v += _worst("keep-out clearance", ("platform",), plan.extras["keepout_clearance"][:, None],
-                    limits.keepout_clearance, t, "m", upper=False)
-    return v
 
 
 def plan_summary(plan: Plan, problem: Problem, planner: str, info: dict | None = None) -> dict:

@@ -45,7 +45,7 @@ from ...problem import Problem
 from ...problem.job import Job, check_job_transcription
 from ..baseline import seam_targets
 from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, Block, _layout,
-                   ipopt_options, ipopt_solver, mount_bounds, torch_angle_function,
+                   ipopt_options, ipopt_solver, mount_bounds, smoothness_weight, torch_angle_function,
                   _clustered, _elbow_range, _quadrature_weights, _torch_error_directions, _welding_points, node_times)
 from ..progress import IterationProgress
 from ..structured import PlacedBlock, PointBlock, nlp_derivatives
@@ -58,6 +58,8 @@ TRANSIT_SMOOTHNESS = 1e-6  # σ_T: on the stored T_ref²·q̈ of the transits; o
 TRANSIT_SHARES = {"retract": 0.2, "move": 0.6, "approach": 0.2}  # of a transit's nodes
 N_JOB_PARAMETERS = 4  # w_J, w_W, w_T, ω_s
 MAIN_OUTPUTS = ("tip", "joint", "wheel", "omega", "loads", "keepout")
+OBJECTIVE_TERMS = ("joint torque peaks", "wheel torque peaks", "cycle time", "smoothness", "transit smoothness",
+                   "roll regularization")
 N_MAIN_CONSTANTS = 19  # p0 (3), F (3x3, row-major), keep-out edge (n_x, n_y, d), 1 / velocity scale, next edge
 
 
@@ -279,6 +281,12 @@ class JobNLP:
             self._solvers[warm] = ipopt_solver("job", self.functions, self.n_x, self.lbg, self.ubg, opts.max_iter, ipopt)
         return self._solvers[warm]
 
+    def objective_terms(self, x, p) -> dict[str, float]:
+        """Each term of the objective at the primal point ``x`` and parameters ``p`` (torque peaks, cycle
+        time, smoothness of the welds and of the transits, roll regularization)."""
+        values = np.asarray(self.functions["objective_terms"](x, p)).ravel()
+        return dict(zip(OBJECTIVE_TERMS, map(float, values)))
+
     def durations(self, x) -> np.ndarray:
         """s, every phase's duration (weld: fixed; transit: r·T_ref)."""
         r = np.asarray(x, float)[self.layout["r"][0]]
@@ -374,7 +382,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     edges = keepout_edges(job, q_guess)
     const, tip_lo, tip_hi, angle_pts, angle_dirs = point_constants(job, phases, owner, edges)
     fns = _point_functions(job)
-    lim, opts = job.limits, job.solver
+    lim = job.limits
 
     x = ca.MX.sym("x", n_x)
     p = ca.MX.sym("p", N_JOB_PARAMETERS)
@@ -484,18 +492,23 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     placed = [PlacedBlock(blocks[name], np.vstack(rows)) for name, rows in rows_of.items()]
 
     roll = np.array([phases[o].problem.torch.roll for o in owner])  # each seam's own q5 (a transit: the one before)
-    objective = (p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5)
-                 + p[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4)
-                 + ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - ca.DM(roll).T) / n_pts)
+    terms = dict.fromkeys(OBJECTIVE_TERMS, 0)
+    terms.update({"joint torque peaks": p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5),
+                  "wheel torque peaks": p[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4),
+                  "roll regularization": ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - ca.DM(roll).T) / n_pts})
     for ph in phases:
         acc = a[:, ph.points]
         quad = _quadrature_weights(method, ph.nodes)
         if ph.weld:  # σ/T ∫|q̈|² dt, q̈ = a / T²
-            objective += opts.smoothness / ph.scale * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T) / ph.scale**4
+            terms["smoothness"] += (smoothness_weight(ph.problem) / ph.scale
+                                    * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T) / ph.scale**4)
         else:
-            objective += TRANSIT_SMOOTHNESS * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T)
-            objective += p[2] * r[ph.duration_var] * ph.scale
+            terms["transit smoothness"] += TRANSIT_SMOOTHNESS * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T)
+            terms["cycle time"] += p[2] * r[ph.duration_var] * ph.scale
+    objective = sum(terms.values())
     functions = nlp_derivatives(x, p, objective, ca.vertcat(*g), np.concatenate(affine_rows), placed)
+    functions["objective_terms"] = ca.Function("objective_terms", [x, p], [ca.vertcat(*(ca.MX(v) if isinstance(v, int)
+                                                                                         else v for v in terms.values()))])
     lbx, ubx = _variable_bounds(job, phases, layout, n_x, n_r, transit_scales)
     nlp = JobNLP(job, tuple(phases), np.asarray(transit_scales, float), functions, layout, n_x, lbx, ubx,
                  np.concatenate(lbg).astype(float), np.concatenate(ubg).astype(float), tuple(out_blocks), 0.0, verbose)

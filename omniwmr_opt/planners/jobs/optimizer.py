@@ -41,13 +41,16 @@ class JobSolution:
     solve_time: float
     nlp: JobNLP
     lam_g: np.ndarray | None = None  # constraint multipliers (for warm starts and diagnosis)
+    parameters: np.ndarray | None = None  # the NLP parameters solved with (w_J, w_W, w_T, ω_s)
 
     def info(self) -> dict:
         n_int = sum(len(ph.nodes) - 1 for ph in self.nlp.phases)
         return {"solver": {"status": self.status, "success": self.success, "iterations": self.iterations,
                            "time_s": self.solve_time, "objective": self.objective, "transcription": "hermite_simpson",
                            "nodes": n_int, "phases": len(self.nlp.phases), "build_time_s": self.nlp.build_time,
-                           "cache": "off", "transit_scales_s": self.nlp.transit_scales.tolist()}}
+                           "cache": "off", "transit_scales_s": self.nlp.transit_scales.tolist()},
+                "objective_terms": self.nlp.objective_terms(
+                    self.x, self.nlp.parameters() if self.parameters is None else self.parameters)}
 
 
 def transit_scales(job: Job, start: JobPlan) -> np.ndarray:
@@ -165,9 +168,9 @@ def solve_job_nlp(nlp: JobNLP, x0: np.ndarray, bounds=None, progress: bool = Tru
     solver, reporter = nlp.solver()
     reporter.reset(progress, label)
     t0 = time.perf_counter()
+    p = nlp.parameters(weights=weights, time_weight=time_weight)
     try:
-        out = solver(x0=np.clip(x0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
-                     p=nlp.parameters(weights=weights, time_weight=time_weight))
+        out = solver(x0=np.clip(x0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg, p=p)
     finally:
         reporter.close()
     elapsed = time.perf_counter() - t0
@@ -175,7 +178,7 @@ def solve_job_nlp(nlp: JobNLP, x0: np.ndarray, bounds=None, progress: bool = Tru
     x = np.clip(np.asarray(out["x"]).ravel(), lbx, ubx)  # IPOPT relaxes bounds by 1e-8
     status = stats.get("return_status", "unknown")
     return JobSolution(verify_job(nlp, x), x, float(out["f"]), status, status in SUCCESS,
-                       int(stats.get("iter_count", -1)), elapsed, nlp, np.asarray(out["lam_g"]).ravel())
+                       int(stats.get("iter_count", -1)), elapsed, nlp, np.asarray(out["lam_g"]).ravel(), p)
 
 
 def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[dict]]:
