@@ -11,7 +11,7 @@ from .model import RobotModel, default_robot_model, load_robot_model
 from .plan import Plan, plan_from_csv, plan_from_motion
 from .urdf import robot_urdf, write_urdf
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "InfeasibleError", "ModelError", "OmniWMRError", "Plan", "ProblemError", "ReachError", "RobotModel",
