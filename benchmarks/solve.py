@@ -1,8 +1,8 @@
 """Optimizer cost against the number of collocation intervals on ``case2_zigzag_offset``, this checkout
 beside another revision, measured in one run.
 
-    python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2]
-    python benchmarks/solve.py --job [--repeat 2]
+    python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2] [--no-record]
+    python benchmarks/solve.py --job [--repeat 2] [--no-record]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
@@ -17,6 +17,8 @@ error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
 ``--job``: the four-seam job ``bracket_four_fillets`` (its multi-phase NLP built, and solved from every
 seam optimized alone joined by ruckig transits; the time to make that start is shown apart) beside the
 single seam of ``case2_zigzag_offset`` at the same total number of collocation intervals (issue 11).
+
+Every run writes its rows to ``benchmarks/results/`` (:mod:`record`), unless ``--no-record``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import write_record  # noqa: E402
 from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
 
 PROBLEM = "problems/case2_zigzag_offset.yaml"
@@ -132,7 +135,9 @@ def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
               "package": str(Path(omniwmr_opt.__file__).parent)})
 
 
-def table(name: str, rows: list[dict]) -> None:
+def table(name: str, rows: list[dict]) -> list[str]:
+    """Print the rows and the t(400)/t(100) lines under them; returns those lines."""
+    derived = []
     print(f"\n{name}")
     print(f"{'N':>5s} {'build':>7s} {'cached':>7s} {'solve':>7s} {'total':>7s} {'CPU':>7s} {'iter':>5s} {'objective':>10s} "
           f"{'torque obj':>10s} {'joint':>7s} {'wheel':>7s} {'seam mm':>8s}  status")
@@ -150,6 +155,7 @@ def table(name: str, rows: list[dict]) -> None:
         if r100.get("cpu") and r400.get("cpu"):
             line += f"; CPU time (build, start, solve, verification) {r400['cpu'] / r100['cpu']:.2f}"
         print(line)
+        derived.append(f"{name}: {line}")
         # the ratio's two factors: what one iteration costs (linear work: about the points' ratio) and
         # how many iterations each size takes
         per_iteration = (r400["solve"] / r400["iterations"]) / (r100["solve"] / r100["iterations"])
@@ -157,6 +163,9 @@ def table(name: str, rows: list[dict]) -> None:
         if r100.get("points") and r400.get("points"):
             line += f", collocation points {r400['points'] / r100['points']:.2f} ({r400['points']} / {r100['points']})"
         print(line)
+        derived.append(f"{name}: {line.strip()}")
+    return derived
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -165,6 +174,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2,
                     help="runs per N; the fastest build and solve are kept (the machine is shared and noisy)")
     ap.add_argument("--job", action="store_true", help="the four-seam job beside a single seam of as many intervals")
+    ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -180,25 +190,35 @@ def main() -> None:
             print(f"{r['case']:48s} {r['nodes']:5d} {r['points']:6d} {start} {r['build']:7.2f} {r['solve']:7.2f} "
                   f"{r['iterations']:5d} {r['peak_joint']:7.4f}  {r['status']}")
         job, single = rows
-        print(f"job / single seam: build {job['build'] / single['build']:.2f}, solve {job['solve'] / single['solve']:.2f}, "
-              f"per iteration {job['solve'] / job['iterations'] / (single['solve'] / single['iterations']):.2f}")
+        line = (f"job / single seam: build {job['build'] / single['build']:.2f}, solve {job['solve'] / single['solve']:.2f}, "
+                f"per iteration {job['solve'] / job['iterations'] / (single['solve'] / single['iterations']):.2f}")
+        print(line)
+        if not args.no_record:
+            write_record("solve-job", [{"title": f"this checkout ({current_name()})", "rows": rows}], [line])
         return
     nodes = [str(n) for n in args.nodes]
     common = ["--nodes", *nodes, "--repeat", str(args.repeat)]
     here = run_worker(Path(__file__), common, ROOT)
-    table(f"this checkout ({current_name()})", here)
-    if not args.against:
-        return
-    with worktree(args.against) as tree:
-        there = run_worker(Path(__file__), [*common, "--problem", str(tree / PROBLEM)], tree)
-    rev = revision_name(args.against)
-    table(f"revision {rev}", there)
-    print(f"\nratios {rev} / this checkout (above 1: this checkout is faster or lower)")
-    print(f"{'N':>5s} {'build':>7s} {'solve':>7s} {'total':>7s} {'iter':>6s} {'torque obj':>11s}")
-    for a, b in zip(there, here):
-        print(f"{a['nodes']:5d} {a['build'] / b['build']:7.2f} {a['solve'] / b['solve']:7.2f} "
-              f"{(a['build'] + a['solve']) / (b['build'] + b['solve']):7.2f} {a['iterations'] / b['iterations']:6.2f} "
-              f"{a['torque_objective'] / b['torque_objective']:11.4f}")
+    name = f"this checkout ({current_name()})"
+    sections, derived = [{"title": name, "rows": here}], table(name, here)
+    if args.against:
+        with worktree(args.against) as tree:
+            there = run_worker(Path(__file__), [*common, "--problem", str(tree / PROBLEM)], tree)
+        rev = revision_name(args.against)
+        derived += table(f"revision {rev}", there)
+        ratios = [{"nodes": a["nodes"], "build": a["build"] / b["build"], "solve": a["solve"] / b["solve"],
+                   "total": (a["build"] + a["solve"]) / (b["build"] + b["solve"]),
+                   "iterations": a["iterations"] / b["iterations"],
+                   "torque_objective": a["torque_objective"] / b["torque_objective"]} for a, b in zip(there, here)]
+        print(f"\nratios {rev} / this checkout (above 1: this checkout is faster or lower)")
+        print(f"{'N':>5s} {'build':>7s} {'solve':>7s} {'total':>7s} {'iter':>6s} {'torque obj':>11s}")
+        for r in ratios:
+            print(f"{r['nodes']:5d} {r['build']:7.2f} {r['solve']:7.2f} {r['total']:7.2f} {r['iterations']:6.2f} "
+                  f"{r['torque_objective']:11.4f}")
+        sections += [{"title": f"revision {rev}", "rows": there},
+                     {"title": f"ratios {rev} / this checkout (above 1: this checkout is faster or lower)", "rows": ratios}]
+    if not args.no_record:
+        write_record("solve", sections, derived)
 
 
 if __name__ == "__main__":

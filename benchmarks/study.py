@@ -1,6 +1,6 @@
 """Design-study costs, measured in one run (case2_zigzag_offset, local process pool).
 
-    python benchmarks/study.py [--workers 2] [--part basins|sweep|both] [--repeat 2]
+    python benchmarks/study.py [--workers 2] [--part basins|sweep|both] [--repeat 2] [--no-record]
 
 ``basins`` (default): the 2-D mount study of ``results/README.md`` (x -0.22..0.22 m in 12 steps, y
 -0.12..0.12 m in 3: 36 points) twice in one run, basin-aware (``--starts auto``: chains begin at the
@@ -16,6 +16,8 @@ run, and the wall-time ratio REV / this checkout is printed with the largest dif
 over the 21 points (target against 0035a89: at least 2x faster, same points).
 
     python benchmarks/study.py --part sweep --against 0035a89
+
+Every run writes its rows to ``benchmarks/results/`` (:mod:`record`), unless ``--no-record``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from omniwmr_opt.problem import load_problem
 from omniwmr_opt.studies.design import mount_study, run_study
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import write_record  # noqa: E402
 from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
 
 PROBLEM = ROOT / "problems" / "case2_zigzag_offset.yaml"
@@ -62,10 +65,11 @@ def grid_rows(table):
     return {(round(r["mount_x"], 6), round(r["mount_y"], 6)): r for r in table.rows if r["label"] == "grid"}
 
 
-def basins(workers: int, repeat: int = 1) -> None:
+def basins(workers: int, repeat: int = 1) -> tuple[list[dict], list[str]]:
     """Both studies ``repeat`` times, alternating (single, auto, single, ...), the fastest run of each
     kept: the shared machine's speed drifts over minutes, and one study after the other would put the
-    drift into the ratio (the same iterations took 34 % longer in one run than in the next)."""
+    drift into the ratio (why: docs/decisions/0014-optimizer-speed-targets.md). Returns the rows and the
+    printed summary lines."""
     x, y = (-0.22, 0.22, 12), (-0.12, 0.12, 3)
     runs = {"single": [], "auto": []}
     for _ in range(repeat):
@@ -81,12 +85,18 @@ def basins(workers: int, repeat: int = 1) -> None:
                                                        or ra[k]["peak_joint_norm"] < rs[k]["peak_joint_norm"] - 1e-4))
     changed = sum(1 for r in ra.values() if r.get("propagated"))
     best = lambda rows: min(r["peak_joint_norm"] for r in rows.values() if r["success"])  # noqa: E731
-    print(f"36-point 2-D study, single-basin: {t_single:.1f} s wall, {cpu_single:.1f} s CPU; best joint peak "
-          f"{best(rs):.4f}")
-    print(f"36-point 2-D study, basins explored + propagation: {t_auto:.1f} s wall, {cpu_auto:.1f} s CPU; best joint "
-          f"peak {best(ra):.4f}; {changed} points changed by propagation; {lower} points lower than single-basin")
-    print(f"basin-aware / single-basin = {t_auto / t_single:.3f} wall, {cpu_auto / cpu_single:.3f} CPU (target <= 1.5; "
-          f"the CPU ratio is the one other load on the machine hardly moves)")
+    lines = [f"36-point 2-D study, single-basin: {t_single:.1f} s wall, {cpu_single:.1f} s CPU; best joint peak "
+             f"{best(rs):.4f}",
+             f"36-point 2-D study, basins explored + propagation: {t_auto:.1f} s wall, {cpu_auto:.1f} s CPU; best joint "
+             f"peak {best(ra):.4f}; {changed} points changed by propagation; {lower} points lower than single-basin",
+             f"basin-aware / single-basin = {t_auto / t_single:.3f} wall, {cpu_auto / cpu_single:.3f} CPU (target <= 1.5; "
+             f"the CPU ratio is the one other load on the machine hardly moves)"]
+    print("\n".join(lines))
+    rows = [{"study": "single-basin", "wall_s": t_single, "cpu_s": cpu_single, "best_joint_peak": best(rs),
+             "wall_runs_s": [r[0] for r in runs["single"]]},
+            {"study": "basin-aware", "wall_s": t_auto, "cpu_s": cpu_auto, "best_joint_peak": best(ra),
+             "changed_by_propagation": changed, "lower_than_single": lower, "wall_runs_s": [r[0] for r in runs["auto"]]}]
+    return rows, lines
 
 
 def sweep_measure(workers: int, problem_path: Path, points: int = 21) -> None:
@@ -105,30 +115,45 @@ def sweep_measure(workers: int, problem_path: Path, points: int = 21) -> None:
           "peak_joint": [r["peak_joint_norm"] for r in grid]})
 
 
-def sweep_report(name: str, r: dict) -> None:
+def sweep_report(name: str, r: dict) -> str:
     it = r["iterations"]
-    print(f"{name}: one cold solve (load, baseline, build, solve) {r['cold']:.1f} s, {r['cold_iterations']} iterations, "
+    return (f"{name}: one cold solve (load, baseline, build, solve) {r['cold']:.1f} s, {r['cold_iterations']} iterations, "
           f"{r['cold_status']}; {r['points']}-point sweep (incl. propagation and the free-mount optimum) "
           f"{r['sweep']:.1f} s, {r['solved']}/{r['points']} solved, iterations per point mean {sum(it) / len(it):.0f}, "
-          f"max {max(it)}; sweep / ({r['points']} x cold solve) = {r['sweep'] / (r['points'] * r['cold']):.3f}")
+            f"max {max(it)}; sweep / ({r['points']} x cold solve) = {r['sweep'] / (r['points'] * r['cold']):.3f}")
 
 
-def sweep(workers: int, against: str | None) -> None:
+def sweep_row(name: str, r: dict) -> dict:
+    it = r["iterations"]
+    return {"checkout": name, "cold_s": r["cold"], "cold_iterations": r["cold_iterations"], "cold_status": r["cold_status"],
+            "sweep_s": r["sweep"], "solved": r["solved"], "points": r["points"],
+            "iterations_mean": sum(it) / len(it), "iterations_max": max(it),
+            "sweep_per_cold": r["sweep"] / (r["points"] * r["cold"])}
+
+
+def sweep(workers: int, against: str | None) -> tuple[list[dict], list[str]]:
+    """The sweep here (and on ``against``); returns the rows and the printed summary lines."""
     here = run_worker(Path(__file__), ["--part", "sweep", "--workers", str(workers)], ROOT)[0]
-    sweep_report(f"this checkout ({current_name()})", here)
+    name = f"this checkout ({current_name()})"
+    lines, rows = [sweep_report(name, here)], [sweep_row(name, here)]
+    print(lines[-1])
     if not against:
-        return
+        return rows, lines
     with worktree(against) as tree:
         there = run_worker(Path(__file__), ["--part", "sweep", "--workers", str(workers), "--problem",
                                             str(tree / "problems" / PROBLEM.name)], tree)[0]
     rev = revision_name(against)
-    sweep_report(f"revision {rev}", there)
+    lines.append(sweep_report(f"revision {rev}", there))
+    rows.append(sweep_row(f"revision {rev}", there))
+    print(lines[-1])
     diff = max(abs(a - b) for a, b in zip(here["peak_joint"], there["peak_joint"]))
     lower = sum(a < b - 1e-4 for a, b in zip(here["peak_joint"], there["peak_joint"]))
     higher = sum(a > b + 1e-4 for a, b in zip(here["peak_joint"], there["peak_joint"]))
-    print(f"sweep time {rev} / this checkout = {there['sweep'] / here['sweep']:.2f} (target >= 2); largest joint-peak "
-          f"difference over the points {diff:.4f} of the limit; {lower} point(s) lower here, {higher} higher "
-          f"(by more than 1e-4 of the limit)")
+    lines.append(f"sweep time {rev} / this checkout = {there['sweep'] / here['sweep']:.2f} (target >= 2); largest "
+                 f"joint-peak difference over the points {diff:.4f} of the limit; {lower} point(s) lower here, {higher} "
+                 f"higher (by more than 1e-4 of the limit)")
+    print(lines[-1])
+    return rows, lines
 
 
 def main() -> None:
@@ -138,16 +163,25 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2,
                     help="basins: runs of each study, alternating; the fastest wall and CPU time of each are kept")
     ap.add_argument("--against", metavar="REV", help="git revision to run the sweep on beside this checkout")
+    ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         sweep_measure(args.workers, args.problem)
         return
+    sections, lines = [], []
     if args.part in ("basins", "both"):
-        basins(args.workers, args.repeat)
+        rows, more = basins(args.workers, args.repeat)
+        sections.append({"title": f"36-point mount study, basin-aware against single-basin ({args.workers} workers)",
+                         "rows": rows})
+        lines += more
     if args.part in ("sweep", "both"):
-        sweep(args.workers, args.against)
+        rows, more = sweep(args.workers, args.against)
+        sections.append({"title": f"21-point sweep against 21 cold solves ({args.workers} workers)", "rows": rows})
+        lines += more
+    if not args.no_record:
+        write_record("study", sections, lines)
 
 
 if __name__ == "__main__":
