@@ -1,0 +1,80 @@
+site_name: omniwmr-opt
+site_description: Trajectory optimization for a SCORBOT ER-IV welding arm on a Mecanum platform
+docs_dir: docs
+site_dir: site
+exclude_docs: |
+  hooks.py
+hooks:
+  - docs/hooks.py
+theme:
+  name: material
+  font: false
+  features:
+    - navigation.sections
+    - content.code.copy
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            show_if_no_docstring: false
+            members_order: source
+            filters: ["!^_"]
+            heading_level: 2
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.highlight
+  - pymdownx.arithmatex
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Problem files: problem-files.md
+  - Outputs: outputs.md
+  - The model: model.md
+  - The optimizer: optimizer.md
+  - Studies: studies.md
+  - Weld jobs: jobs.md
+  - Validation: validation.md
+  - Benchmarks: benchmarks.md
+  - Design decisions:
+      - decisions/index.md
+      - decisions/0001-structured-nlp-derivatives.md
+      - decisions/0002-smoothness-weight.md
+      - decisions/0003-objective-scaling.md
+      - decisions/0004-no-rolling-resistance-homotopy.md
+      - decisions/0005-warm-start-adaptive-barrier.md
+      - decisions/0006-cold-start-barrier.md
+      - decisions/0007-linear-solver-mumps-amf.md
+      - decisions/0008-barrier-settings-not-kept.md
+      - decisions/0009-multi-start-screen.md
+      - decisions/0010-propagation-seeds.md
+      - decisions/0011-free-mount-polish.md
+      - decisions/0012-job-start-rates.md
+      - decisions/0013-transit-limits-over-intervals.md
+      - decisions/0014-optimizer-speed-targets.md
+      - decisions/0015-animation-encoding.md
+      - decisions/0016-viewer-plotly.md
+      - decisions/0017-batch-evaluation.md
+      - decisions/0018-speed-study-limit-tolerance.md
+      - decisions/0019-ci-suite-duration.md
+  - API reference:
+      - reference/index.md
+      - reference/model.md
+      - reference/dynamics.md
+      - reference/paths.md
+      - reference/problem.md
+      - reference/planners.md
+      - reference/plan.md
+      - reference/report.md
+      - reference/studies.md
+      - reference/errors.md
