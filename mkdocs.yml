@@ -67,6 +67,7 @@ nav:
       - decisions/0017-batch-evaluation.md
       - decisions/0018-speed-study-limit-tolerance.md
       - decisions/0019-ci-suite-duration.md
+      - decisions/0020-speed-study-findings.md
   - API reference:
       - reference/index.md
       - reference/model.md

@@ -210,10 +210,13 @@ def render_job_results(results: Path = RESULTS) -> str:
     lines = ["| job | planner | cycle [s] | welding [s] | transits [s] | joint peak | wheel peak | seam error max [mm] "
              "| torch clearance |", "|---|---|---|---|---|---|---|---|---|"]
     for job in JOBS:
+        base = json.loads((results / job / "baseline" / "summary.json").read_text())
         for planner in ("baseline", "optimized"):
             s = json.loads((results / job / planner / "summary.json").read_text())
+            change = s["transit_time_s"] / base["transit_time_s"] - 1.0
+            transit = f"{s['transit_time_s']:.2f}" + (f" ({change:+.0%})" if planner != "baseline" else "")
             lines.append(f"| `{job}` | {planner} | {s['cycle_time_s']:.2f} | {s['welding_time_s']:.2f} | "
-                         f"{s['transit_time_s']:.2f} | {s['peak_joint_torque_normalized']:.4f} | "
+                         f"{transit} | {s['peak_joint_torque_normalized']:.4f} | "
                          f"{s['peak_wheel_torque_normalized']:.4f} | {s['seam_error_m']['max'] * 1e3:.3f} | "
                          f"{'ok' if s['torch_clearance_ok'] else 'violated'} |")
     return "\n".join(lines) + "\n"
