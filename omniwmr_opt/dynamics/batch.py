@@ -1,12 +1,12 @@
 """Evaluate a CasADi function over many samples fast: one mapped call, compiled code, zero-copy I/O.
 
-A Python-level CasADi call costs tens of µs, converting numpy arrays to ``DM`` about 0.1 µs per
-number, and the virtual machine's dispatch in ``map`` about 0.35 µs per sample: each more than the
-dynamics themselves (~0.3 µs compiled). So we (1) JIT-compile, with the system C compiler, a kernel
-that loops over a fixed chunk of samples in C (compiled once per function, whatever the batch size),
-(2) map that kernel over the chunks in one call, and (3) hand numpy buffers straight to CasADi: a
-C-ordered (N, k) array is exactly the column-major (k, N) matrix a mapped function reads, so nothing
-is copied. Without a compiler, the same numbers come from CasADi's virtual machine, slower.
+A Python-level CasADi call, converting numpy arrays to ``DM`` and the virtual machine's dispatch in
+``map`` each cost more than the dynamics themselves (docs/decisions/0017-batch-evaluation.md). So we
+(1) JIT-compile, with the system C compiler, a kernel that loops over a fixed chunk of samples in C
+(compiled once per function, whatever the batch size), (2) map that kernel over the chunks in one
+call, and (3) hand numpy buffers straight to CasADi: a C-ordered (N, k) array is exactly the
+column-major (k, N) matrix a mapped function reads, so nothing is copied. Without a compiler, the same
+numbers come from CasADi's virtual machine, slower.
 """
 
 from __future__ import annotations

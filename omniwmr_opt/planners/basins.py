@@ -30,8 +30,7 @@ from .baseline import baseline_plan, knot_times, seam_targets
 from .placement import HEADINGS, Placement, placements, static_postures
 
 # a placement whose static joint peak exceeds this times the best start's is not solved (the given
-# path always is): on case 2 the optimized peaks of all solved starts of one side agree within 0.1 %,
-# while sides and headings whose static peak is 25 % worse ended 25-45 % worse
+# path always is); why: docs/decisions/0009-multi-start-screen.md
 SCREEN_RATIO = 1.25
 SELECTIONS = ("auto", "single")  # or a list of start names: "given" and any of HEADINGS
 
@@ -109,8 +108,8 @@ def start_plan(problem: Problem, start: Start) -> Plan:
 def heading_mount(problem: Problem, heading: str, mount) -> np.ndarray:
     """The mount a start uses for ``heading``: the given one when it is fixed; when the optimizer may move
     it, the middle of the deck's edge that faces the work with that heading (the arm as close to the
-    seam as the deck allows; from the given offset instead, IPOPT slid a side-mounted arm back to the
-    front on case 2 and ended 1.2 % worse than the side optimum)."""
+    seam as the deck allows; from the given offset instead, IPOPT can slide a side-mounted arm back to the
+    front and end worse: docs/decisions/0009-multi-start-screen.md)."""
     if not problem.mount_free:
         return np.asarray(mount, float)
     b = problem.mount_bounds
@@ -188,8 +187,8 @@ def solution_key(sol) -> tuple:
 def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = True, weights=None):
     """Solve every feasible start on ``nlp``; returns (best Solution or None, one report per start).
     ``mount_offset`` fixes the mount (None: the NLP's problem decides). With the mount free, each start is
-    solved with its mount fixed first and then freed, warm (from a free start IPOPT moved a side-mounted
-    arm back to the front on case 2 and ended 1.2 % worse than the side basin's optimum)."""
+    solved with its mount fixed first and then freed, warm (from a free start IPOPT can move a side-mounted
+    arm back to the front and end worse: docs/decisions/0009-multi-start-screen.md)."""
     from .optimizer import initial_guess, solve_nlp
 
     polish = mount_offset is None and nlp.problem.mount_free

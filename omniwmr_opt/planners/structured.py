@@ -6,8 +6,7 @@ point, on that point's variables plus a few shared ones (the mount, the peak var
 Jacobian and Hessian are therefore block-sparse, one small block per point. We differentiate one
 point's SX function (tens of variables) and scatter the mapped blocks into the NLP's sparse matrices
 with one constant 0/1 matrix. CasADi's own route, expanding the whole NLP to SX and differentiating
-that, produced a Hessian of 2.0 M instructions (173 MB serialized) at N = 60 and took seconds to
-build; this one is built in well under a second, serializes to a few MB, and evaluates as fast.
+that, builds far larger functions far more slowly (why: docs/decisions/0001-structured-nlp-derivatives.md).
 
 IPOPT sees the result through nlpsol's ``grad_f``, ``jac_g`` and ``hess_lag`` options, with the
 signatures nlpsol would have generated itself.

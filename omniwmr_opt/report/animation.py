@@ -39,9 +39,8 @@ from .scene import BOX_EDGES, Scene, common_bounds, frame_indices, plan_scene, w
 
 MAX_CLIP_SECONDS = 10.0  # the default speed-up plays a plan in at most this long
 SUFFIXES = (".gif", ".mp4")
-# Panel size and resolution: 840 x 400 px for two panels. Measured on case 2 (both plans, 10 s at
-# 10 fps, 101 frames): 0.81 MB and about 6-9 s to render on the 2-core development machine; the budget
-# is ~2 MB, and a GIF grows about with the pixels that move.
+# Panel size and resolution: 840 x 400 px for two panels, within a budget of ~2 MB per clip (a GIF grows
+# about with the pixels that move); why: docs/decisions/0015-animation-encoding.md
 PANEL_SIZE = (4.2, 4.0)  # inches per panel (width, height)
 DPI = 100
 ZOOM = 1.1  # mplot3d leaves wide margins around its box
@@ -114,7 +113,8 @@ def animation_figure(scenes: dict[str, Scene], title: str = "", fps: float | Non
     What does not move (axes, grid, workpiece, seam, platform path, titles) is rendered once into an
     image behind the panels, at this figure size and ``dpi``; each frame then draws only the robot,
     the welded part, the times and the torque bars on transparent 3-D axes with the same projection
-    (drawing the 3-D axes' ticks and labels is 80 % of a full frame's cost).
+    (drawing the 3-D axes' ticks and labels is most of a full frame's cost:
+    docs/decisions/0015-animation-encoding.md).
     """
     if not scenes:
         raise ValueError("no scenes to animate")
@@ -288,8 +288,7 @@ class _GifWriter(PillowWriter):
     PillowWriter leaves each frame's palette to Pillow, and a 3-D plot's anti-aliasing fills all 256
     colours: every frame then differs from the last almost everywhere and is stored whole. With one
     palette of 255 colours, an unchanged pixel keeps its index, and ``optimize`` stores it as the free
-    256th (transparent) index: a frame costs about what moved (case 2, two panels at 80 dpi: 1.80 MB
-    with PillowWriter, 0.63 MB with this).
+    256th (transparent) index: a frame costs about what moved (docs/decisions/0015-animation-encoding.md).
     """
 
     def __init__(self, fps: float, palette: np.ndarray):

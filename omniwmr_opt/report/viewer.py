@@ -41,7 +41,7 @@ from ..problem import Problem
 from .output import atomic_file
 from .scene import BOX_EDGES, Scene, common_bounds, nearest_samples, plan_scene, welded_cut, welded_part
 
-DEFAULT_MAX_FRAMES = 200  # ~1.4 kB of JSON per frame and plan (case 2: 0.27 MB); plotly.js is 4.8 MB
+DEFAULT_MAX_FRAMES = 200  # the frames' JSON stays small beside plotly.js (docs/decisions/0016-viewer-plotly.md)
 DECIMALS = 5  # coordinates in the JSON rounded to 10 µm: invisible, and keeps the file small
 
 # The moving traces, in the order they follow the static ones in every scene (the page's script
@@ -154,8 +154,8 @@ def _figure(scene: Scene, ranges: np.ndarray) -> tuple[dict, list[int]]:
     # Fixed ranges, the same for every scene, so the box stays put while the robot moves (autoranged
     # axes would rescale with every frame) and scenes compare. The aspect ratio is "manual" and
     # proportional to the ranges, so one metre is as long on every axis: plotly's aspectmode "data"
-    # takes the ratio from the traces' data extents, not from the fixed ranges, and stretched x by
-    # ~1.7 against y here (measured in Chromium: aspectratio x 1.26, y 0.80 for ranges 1.07 m × 1.14 m).
+    # takes the ratio from the traces' data extents, not from the fixed ranges, and stretches the axes
+    # against each other (docs/decisions/0016-viewer-plotly.md).
     extent = ranges[:, 1] - ranges[:, 0]
     aspect = dict(zip("xyz", (extent / extent.max()).tolist()))
     fig.update_layout(
@@ -198,8 +198,8 @@ def viewer_data(scenes: Mapping[str, Scene], title: str = "") -> dict:
     t1 = max(float(s.t[-1]) for _, s in items)
     frames = max(s.n_frames for _, s in items)
     # One slider step per frame of the densest scene. A range input only takes min + k·step ≤ max,
-    # computed in floating point: (t1 − t0) / step came out as 198.999… for 200 frames of case 2 and
-    # the slider's end stopped a step short (found by the browser test), hence the step a hair
+    # computed in floating point, so (t1 − t0) / step can come out a hair below the frame count and the
+    # slider's end stop a step short (docs/decisions/0016-viewer-plotly.md), hence the step a hair
     # shorter. The page picks, per scene, the last frame at or before the slider's time + half a step.
     step = (t1 - t0) / max(frames - 1, 1) * (1 - 1e-9) if t1 > t0 else 1.0
     return {"title": title, "t_range": [t0, t1], "step": step, "plots": plots}

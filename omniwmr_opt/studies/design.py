@@ -201,9 +201,8 @@ def propagate(study: Study, run, progress: bool = True) -> dict:
             lower = [j for j in neighbours[point.index] if rows[j].get("success")
                      and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
                      and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
-            # the best one: the worker (which has the NLP) decides whether it is worth a solve. Offering every
-            # lower neighbour at once, and the mirror beside them, measured slower (1.86 x single-basin
-            # against 1.51-1.54): the mirror was re-solved each time its objective fell
+            # the best one: the worker (which has the NLP) decides whether it is worth a solve; one seed per
+            # point and round (why: docs/decisions/0010-propagation-seeds.md)
             seeds = [Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1]), rows[j].get("basin"),
                           rows[j].get("heading_deg", 0.0))
                      for j in sorted(lower, key=lambda j: rows[j]["objective"])[:1]]
@@ -292,8 +291,8 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
     ok = [r for r in rows if r["planner"] == "optimized" and r.get("success") and r.get("label") == "grid"]
     if not ok:
         return []
-    # one polish per family of basins a free mount can connect (basin_family). Polishing every basin cost
-    # 1.84 x the single-basin study on case 2 against 1.5 x.
+    # one polish per family of basins a free mount can connect (basin_family), not per basin;
+    # why: docs/decisions/0011-free-mount-polish.md
     best_per_family = {}
     for r in sorted(ok, key=lambda r: r["objective"]):
         best_per_family.setdefault(basin_family(r), r)
@@ -303,8 +302,8 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
     for k, r in enumerate(sorted(seeds, key=lambda r: r["index"])):
         seed = next(p for p in study.points if p.index == r["index"])
         # warm from the family's best point only ("single": no cold start from the basin screened best at
-        # the free mount as well; the families already cover the basins, and on case 2 that cold solve
-        # took 30 iterations, most of this pass's time, and was never the one kept)
+        # the free mount as well, since the families already cover the basins;
+        # why: docs/decisions/0011-free-mount-polish.md)
         tasks.append(Task(study.problem_path, "optimized", (seed, StudyPoint(len(study.points) + k, None, None, "free")),
                           str(store), "single"))
     free_indices = {t.points[1].index for t in tasks}

@@ -307,16 +307,11 @@ def _same_basin(row: dict, own: dict, seed: Seed) -> bool:
 
 
 # a neighbour in another basin is tried only if its solution, shifted to the point, intrudes into the
-# keep-out by at most this (m): on the case 2 study none of 16 starts that intruded by 0.12-0.20 m (the
-# platform turned sideways, its mount moved 0.12 m across) improved its point, 4 of the 10 within
-# 0.04 m did (one, a rear-facing platform with its mount moved 0.04 m, by 10 %)
+# keep-out by at most this (m); why: docs/decisions/0010-propagation-seeds.md
 MAX_REPAIR = 0.05
-# IPOPT iterations a propagation solve may take from a neighbour's shifted solution. On the case 2 study
-# the solves that improved their point converged in 9-20 iterations; of those that did not, four ran
-# 41-56 iterations (most of the pass's time) and ended worse. A warm start that has not converged by
-# then has left the neighbour's basin; the point keeps its own solution. (A filter on how far a seed
-# from another basin leads was tried and dropped: the wasted seeds led by 1.2-3.7 %, the improving
-# ones by 2.8-19 %, no threshold between them.)
+# IPOPT iterations a propagation solve may take from a neighbour's shifted solution: a warm start that
+# has not converged by then has left the neighbour's basin, and the point keeps its own solution;
+# why: docs/decisions/0010-propagation-seeds.md
 PROPAGATION_MAX_ITER = 25
 
 
