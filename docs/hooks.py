@@ -124,11 +124,11 @@ def schema_sections(schema: dict) -> list[tuple[str, dict, list[str]]]:
     return [(name, nodes[name], paths[name]) for name in order]
 
 
-def render_schema_reference(schema: dict) -> str:
-    """Markdown: one section per object of the schema, one table row per key."""
+def render_schema_reference(schema: dict, level: int = 3) -> str:
+    """Markdown: one section (a heading of ``level``) per object of the schema, one table row per key."""
     out = []
     for name, node, where in schema_sections(schema):
-        out.append(f"## {name}\n")
+        out.append(f"{'#' * level} {name}\n")
         if where and where != [""]:
             out.append("At " + ", ".join(f"`{p}`" for p in where) + ".\n")
         if node.get("description"):
@@ -267,6 +267,14 @@ def render_markers(markdown: str) -> str:
 
 def on_page_markdown(markdown, page, config, files, **kwargs):
     return render_markers(markdown)
+
+
+ROLE = re.compile(r":(?:class|func|meth|data|mod|attr|exc|obj):(?=<code>)")
+
+
+def on_page_content(html, page, config, files, **kwargs):
+    """The docstrings' Sphinx roles (``:class:`Plan```) shown as their code alone."""
+    return ROLE.sub("", html)
 
 
 def on_files(files, config, **kwargs):

@@ -69,7 +69,7 @@ def test_problem_file_reference_lists_every_schema_key():
     hooks = _hooks()
     schema = json.loads((ROOT / "problems" / "problem.schema.json").read_text())
     page = hooks.render_markers((ROOT / "docs" / "problem-files.md").read_text())
-    sections = {chunk.split("\n", 1)[0]: chunk for chunk in page.split("\n## ")[1:]}
+    sections = {chunk.split("\n", 1)[0]: chunk for chunk in page.split("\n### ")[1:]}
     keys = schema_keys(schema)
     assert len(keys) > 80
     missing = [(owner, key) for owner, key in sorted(keys)
