@@ -68,6 +68,7 @@ nav:
       - decisions/0018-speed-study-limit-tolerance.md
       - decisions/0019-ci-suite-duration.md
       - decisions/0020-speed-study-findings.md
+      - decisions/0021-smoothness-share.md
   - API reference:
       - reference/index.md
       - reference/model.md

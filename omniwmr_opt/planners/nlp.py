@@ -50,32 +50,18 @@ LIMIT_MARGIN = 0.005  # relative, on torque, speed and load limits
 CLEARANCE_MARGIN = 0.001  # m, on the keep-out clearance
 POSITION_MARGIN = np.deg2rad(0.1)  # rad, on the joint position limits
 NODE_CLUSTERING = 0.8  # node spacing is (1 - 0.8)/(1 + 0.8) = 1/9 as wide at a segment's ends as mid-way
-# IPOPT restarted from a solution: keep its multipliers and stay near the boundary (casadi#3666, Ipopt#203).
-# The adaptive barrier matters most: with the monotone one a neighbouring mount point took 50-140
-# iterations (the small fixed barrier stalls where the smoothed rolling-resistance sign is steep), with
-# the adaptive one mostly 7-30, to equal or lower objectives (measured on the case 2 mount sweep).
+# IPOPT restarted from a solution: keep its multipliers, stay near the boundary, adaptive barrier
+# (casadi#3666, Ipopt#203); why: docs/decisions/0005-warm-start-adaptive-barrier.md
 WARM_START_OPTIONS = {"warm_start_init_point": "yes", "mu_init": 1e-6, "mu_strategy": "adaptive",
                       "warm_start_bound_push": 1e-9, "warm_start_bound_frac": 1e-9,
                       "warm_start_slack_bound_push": 1e-9, "warm_start_slack_bound_frac": 1e-9,
                       "warm_start_mult_bound_push": 1e-9}
-# IPOPT's first barrier parameter in a cold solve (its default is 0.1). Every start is on the seam and
-# nearly feasible, and it sits on many bounds (a weld job's speeds at their limits): a large barrier first
-# pushes it into the interior, and on the way into another basin. Measured: a short stiffener job ended at
-# 0.258 of the joint torque limit from 0.1 (0.258 from 1e-3) against 0.170 from 1e-5; over the seven
-# single-seam problems at N = 50, 60, 100, 200, 400 the iterations summed 1494 from 0.1, 1286 from 1e-4,
-# 1278 from 1e-5, and the multi-start of eight problems 1735 against 1204, every chosen plan the same.
-# With 0.1 side-facing starts of case 2 turned into the front basin and reported its optimum as theirs.
-# Costs seen: a start that breaks limits (speed study, s >= 10) takes more iterations (case 1b: 113-192
-# against 64-83), and the two weld jobs end 0.5 % and 0.2 % higher from their changed seam plans
+# IPOPT's first barrier in a cold solve (default 0.1): a large one pushes a nearly feasible start out of its
+# basin; why: docs/decisions/0006-cold-start-barrier.md
 COLD_START_MU = 1e-5
 N_PARAMETERS = 7  # w_J, w_W, n_x, n_y, d, ω_s, σ
-# Above REFERENCE_INTERVALS (the default solver.nodes, where IPOPT's settings were tuned) IPOPT's
-# objective is scaled by N / REFERENCE_INTERVALS. A torque limit held at N points shares the peak's unit
-# gradient among ~N multipliers, and the barrier adds ~(number of bounds) x mu to the objective: the
-# barrier's pull grows with N unless the objective does. Measured on case 2: 52 -> 44 iterations at
-# N = 400, 45 -> 42 at N = 100, the objective lower at every N from 100 to 400. Scaling down below the
-# reference did not pay: 38 -> 40 iterations at N = 50, and the 30-interval seams of the weld jobs
-# started from other local optima (bracket job objective 0.6 % worse)
+# above this many intervals (the default solver.nodes, where IPOPT was tuned) the objective is scaled by
+# N / REFERENCE_INTERVALS so the barrier's pull does not grow with N; why: docs/decisions/0003-objective-scaling.md
 REFERENCE_INTERVALS = 60
 
 
@@ -216,9 +202,8 @@ class CollocationNLP:
 
 def ipopt_options(opts, max_iter: int, verbose: bool, warm: bool) -> dict:
     """IPOPT's settings for a collocation NLP (``opts``: the problem's solver section)."""
-    # MUMPS with AMF ordering: the KKT matrix is banded in time plus a few dense columns (mount,
-    # peaks); METIS (the automatic choice at N = 400) costs twice as much per iteration there,
-    # AMD twice as much at N = 100 (measured)
+    # MUMPS with AMF ordering: the KKT matrix is banded in time plus a few dense columns (mount, peaks);
+    # why: docs/decisions/0007-linear-solver-mumps-amf.md
     ipopt = {"max_iter": max_iter, "tol": opts.tol, "print_level": 5 if verbose else 0, "sb": "yes",
              "acceptable_tol": 1e-4, "acceptable_iter": 10, "mumps_pivot_order": 2, "mu_init": COLD_START_MU}
     if warm:

@@ -263,7 +263,7 @@ class SolverSection(_Section):
                                                         "acceleration): its value for a plan that accelerates as much "
                                                         "as the tip must, so it keeps its share of the torque "
                                                         "objective at every speed and size [E]; it makes the optimum "
-                                                        "unique and keeps IPOPT's iterations few")
+                                                        "unique (docs/decisions/0021-smoothness-share.md)")
     max_iter: int = Field(500, ge=1)
     tol: Positive = 1e-6
     starts: Literal["auto", "single"] | list[Literal["given", "front", "left", "right", "rear"]] = Field(

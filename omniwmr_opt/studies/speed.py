@@ -40,9 +40,8 @@ from .engine import Task, _solve_baseline, _solve_optimized, _store_row, point_f
 
 SHARE_THRESHOLD = 0.15  # the seed paper: "15–30 % more torque at manipulator joints when platform motion is involved"
 GRAVITY_LOAD = 0.01  # a joint whose gravity torque peaks below this share of its limit carries no static load
-# a plan is "within the limits" if it exceeds none by more than this share of the limit: the optimizer
-# holds its limits 0.5 % inside at the collocation points, and between them (on the verification grid,
-# 10x finer) its interpolant exceeds a speed limit it rides by up to ~0.7 % (case 1b, s = 14.7–46)
+# a plan is "within the limits" if it exceeds none by more than this share of the limit (the optimizer's
+# interpolant rides a speed limit slightly between points); why: docs/decisions/0018-speed-study-limit-tolerance.md
 LIMIT_TOLERANCE = 0.01
 DEFAULT_SPEEDS = "1:100:13"  # log-spaced: 1, 1.47, 2.15, ..., 10, ..., 100 (every 10^(1/6))
 

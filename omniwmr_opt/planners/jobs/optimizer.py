@@ -79,8 +79,7 @@ def job_guess(job: Job, start: JobPlan, on_seam: bool = False) -> tuple[np.ndarr
             cols = sampled_motion(plan, span.t0 + method.point_times(ph.nodes))
         else:
             # positions from the start; rates from a clamped spline through them, which the collocation's
-            # cubics follow (the start's own rates, ruckig's jerk-limited legs stopping at every corner,
-            # left defects of 0.1 m/s on 1 s intervals, and IPOPT ended in a 40 % worse optimum)
+            # cubics follow (ruckig's legs stop at every corner); why: docs/decisions/0012-job-start-rates.md
             tau = method.point_times(ph.nodes)
             t = span.t0 + tau * span.duration
             q_t = sampled_motion(plan, t)["q"]
