@@ -1,0 +1,196 @@
+"""Run a plan in closed loop: MuJoCo plant, a controller at a fixed rate (zero-order hold), saturating
+actuators, and divergence detection.
+
+Actuators:
+* arm joints: torque-driven, each clipped at its torque limit (the problem's ``limits.joint_torque``);
+* platform: driven as actuated planar joints x, y, yaw whose wrench is what the four Mecanum wheels can
+  deliver. The controller's planar wrench (platform frame) is split into wheel traction torques by the
+  minimum-norm map of :mod:`omniwmr_opt.dynamics.mecanum`; each wheel's motor torque = traction + its own
+  losses (spin inertia, rolling resistance, viscous drag, from the tool's wheel model along the
+  reference) is clipped at the wheel torque limit, and the traction left after the clip is mapped back
+  to the wrench (F = Jᵀ τ / r) the chassis receives. The rollers are not simulated: the plant's platform
+  is the rigid chassis on ideal planar joints, so the wheel losses cost torque budget but are not
+  forces in the plant.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dynamics import mecanum
+from ..dynamics.coupled import wheel_torque_parts
+from ..errors import ProblemError
+from ..model import RobotModel
+from ..plan import Plan
+from ..problem import Problem
+from .controllers import CONTROLLERS, Controller, gains
+from .plant import mujoco_model
+from .reference import PlanInput, check_plan, quintic_hermite
+from .settings import SimulationSettings, load_settings
+
+
+CHATTER_TICKS = 20  # consecutive control ticks of saturation with alternating sign: a limit cycle
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One closed-loop run, sampled at the control ticks (K of them; fewer if it diverged).
+
+    ``q_ref, qd_ref`` and ``q, qd`` (K, 8) are the commanded and the measured coordinates at each tick
+    (before that tick's torques act); ``force`` (K, 8) the generalized forces the actuators applied
+    (world x, y rows); ``wheel_torque`` (K, 4) the wheel motor torques (N·m); ``saturated_arm`` (K, 5)
+    and ``saturated_wheel`` (K, 4) which actuators were at their limit. ``divergence`` says why the run
+    stopped early (None: it ran to the end)."""
+
+    controller: str
+    settings: SimulationSettings
+    mount_offset: np.ndarray
+    t: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    force: np.ndarray
+    wheel_torque: np.ndarray
+    saturated_arm: np.ndarray
+    saturated_wheel: np.ndarray
+    divergence: str | None
+    wall_time_s: float
+    plan_duration: float
+    gains: dict = field(default_factory=dict)
+
+    @property
+    def diverged(self) -> bool:
+        return self.divergence is not None
+
+
+class WheelActuators:
+    """The platform's actuation through its wheels' torque limits (see module doc)."""
+
+    def __init__(self, model: RobotModel, limit: float):
+        p = model.platform
+        self.j = mecanum.wheel_matrix(p)
+        self.split = p.wheel_radius * self.j @ np.diag([0.25, 0.25, 0.25 / p.k**2])
+        self.r = p.wheel_radius
+        self.limit = limit
+
+    def __call__(self, wrench_world: np.ndarray, yaw: float, losses: np.ndarray):
+        """(applied generalized forces of x, y, yaw; wheel motor torques (4,); saturated flags (4,))."""
+        c, s = np.cos(yaw), np.sin(yaw)
+        planar = np.array([c * wrench_world[0] + s * wrench_world[1], -s * wrench_world[0] + c * wrench_world[1],
+                           wrench_world[2]])
+        motor = self.split @ planar + losses
+        clipped = np.clip(motor, -self.limit, self.limit)
+        delivered = self.j.T @ (clipped - losses) / self.r
+        applied = np.array([c * delivered[0] - s * delivered[1], s * delivered[0] + c * delivered[1], delivered[2]])
+        return applied, clipped, np.abs(motor) > self.limit
+
+
+def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "computed-torque",
+                  settings: SimulationSettings | None = None, duration: float | None = None,
+                  controller_model: RobotModel | None = None, controller_mount=None,
+                  check: bool = True) -> SimulationResult:
+    """Execute ``plan`` in MuJoCo under ``controller`` (one of CONTROLLERS).
+
+    The plant is ``problem.model`` with the arm at the plan's mount offset, started exactly in the plan's
+    first state. The controller's model is the same unless ``controller_model`` / ``controller_mount``
+    say otherwise (a model error: a disturbance, or a planted bug in a test). ``duration`` (s) simulates
+    only the plan's beginning. ``check`` first verifies that the plan belongs to the problem
+    (:func:`.reference.check_plan`).
+
+    Raises ProblemError on bad input; a loop that blows up is not an error but a result whose
+    ``divergence`` says when and how.
+    """
+    import mujoco
+
+    if controller not in CONTROLLERS:
+        raise ProblemError(f"unknown controller {controller!r}; choose from {', '.join(CONTROLLERS)}")
+    settings = settings or load_settings()
+    plan = plan if isinstance(plan, PlanInput) else PlanInput.of(plan)
+    if check:
+        check_plan(plan, problem, settings.plan_check.seam_distance_m, settings.plan_check.duration_rel)
+    model = problem.model
+    ctrl_model = controller_model or model
+    mount = plan.mount_offset
+    ctrl_mount = mount if controller_mount is None else np.asarray(controller_mount, float)
+
+    period = 1.0 / settings.control_rate
+    end = plan.t[-1] if duration is None else min(plan.t[-1], plan.t[0] + duration)
+    t = plan.t[0] + period * np.arange(int(np.floor((end - plan.t[0]) / period + 1e-9)) + 1)  # from the first sample
+    q_ref, qd_ref, qdd_ref = quintic_hermite(plan.t, plan.q, plan.qd, plan.qdd, t)
+    losses = sum(v for k, v in wheel_torque_parts(model, q_ref, qd_ref, qdd_ref, mount).items() if k != "traction")
+    g = gains(controller, ctrl_model, plan.q[0], ctrl_mount, settings.bandwidths_rad_s, settings.zeta)
+    ctrl = Controller(controller, ctrl_model, ctrl_mount, t, q_ref, qd_ref, qdd_ref, g, plan.t, plan.tau_arm,
+                      plan.planar_wrench)
+    wheels = WheelActuators(model, problem.limits.wheel_torque)
+    arm_limit = np.asarray(problem.limits.joint_torque, float)
+
+    mj = mujoco_model(model, mount, settings.timestep)
+    data = mujoco.MjData(mj)
+    data.qpos[:], data.qvel[:] = plan.q[0], plan.qd[0]
+    mujoco.mj_forward(mj, data)
+
+    n = len(t)
+    q, qd, force = np.zeros((n, 8)), np.zeros((n, 8)), np.zeros((n, 8))
+    wheel_torque = np.zeros((n, 4))
+    sat_arm, sat_wheel = np.zeros((n, 5), bool), np.zeros((n, 4), bool)
+    lim_joint, lim_platform = settings.divergence.joint_error_rad, settings.divergence.platform_error_m
+    lim_rate, lim_platform_rate = settings.divergence.joint_rate_error_rad_s, settings.divergence.platform_rate_error_m_s
+    chatter, last_sign = np.zeros(9, int), np.zeros(9)
+    divergence = None
+    substeps = settings.substeps
+    start = time.perf_counter()
+    k = 0
+    for k in range(n):
+        q[k], qd[k] = data.qpos, data.qvel
+        err = np.abs(q_ref[k] - q[k])
+        rate_err = np.abs(qd_ref[k] - qd[k])
+        if not (np.all(np.isfinite(q[k])) and np.all(np.isfinite(qd[k]))):
+            divergence = f"the state became NaN or infinite at t = {t[k]:.4f} s"
+        elif err[3:].max() > lim_joint or err[2] > lim_joint or err[:2].max() > lim_platform:
+            j = int(np.argmax(np.concatenate([err[:2] / lim_platform, err[2:] / lim_joint])))
+            unit, scale = ("mm", 1e3) if j < 2 else ("deg", np.rad2deg(1.0))
+            name = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")[j]
+            divergence = (f"tracking error of {name} {err[j] * scale:.1f} {unit} at t = {t[k]:.4f} s exceeds the "
+                          f"divergence limit ({lim_platform * 1e3:g} mm, {np.rad2deg(lim_joint):g} deg)")
+        elif rate_err[2:].max() > lim_rate or rate_err[:2].max() > lim_platform_rate:
+            j = int(np.argmax(np.concatenate([rate_err[:2] / lim_platform_rate, rate_err[2:] / lim_rate])))
+            name = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")[j]
+            divergence = (f"rate error of {name} {rate_err[j]:.3g} {'m/s' if j < 2 else 'rad/s'} at t = {t[k]:.4f} s "
+                          f"exceeds the divergence limit ({lim_platform_rate:g} m/s, {lim_rate:g} rad/s)")
+        if divergence is not None:
+            break
+        desired = ctrl(k, q[k], qd[k])
+        applied = np.empty(8)
+        applied[3:] = np.clip(desired[3:], -arm_limit, arm_limit)
+        sat_arm[k] = np.abs(desired[3:]) > arm_limit
+        applied[:3], wheel_torque[k], sat_wheel[k] = wheels(desired[:3], q[k, 2], losses[k])
+        # an unstable loop whose torques saturate does not run away: it chatters between the limits, the
+        # position error staying small; a run of ticks saturated with alternating sign is that limit cycle
+        sign = np.sign(np.concatenate([applied[3:], wheel_torque[k]]))
+        flipping = np.concatenate([sat_arm[k], sat_wheel[k]]) & (sign == -last_sign)
+        chatter = np.where(flipping, chatter + 1, 0)
+        last_sign = sign
+        if chatter.max() >= CHATTER_TICKS:
+            j = int(np.argmax(chatter))
+            name = (*(f"q{i + 1}" for i in range(5)), *(f"wheel {w}" for w in ("FL", "FR", "RL", "RR")))[j]
+            divergence = (f"the torque of {name} chatters between its limits ({CHATTER_TICKS} ticks of alternating "
+                          f"saturation up to t = {t[k]:.4f} s): the loop is unstable at {settings.control_rate:g} Hz")
+            force[k] = applied
+            k += 1
+            break
+        force[k] = applied
+        data.qfrc_applied[:] = applied
+        mujoco.mj_step(mj, data, nstep=substeps)
+    else:
+        k = n
+    wall = time.perf_counter() - start
+    keep = slice(0, k)
+    return SimulationResult(
+        controller=controller, settings=settings, mount_offset=mount, t=t[keep], q_ref=q_ref[keep], qd_ref=qd_ref[keep],
+        q=q[keep], qd=qd[keep], force=force[keep], wheel_torque=wheel_torque[keep], saturated_arm=sat_arm[keep],
+        saturated_wheel=sat_wheel[keep], divergence=divergence, wall_time_s=wall, plan_duration=plan.duration,
+        gains={"kp": g.kp.tolist(), "kd": g.kd.tolist()})
