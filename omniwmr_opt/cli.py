@@ -233,6 +233,32 @@ def cmd_schema(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from .problem import load_problem
+    from .simulation import CONTROLLERS, load_settings, read_plan_input, simulate_plan, write_simulation
+
+    problem = load_problem(args.problem)
+    settings = load_settings(args.settings)
+    plan = read_plan_input(args.plan, problem)
+    if args.duration is not None and args.duration <= 0:
+        raise OmniWMRError(f"--duration must be positive, got {args.duration:g}")
+    out = Path(args.output) if args.output else Path(args.plan).resolve().parent / "simulation"
+    diverged = False
+    for name in [args.controller] if args.controller else CONTROLLERS:
+        result = simulate_plan(problem, plan, name, settings, duration=args.duration)
+        s = write_simulation(problem, result, out / name, plan_path=str(args.plan))
+        sat = sum(s["saturated_ticks"].values())
+        line = (f"{problem.name} [{name}]: path accuracy max {s['path_accuracy_max_m'] * 1e3:.4f} mm, rms "
+                f"{s['path_accuracy_rms_m'] * 1e3:.4f} mm (the plan's own: max {s['plan_path_accuracy_max_m'] * 1e3:.4f} "
+                f"mm); tip off the plan's tip max {s['tip_tracking_error_m']['max'] * 1e3:.4f} mm; {sat} saturated "
+                f"actuator-ticks; {s['ticks']} ticks in {result.wall_time_s:.1f} s -> {out / name}")
+        if result.diverged:
+            diverged = True
+            line += f"\n  DIVERGED: {result.divergence} (simulation stopped; the numbers cover the run up to there)"
+        print(line)
+    return 4 if diverged else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="omniwmr-opt",
@@ -341,6 +367,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--problem", help="problem YAML naming the robot and mount offset")
     p.add_argument("-o", "--output", required=True, help="plan table CSV to write")
     p.set_defaults(run=cmd_torques)
+    p = sub.add_parser("simulate", help="run a plan in closed loop in MuJoCo (tracking.csv, simulation.json, tracking.png)",
+                       description="Execute a plan table in MuJoCo on the exported URDF under each controller "
+                                   "(fixed-base: joint PD + fixed-base gravity; feedforward: the same PD + the plan's "
+                                   "coupled torques; computed-torque: on the full coupled model) and report the torch "
+                                   "tip's path accuracy against the seam. Exit code 4: a run diverged (reported, "
+                                   "stopped early).")
+    p.add_argument("plan", metavar="PLAN.csv", help="plan table (a trajectory CSV too, except for feedforward)")
+    p.add_argument("--problem", required=True, help="problem YAML the plan was made for (robot, seam, limits)")
+    p.add_argument("--controller", choices=("fixed-base", "feedforward", "computed-torque"),
+                   help="one controller (default: all three)")
+    p.add_argument("-o", "--output", metavar="DIR", help="folder of the results, one subfolder per controller "
+                                                        "(default: simulation/ beside the plan)")
+    p.add_argument("--settings", metavar="FILE.yaml", help="override the simulation settings and gains "
+                                                          "(omniwmr_opt/simulation/defaults.yaml)")
+    p.add_argument("--duration", type=float, metavar="S", help="simulate only the plan's first S seconds")
+    p.set_defaults(run=cmd_simulate)
     return parser
 
 
