@@ -104,7 +104,8 @@ def check_plan(plan: PlanInput, problem: Problem, seam_tol: float, duration_rel:
                            f"{np.round(problem.mount_offset, 4).tolist()} m")
     tip, _ = tool_poses(problem.model, plan.q, plan.mount_offset)
     dist = seam_distance(tip, problem.seam)
-    worst = int(np.argmax(dist))
-    if dist[worst] > seam_tol:
-        raise ProblemError(f"{where}: its torch tip is {dist[worst] * 1e3:.1f} mm from the seam at t = {plan.t[worst]:.3f} s "
-                           f"(allowed {seam_tol * 1e3:g} mm)")
+    off = np.flatnonzero(dist > seam_tol)
+    if off.size:
+        first, worst = int(off[0]), int(np.argmax(dist))
+        raise ProblemError(f"{where}: its torch tip is {dist[first] * 1e3:.1f} mm from the seam at t = {plan.t[first]:.3f} s "
+                           f"(up to {dist[worst] * 1e3:.1f} mm at t = {plan.t[worst]:.3f} s; allowed {seam_tol * 1e3:g} mm)")
