@@ -15,7 +15,7 @@
 # a 40 kg wheeled base.
 control_rate: 1000.0        # Hz, torques held constant between control ticks (zero-order hold)
 timestep: 0.00025           # s, MuJoCo integration step (RK4); must divide the control period
-record_rate: 100.0          # Hz, rows of tracking.csv (the metrics use every control tick)
+record_rate: 20.0           # Hz, rows of tracking.csv (the metrics and the figure use every control tick)
 zeta: 1.0
 arm_bandwidth_hz: [5.0, 5.0, 5.0, 5.0, 5.0]    # q1..q5
 platform_bandwidth_hz: [2.0, 2.0, 2.0]         # x, y, yaw

@@ -33,6 +33,24 @@ from .settings import SimulationSettings, load_settings
 
 
 CHATTER_TICKS = 20  # consecutive control ticks of saturation with alternating sign: a limit cycle
+ACTUATORS = ("q1", "q2", "q3", "q4", "q5", "wheel FL", "wheel FR", "wheel RL", "wheel RR")
+NAMES = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")
+
+
+def _divergence(t: float, err, rate_err, err_limit, rate_limit) -> str:
+    """Why the run stops at time t: the state's NaN, or the tracking (rate) error most over its limit."""
+    if not (np.all(np.isfinite(err)) and np.all(np.isfinite(rate_err))):
+        return f"the state became NaN or infinite at t = {t:.4f} s"
+    over, rate_over = np.abs(err) / err_limit, np.abs(rate_err) / rate_limit
+    if over.max() >= rate_over.max():
+        j = int(np.argmax(over))
+        unit, scale = ("mm", 1e3) if j < 2 else ("deg", np.rad2deg(1.0))
+        return (f"tracking error of {NAMES[j]} {abs(err[j]) * scale:.1f} {unit} at t = {t:.4f} s exceeds the "
+                f"divergence limit ({err_limit[j] * scale:g} {unit})")
+    j = int(np.argmax(rate_over))
+    unit = "m/s" if j < 2 else "rad/s"
+    return (f"rate error of {NAMES[j]} {abs(rate_err[j]):.3g} {unit} at t = {t:.4f} s exceeds the divergence limit "
+            f"({rate_limit[j]:g} {unit})")
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,52 +155,42 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
     q, qd, force = np.zeros((n, 8)), np.zeros((n, 8)), np.zeros((n, 8))
     wheel_torque = np.zeros((n, 4))
     sat_arm, sat_wheel = np.zeros((n, 5), bool), np.zeros((n, 4), bool)
-    lim_joint, lim_platform = settings.divergence.joint_error_rad, settings.divergence.platform_error_m
-    lim_rate, lim_platform_rate = settings.divergence.joint_rate_error_rad_s, settings.divergence.platform_rate_error_m_s
+    div = settings.divergence
+    err_limit = np.array([div.platform_error_m] * 2 + [div.joint_error_rad] * 6)
+    rate_limit = np.array([div.platform_rate_error_m_s] * 2 + [div.joint_rate_error_rad_s] * 6)
     chatter, last_sign = np.zeros(9, int), np.zeros(9)
     divergence = None
     substeps = settings.substeps
     start = time.perf_counter()
     k = 0
     for k in range(n):
-        q[k], qd[k] = data.qpos, data.qvel
-        err = np.abs(q_ref[k] - q[k])
-        rate_err = np.abs(qd_ref[k] - qd[k])
-        if not (np.all(np.isfinite(q[k])) and np.all(np.isfinite(qd[k]))):
-            divergence = f"the state became NaN or infinite at t = {t[k]:.4f} s"
-        elif err[3:].max() > lim_joint or err[2] > lim_joint or err[:2].max() > lim_platform:
-            j = int(np.argmax(np.concatenate([err[:2] / lim_platform, err[2:] / lim_joint])))
-            unit, scale = ("mm", 1e3) if j < 2 else ("deg", np.rad2deg(1.0))
-            name = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")[j]
-            divergence = (f"tracking error of {name} {err[j] * scale:.1f} {unit} at t = {t[k]:.4f} s exceeds the "
-                          f"divergence limit ({lim_platform * 1e3:g} mm, {np.rad2deg(lim_joint):g} deg)")
-        elif rate_err[2:].max() > lim_rate or rate_err[:2].max() > lim_platform_rate:
-            j = int(np.argmax(np.concatenate([rate_err[:2] / lim_platform_rate, rate_err[2:] / lim_rate])))
-            name = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")[j]
-            divergence = (f"rate error of {name} {rate_err[j]:.3g} {'m/s' if j < 2 else 'rad/s'} at t = {t[k]:.4f} s "
-                          f"exceeds the divergence limit ({lim_platform_rate:g} m/s, {lim_rate:g} rad/s)")
-        if divergence is not None:
+        qk, qdk = q[k], qd[k]
+        qk[:], qdk[:] = data.qpos, data.qvel
+        # one comparison per vector; NaN fails "<=" too
+        if not ((np.abs(q_ref[k] - qk) <= err_limit).all() and (np.abs(qd_ref[k] - qdk) <= rate_limit).all()):
+            divergence = _divergence(t[k], q_ref[k] - qk, qd_ref[k] - qdk, err_limit, rate_limit)
             break
-        desired = ctrl(k, q[k], qd[k])
-        applied = np.empty(8)
-        applied[3:] = np.clip(desired[3:], -arm_limit, arm_limit)
+        desired = ctrl(k, qk, qdk)
+        applied = force[k]
+        np.clip(desired[3:], -arm_limit, arm_limit, out=applied[3:])
         sat_arm[k] = np.abs(desired[3:]) > arm_limit
-        applied[:3], wheel_torque[k], sat_wheel[k] = wheels(desired[:3], q[k, 2], losses[k])
-        # an unstable loop whose torques saturate does not run away: it chatters between the limits, the
-        # position error staying small; a run of ticks saturated with alternating sign is that limit cycle
-        sign = np.sign(np.concatenate([applied[3:], wheel_torque[k]]))
-        flipping = np.concatenate([sat_arm[k], sat_wheel[k]]) & (sign == -last_sign)
-        chatter = np.where(flipping, chatter + 1, 0)
-        last_sign = sign
-        if chatter.max() >= CHATTER_TICKS:
-            j = int(np.argmax(chatter))
-            name = (*(f"q{i + 1}" for i in range(5)), *(f"wheel {w}" for w in ("FL", "FR", "RL", "RR")))[j]
-            divergence = (f"the torque of {name} chatters between its limits ({CHATTER_TICKS} ticks of alternating "
-                          f"saturation up to t = {t[k]:.4f} s): the loop is unstable at {settings.control_rate:g} Hz")
-            force[k] = applied
-            k += 1
-            break
-        force[k] = applied
+        applied[:3], wheel_torque[k], sat_wheel[k] = wheels(desired[:3], qk[2], losses[k])
+        if sat_arm[k].any() or sat_wheel[k].any():
+            # an unstable loop whose torques saturate does not run away: it chatters between the limits, the
+            # position error staying small; a run of ticks saturated with alternating sign is that limit cycle
+            sign = np.sign(np.concatenate([applied[3:], wheel_torque[k]]))
+            flipping = np.concatenate([sat_arm[k], sat_wheel[k]]) & (sign == -last_sign)
+            chatter = np.where(flipping, chatter + 1, 0)
+            last_sign = sign
+            if chatter.max() >= CHATTER_TICKS:
+                j = int(np.argmax(chatter))
+                divergence = (f"the torque of {ACTUATORS[j]} chatters between its limits ({CHATTER_TICKS} ticks of "
+                              f"alternating saturation up to t = {t[k]:.4f} s): the loop is unstable at "
+                              f"{settings.control_rate:g} Hz")
+                k += 1
+                break
+        elif last_sign.any():
+            chatter[:], last_sign[:] = 0, 0
         data.qfrc_applied[:] = applied
         mujoco.mj_step(mj, data, nstep=substeps)
     else:

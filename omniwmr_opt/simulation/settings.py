@@ -37,7 +37,7 @@ class SimulationSettings(_Strict):
 
     control_rate: PositiveFloat = 1000.0
     timestep: PositiveFloat = 0.00025
-    record_rate: PositiveFloat = 100.0
+    record_rate: PositiveFloat = 20.0
     zeta: PositiveFloat = 1.0
     arm_bandwidth_hz: tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat] = (5.0,) * 5
     platform_bandwidth_hz: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (2.0,) * 3
