@@ -100,6 +100,10 @@ def write_planner(result: PlannerResult, problem: Problem, directory: Path, plot
                   export_rate: float | None = None) -> Path:
     """Write ``plan.csv``, ``summary.json``, the plots (and the resampled export) into ``directory``."""
     with atomic_directory(directory) as tmp:
+        if result.plan is not None and problem.spec.output.simulate:  # closed loop (issue 26): numbers in the summary
+            from .report.closed_loop import simulate_planner
+
+            result.summary["closed_loop"] = simulate_planner(result.plan, problem, tmp / "simulation")
         write_json(result.summary, tmp / "summary.json")
         if result.plan is None:  # an infeasible baseline: its reason only
             return directory
@@ -119,7 +123,10 @@ def write_results(results: dict[str, PlannerResult], problem: Problem, root: Pat
         write_planner(res, problem, root / name, problem.plots, export_rate if name == "optimized" else None)
     if {"baseline", "optimized"} <= set(results):
         b, o = results["baseline"].summary, results["optimized"].summary
-        atomic_file(root / "comparison.md", lambda p: p.write_text(comparison_markdown(problem.name, b, o)))
+        from .report.closed_loop import closed_loop_markdown
+
+        text = comparison_markdown(problem.name, b, o) + closed_loop_markdown(b, o)
+        atomic_file(root / "comparison.md", lambda p: p.write_text(text))
         atomic_file(root / "comparison.png", lambda p: comparison_plot(problem.name, b, o, p))
     write_3d_views(results, problem, root, progress)
     return root

@@ -171,3 +171,23 @@ def test_bad_settings_are_a_one_line_error(tmp_path, settings, message):
     path.write_text(yaml.safe_dump(settings))
     code, out, err = run_cli("simulate", OPTIMIZED, "--problem", CASE2, "--settings", path, "-o", tmp_path)
     assert code == 2 and err.count("\n") == 1 and message in err
+
+
+def test_solve_with_output_simulate_puts_the_path_accuracy_beside_the_torque_peaks(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "nlp_cache"))
+    data = yaml.safe_load((ROOT / "tests" / "data" / "gravity_posture.yaml").read_text())
+    data["output"] = {"plots": False, "animation": False, "simulate": True}
+    problem = tmp_path / "gravity_posture.yaml"
+    problem.write_text(yaml.safe_dump(data))
+    code, out, err = run_cli("solve", problem, "--out", tmp_path / "res", "--quiet")
+    assert code == 0, err
+    text = (tmp_path / "res" / "comparison.md").read_text()
+    assert "## Closed loop" in text
+    for planner in ("baseline", "optimized"):
+        summary = json.loads((tmp_path / "res" / planner / "summary.json").read_text())
+        for name in ("fixed-base", "feedforward", "computed-torque"):
+            sim = json.loads((tmp_path / "res" / planner / "simulation" / name / "simulation.json").read_text())
+            assert summary["closed_loop"][name]["path_accuracy_max_m"] == sim["path_accuracy_max_m"]
+            assert sim["completed"]
+        row = next(line for line in text.splitlines() if line.startswith("| computed-torque |"))
+        assert f"{summary['closed_loop']['computed-torque']['path_accuracy_max_m'] * 1e3:.4f}" in row

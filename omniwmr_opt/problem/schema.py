@@ -283,6 +283,9 @@ class OutputSection(_Section):
                                                                "plays in at most 10 s)")
     viewer: bool = Field(False, description="also write viewer.html, an interactive 3-D view that opens from disk "
                                             "(embeds plotly.js, about 5 MB per file)")
+    simulate: bool = Field(False, description="single seam: also run each plan in closed loop in MuJoCo under every "
+                                              "controller (<planner>/simulation/<controller>/) and put the path "
+                                              "accuracy beside the torque peaks in comparison.md")
 
 
 class SeamEntry(_Section):
