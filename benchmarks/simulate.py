@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/simulate.py                      # timing: the committed case 2 plans
     .venv/bin/python benchmarks/simulate.py --speeds 1 4.06      # + the table at these speed factors
+    .venv/bin/python benchmarks/simulate.py --no-timing --disturbances   # what each disturbance costs (s = 1)
 
 Timing: each controller on the committed optimized case 2 plan (50 s, control at 1 kHz, MuJoCo RK4 at
 0.25 ms), wall time of the loop and of the whole call (reference, gains, model building included).
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from omniwmr_opt.plan import plan_from_csv
 from omniwmr_opt.problem import load_problem
-from omniwmr_opt.simulation import CONTROLLERS, simulate_plan, simulation_summary, tracking
+from omniwmr_opt.simulation import CONTROLLERS, load_settings, simulate_plan, simulation_summary, tracking
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "case2_zigzag_offset.yaml"
@@ -66,15 +67,39 @@ def table(speeds) -> None:
                       flush=True)
 
 
+DISTURBANCES = ({}, {"torch_mass_error": 0.2}, {"torch_mass_error": -0.2}, {"control_delay_ticks": 3},
+                {"encoder_noise_rad": 1e-4})
+
+
+def disturbances() -> None:
+    """Each disturbance of ``defaults.yaml`` alone, on both committed case 2 plans, every controller."""
+    problem, plans = plans_at(1.0)
+    print("| plan | disturbance | controller | path accuracy max [mm] | rms [mm] | tip − plan's tip max [mm] | completed |")
+    print("|---|---|---|---|---|---|---|")
+    for planner, plan in plans.items():
+        for switch in DISTURBANCES:
+            settings = load_settings().replace(disturbances=switch)
+            label = ", ".join(f"{k} {v:g}" for k, v in switch.items()) or "none"
+            for name in CONTROLLERS:
+                r = simulate_plan(problem, plan, name, settings)
+                s = simulation_summary(problem, r, tracking(problem, r))
+                print(f"| {planner} | {label} | {name} | {s['path_accuracy_max_m'] * 1e3:.4f} | "
+                      f"{s['path_accuracy_rms_m'] * 1e3:.4f} | {s['tip_tracking_error_m']['max'] * 1e3:.4f} | "
+                      f"{'yes' if s['completed'] else s['divergence']} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speeds", type=float, nargs="*", help="also print the path-accuracy table at these factors")
     parser.add_argument("--no-timing", action="store_true")
+    parser.add_argument("--disturbances", action="store_true", help="also print what each disturbance costs")
     args = parser.parse_args()
     if not args.no_timing:
         timing()
     if args.speeds:
         table(args.speeds)
+    if args.disturbances:
+        disturbances()
 
 
 if __name__ == "__main__":

@@ -191,3 +191,20 @@ def test_solve_with_output_simulate_puts_the_path_accuracy_beside_the_torque_pea
             assert sim["completed"]
         row = next(line for line in text.splitlines() if line.startswith("| computed-torque |"))
         assert f"{summary['closed_loop']['computed-torque']['path_accuracy_max_m'] * 1e3:.4f}" in row
+
+
+def test_disturbances_are_yaml_switches_that_cost_accuracy(case2, optimized, tmp_path):
+    """A torch 20 % heavier than the model's is an uncompensated gravity load: computed torque, exact on the
+    nominal model, then leaves the plan's tip path by far more than 0.05 mm; a 3-tick delay or encoder noise
+    cost less, but something."""
+    nominal = tracking(case2, simulate_plan(case2, optimized, "computed-torque", duration=1.0)).tracking_error.max()
+    cost = {}
+    for switch in ({"torch_mass_error": 0.2}, {"control_delay_ticks": 3}, {"encoder_noise_rad": 1e-4}):
+        path = tmp_path / "settings.yaml"
+        path.write_text(yaml.safe_dump({"disturbances": switch}))
+        settings = load_settings(path)
+        r = simulate_plan(case2, optimized, "computed-torque", settings, duration=1.0)
+        cost[next(iter(switch))] = tracking(case2, r).tracking_error.max()
+    assert cost["torch_mass_error"] > 0.1e-3 > 0.05e-3 > nominal
+    assert nominal < cost["control_delay_ticks"] < cost["torch_mass_error"]
+    assert nominal < cost["encoder_noise_rad"] < cost["torch_mass_error"]

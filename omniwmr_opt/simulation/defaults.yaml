@@ -27,3 +27,9 @@ divergence:                 # stop and report a divergence when a tracking error
 plan_check:                 # a plan must belong to the problem: its tip on the seam, its duration the seam's
   seam_distance_m: 0.005
   duration_rel: 0.001
+disturbances:               # against the nominal run; each off at 0
+  torch_mass_error: 0.0     # the real torch's mass and inertia are (1 + this) x the model's (0.2: 20 % heavier);
+                            # the plan and every controller keep the model's
+  control_delay_ticks: 0    # torques act this many control ticks after the measurement they come from
+  encoder_noise_rad: 0.0    # standard deviation of white noise on each measured arm joint angle (rates exact)
+  seed: 0                   # of the encoder noise

@@ -128,7 +128,8 @@ def simulation_summary(problem: Problem, result: SimulationResult, tr: Tracking,
         "ticks": len(result.t), "wall_time_s": result.wall_time_s,
         "settings": {"control_rate_hz": s.control_rate, "timestep_s": s.timestep, "integrator": "RK4",
                      "zeta": s.zeta, "arm_bandwidth_hz": list(s.arm_bandwidth_hz),
-                     "platform_bandwidth_hz": list(s.platform_bandwidth_hz), "gains": result.gains},
+                     "platform_bandwidth_hz": list(s.platform_bandwidth_hz), "gains": result.gains,
+                     "disturbances": s.disturbances.model_dump()},
         "mount_offset_m": np.asarray(result.mount_offset).tolist(),
     }
 

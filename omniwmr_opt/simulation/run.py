@@ -15,6 +15,7 @@ Actuators:
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -107,15 +108,24 @@ class WheelActuators:
         return applied, clipped, np.abs(motor) > self.limit
 
 
+def _with_torch_mass(model: RobotModel, factor: float) -> RobotModel:
+    """The model with its torch's mass and inertia times ``factor`` (the torch's geometry unchanged)."""
+    torch = dataclasses.replace(model.torch, mass=model.torch.mass * factor,
+                                inertia=tuple(factor * v for v in model.torch.inertia))
+    return dataclasses.replace(model, torch=torch)
+
+
 def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "computed-torque",
                   settings: SimulationSettings | None = None, duration: float | None = None,
                   controller_model: RobotModel | None = None, controller_mount=None,
                   check: bool = True) -> SimulationResult:
     """Execute ``plan`` in MuJoCo under ``controller`` (one of CONTROLLERS).
 
-    The plant is ``problem.model`` with the arm at the plan's mount offset, started exactly in the plan's
-    first state. The controller's model is the same unless ``controller_model`` / ``controller_mount``
-    say otherwise (a model error: a disturbance, or a planted bug in a test). ``duration`` (s) simulates
+    The plant is ``problem.model`` with the arm at the plan's mount offset (and the torch of
+    ``settings.disturbances``), started exactly in the plan's first state. The controller's model is
+    ``problem.model`` unless ``controller_model`` / ``controller_mount`` say otherwise (a model error,
+    e.g. a planted bug in a test); the controller also sees the delay and the encoder noise of
+    ``settings.disturbances``. ``duration`` (s) simulates
     only the plan's beginning. ``check`` first verifies that the plan belongs to the problem
     (:func:`.reference.check_plan`).
 
@@ -132,6 +142,8 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
         check_plan(plan, problem, settings.plan_check.seam_distance_m, settings.plan_check.duration_rel)
     model = problem.model
     ctrl_model = controller_model or model
+    dist = settings.disturbances
+    plant_model = _with_torch_mass(model, 1.0 + dist.torch_mass_error) if dist.torch_mass_error else model
     mount = plan.mount_offset
     ctrl_mount = mount if controller_mount is None else np.asarray(controller_mount, float)
 
@@ -146,7 +158,7 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
     wheels = WheelActuators(model, problem.limits.wheel_torque)
     arm_limit = np.asarray(problem.limits.joint_torque, float)
 
-    mj = mujoco_model(model, mount, settings.timestep)
+    mj = mujoco_model(plant_model, mount, settings.timestep)
     data = mujoco.MjData(mj)
     data.qpos[:], data.qvel[:] = plan.q[0], plan.qd[0]
     mujoco.mj_forward(mj, data)
@@ -161,6 +173,9 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
     chatter, last_sign = np.zeros(9, int), np.zeros(9)
     divergence = None
     substeps = settings.substeps
+    noise, delay = dist.encoder_noise_rad, dist.control_delay_ticks
+    rng = np.random.default_rng(dist.seed)
+    history = np.zeros((n, 8)) if delay else None
     start = time.perf_counter()
     k = 0
     for k in range(n):
@@ -170,7 +185,15 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
         if not ((np.abs(q_ref[k] - qk) <= err_limit).all() and (np.abs(qd_ref[k] - qdk) <= rate_limit).all()):
             divergence = _divergence(t[k], q_ref[k] - qk, qd_ref[k] - qdk, err_limit, rate_limit)
             break
-        desired = ctrl(k, qk, qdk)
+        if noise:
+            measured = qk.copy()
+            measured[3:] += rng.normal(0.0, noise, 5)
+            desired = ctrl(k, measured, qdk)
+        else:
+            desired = ctrl(k, qk, qdk)
+        if delay:  # what was computed `delay` ticks ago acts now (the first command until then)
+            history[k] = desired
+            desired = history[max(k - delay, 0)]
         applied = force[k]
         np.clip(desired[3:], -arm_limit, arm_limit, out=applied[3:])
         sat_arm[k] = np.abs(desired[3:]) > arm_limit

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
-from pydantic import BaseModel, ConfigDict, PositiveFloat, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, ValidationError, model_validator
 
 from ..errors import ProblemError, format_validation_error
 
@@ -32,6 +32,19 @@ class PlanCheck(_Strict):
     duration_rel: PositiveFloat = 0.001
 
 
+class Disturbances(_Strict):
+    """What a user would try against the nominal run (all off by default); see ``defaults.yaml``."""
+
+    torch_mass_error: float = Field(0.0, gt=-1.0, le=10.0)
+    control_delay_ticks: int = Field(0, ge=0, le=1000)
+    encoder_noise_rad: NonNegativeFloat = 0.0
+    seed: int = 0
+
+    @property
+    def any(self) -> bool:
+        return bool(self.torch_mass_error or self.control_delay_ticks or self.encoder_noise_rad)
+
+
 class SimulationSettings(_Strict):
     """See ``defaults.yaml`` for the meaning of each field and the gains rule."""
 
@@ -43,6 +56,7 @@ class SimulationSettings(_Strict):
     platform_bandwidth_hz: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (2.0,) * 3
     divergence: DivergenceLimits = DivergenceLimits()
     plan_check: PlanCheck = PlanCheck()
+    disturbances: Disturbances = Disturbances()
 
     @model_validator(mode="after")
     def _check(self):
@@ -89,7 +103,7 @@ def load_settings(path: str | Path | None = None) -> SimulationSettings:
     if path is not None:
         source = Path(path)
         user = _read(source)
-        for key in ("divergence", "plan_check"):
+        for key in ("divergence", "plan_check", "disturbances"):
             if isinstance(user.get(key), dict):
                 user[key] = {**data.get(key, {}), **user[key]}
         data = {**data, **user}
