@@ -6,7 +6,9 @@
 
 Timing: each controller on the committed optimized case 2 plan (50 s, control at 1 kHz, MuJoCo RK4 at
 0.25 ms), wall time of the loop and of the whole call (reference, gains, model building included).
-Table: at speed factor s = 1 the committed plans; at any other s both planners run first on the
+Table: every controller, and the feedforward controller fed the plan's torques without their coupling
+part (the row "feedforward − coupling": its difference from "feedforward" is what the coupling alone
+costs). At speed factor s = 1 the committed plans; at any other s both planners run first on the
 problem compressed s times in time (:meth:`Problem.scaled_in_time`, as ``study speed`` does), cold.
 Nothing is written.
 """
@@ -46,9 +48,22 @@ def plans_at(speed: float):
     return problem, {name: res.plan for name, res in plan_problem(problem, "both", progress=False).items()}
 
 
+def without_coupling(problem, plan):
+    """The plan with the coupling part of its torques taken out (:func:`torque_decomposition`: C_r1 + R_r q̈_p
+    on the arm, M_p1 q̈_p + C_p1 + R_p q̈_r on the platform): fed forward, what the coupling alone is worth."""
+    import dataclasses
+
+    from omniwmr_opt.dynamics import torque_decomposition
+    from omniwmr_opt.simulation import PlanInput
+
+    coupling = torque_decomposition(problem.model, plan.q, plan.qd, plan.qdd, plan.mount_offset)["coupling"]
+    return dataclasses.replace(PlanInput.of(plan, "plan without coupling"), tau_arm=plan.tau_arm - coupling[:, 3:],
+                               planar_wrench=plan.planar_wrench - coupling[:, :3])
+
+
 def table(speeds) -> None:
     print("| s | mean welding speed [mm/s] | plan | controller | path accuracy max [mm] | rms [mm] | plan's own max [mm] | "
-          "tip − plan's tip max [mm] | along-seam lag max [mm] | saturated ticks | completed |")
+          "tip − plan's tip max [mm] | along-seam lag vs plan max [mm] | saturated ticks | completed |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for speed in speeds:
         problem, plans = plans_at(speed)
@@ -57,8 +72,10 @@ def table(speeds) -> None:
             if plan is None:
                 print(f"| {speed:g} | {v:.1f} | {planner} | - | no plan | | | | | | |")
                 continue
-            for name in CONTROLLERS:
-                r = simulate_plan(problem, plan, name)
+            runs = [(name, plan) for name in CONTROLLERS]
+            runs.insert(2, ("feedforward − coupling", without_coupling(problem, plan)))
+            for name, executed in runs:
+                r = simulate_plan(problem, executed, name.split()[0])
                 s = simulation_summary(problem, r, tracking(problem, r))
                 print(f"| {speed:g} | {v:.1f} | {planner} | {name} | {s['path_accuracy_max_m'] * 1e3:.4f} | "
                       f"{s['path_accuracy_rms_m'] * 1e3:.4f} | {s['plan_path_accuracy_max_m'] * 1e3:.4f} | "

@@ -2,9 +2,10 @@
 ``simulation.json`` and ``tracking.png``.
 
 Path accuracy (ISO 9283-style, while welding: the whole of a single-seam plan) is the distance of the
-tip from the seam *curve*, not from the scheduled point; the lag along the seam against the schedule is
-reported apart (``tip_along``), and so is the deviation from the plan's own tip path at the same time
-(``tip_tracking_error``: what the controller adds to what the plan already had).
+tip from the seam *curve*, not from the scheduled point; the place along the seam against the schedule
+is reported apart (``tip_along``; against the plan's own tip ``tip_along_vs_plan``), and so is the
+deviation from the plan's own tip path at the same time (``tip_tracking_error``: what the controller adds
+to what the plan already had).
 """
 
 from __future__ import annotations
@@ -118,7 +119,7 @@ def simulation_summary(problem: Problem, result: SimulationResult, tr: Tracking,
         "path_accuracy_max_m": _stats(a.distance)["max"], "path_accuracy_rms_m": _stats(a.distance)["rms"],
         "plan_path_accuracy_max_m": _stats(p.distance)["max"], "plan_path_accuracy_rms_m": _stats(p.distance)["rms"],
         "tip_tracking_error_m": _stats(tr.tracking_error), "across_seam_m": _stats(a.across),
-        "height_m": _stats(a.height), "along_seam_lag_m": _stats(a.along - p.along),
+        "height_m": _stats(a.height), "along_seam_m": _stats(a.along), "along_seam_lag_m": _stats(a.along - p.along),
         "work_angle_error_deg": _stats(work_err), "travel_angle_error_deg": _stats(travel_err),
         "joint_error": {name: _stats(err[:, j]) for j, name in enumerate(COORDINATES)},
         "saturated_ticks": {**{f"q{i + 1}": int(result.saturated_arm[:, i].sum()) for i in range(5)},
@@ -135,7 +136,13 @@ def simulation_summary(problem: Problem, result: SimulationResult, tr: Tracking,
 
 
 def tracking_columns(result: SimulationResult, tr: Tracking) -> dict[str, np.ndarray]:
-    """``tracking.csv``'s columns at every control tick (SI; angles in rad, torch angle errors in deg)."""
+    """``tracking.csv``'s columns at every control tick (SI; angles in rad, torch angle errors in deg).
+
+    ``tip_deviation`` is the tip's distance from the seam, ``tip_across`` (in the workpiece plane, + left of
+    the travel direction) and ``tip_height`` (along the surface normal) its parts; ``tip_along`` (+ ahead)
+    the tip's place on the seam minus the schedule's, ``tip_along_vs_plan`` minus the plan's tip's;
+    ``tip_tracking_error`` the distance to the plan's tip at the same time; torch angle errors are against
+    the plan's torch."""
     cols = {"t": result.t}
     for j, name in enumerate(COORDINATES):
         cols[f"{name}_cmd"] = result.q_ref[:, j]
@@ -145,8 +152,8 @@ def tracking_columns(result: SimulationResult, tr: Tracking) -> dict[str, np.nda
     for j, c in enumerate("xyz"):
         cols[f"tip_plan_{c}"] = tr.tip_ref[:, j]
     a, p = tr.actual, tr.plan
-    cols.update(tip_deviation=a.distance, tip_across=a.across, tip_height=a.height, tip_along=a.along - p.along,
-                plan_tip_deviation=p.distance, tip_tracking_error=tr.tracking_error,
+    cols.update(tip_deviation=a.distance, tip_across=a.across, tip_height=a.height, tip_along=a.along,
+                tip_along_vs_plan=a.along - p.along, plan_tip_deviation=p.distance, tip_tracking_error=tr.tracking_error,
                 work_angle_error_deg=np.rad2deg(a.work_angle - p.work_angle),
                 travel_angle_error_deg=np.rad2deg(a.travel_angle - p.travel_angle))
     for i in range(5):
@@ -187,7 +194,7 @@ def tracking_plot(problem: Problem, result: SimulationResult, tr: Tracking, path
     ax[0].legend(loc="upper right")
     ax[1].plot(t, tr.actual.across * 1e3, label="across (in plane)")
     ax[1].plot(t, tr.actual.height * 1e3, label="height")
-    ax[1].plot(t, (tr.actual.along - tr.plan.along) * 1e3, label="along-seam lag vs plan")
+    ax[1].plot(t, tr.actual.along * 1e3, label="along the seam vs schedule")
     ax[1].plot(t, tr.tracking_error * 1e3, ":", label="|tip − plan's tip|")
     ax[1].set_ylabel("tip deviation [mm]")
     ax[1].legend(loc="upper right", fontsize=8)
