@@ -195,7 +195,7 @@ def cmd_study(args) -> int:
             from .studies.speed import DEFAULT_SPEEDS, speed_study
 
             study = speed_study(args.problem, parse_range(args.speeds or DEFAULT_SPEEDS, "speeds"), args.spacing,
-                                args.planner, args.nodes, args.out)
+                                args.planner, args.nodes, args.out, simulate=args.simulate)
         else:
             study = pareto_study(args.problem, args.weights, args.out)
     except ValueError as exc:
@@ -323,6 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
             k.add_argument("--planner", choices=("baseline", "optimized", "both"), default="both")
             k.add_argument("--nodes", type=int, metavar="N",
                            help="the optimizer's collocation intervals (default: the problem's solver.nodes)")
+            k.add_argument("--simulate", action="store_true",
+                           help="also run every plan in closed loop in MuJoCo under each controller (path accuracy "
+                                "columns; README: up to which speed each holds the seam within ±0.5 mm)")
         else:
             k.add_argument("--weights", type=int, required=True, metavar="N", help="number of joint/wheel weightings")
         k.add_argument("--workers", type=int, help="local worker processes (default: all cores)")

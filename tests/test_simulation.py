@@ -208,3 +208,23 @@ def test_disturbances_are_yaml_switches_that_cost_accuracy(case2, optimized, tmp
     assert cost["torch_mass_error"] > 0.1e-3 > 0.05e-3 > nominal
     assert nominal < cost["control_delay_ticks"] < cost["torch_mass_error"]
     assert nominal < cost["encoder_noise_rad"] < cost["torch_mass_error"]
+
+
+def test_the_speed_studys_closed_loop_answer_reads_the_crossing_of_half_a_millimetre():
+    from omniwmr_opt.studies.design import StudyTable
+    from omniwmr_opt.studies.speed import closed_loop_answer
+
+    def row(speed, fixed, ff, ct, planner="optimized"):
+        return {"planner": planner, "speed": speed, "success": True, "welding_speed_mm_s": 12.0 * speed,
+                "plan_path_accuracy_m": 0.05e-3, "path_accuracy_fixed_base_m": fixed,
+                "path_accuracy_feedforward_m": ff, "path_accuracy_computed_torque_m": ct}
+
+    # fixed-base: 0.25 mm at s = 1 growing as s² crosses 0.5 mm at s = √2; feedforward diverges at s = 4
+    table = StudyTable(tuple([row(1.0, 0.25e-3, 0.06e-3, 0.05e-3), row(2.0, 1.0e-3, 0.1e-3, 0.05e-3),
+                              row(4.0, 4.0e-3, None, 0.05e-3)]))
+    text = "\n".join(closed_loop_answer(table, ("optimized",), 12.0))
+    assert "fixed-base up to s = 1.41 (17 mm/s)" in text
+    assert "feedforward up to s = 2 (24 mm/s)" in text  # a diverged run counts as beyond
+    assert "computed-torque over the whole range (to s = 4)" in text
+    plain = {k: v for k, v in row(1.0, 0, 0, 0).items() if not k.startswith(("path", "plan_path"))}
+    assert closed_loop_answer(StudyTable((plain,)), ("optimized",), 12.0) == []

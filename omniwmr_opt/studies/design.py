@@ -58,10 +58,11 @@ class Study:
     chunk_size: int = CHUNK  # points per task (a warm chain); 1 where points share no NLP (speed study)
     nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's)
     spacing: str = "linear"  # speed study: how its factors are spaced (log or linear)
+    simulate: bool = False  # speed study: also run each plan in closed loop under every controller
 
     def tasks(self, planner: str) -> list[Task]:
         store = str(self.out / "points" / planner)
-        return [Task(self.problem_path, planner, c, store, self.starts, nodes=self.nodes)
+        return [Task(self.problem_path, planner, c, store, self.starts, nodes=self.nodes, simulate=self.simulate)
                 for c in chunks(list(self.points), self.chunk_size)]
 
 

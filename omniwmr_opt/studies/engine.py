@@ -74,6 +74,7 @@ class Task:
     starts: str = "auto"  # "auto": a chain begins at the best-screened basin; "single": at the given path
     seeds: tuple[Seed, ...] = ()
     nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's solver.nodes)
+    simulate: bool = False  # speed study: also run each plan in closed loop (issue 26)
 
 
 def chunks(points: list[StudyPoint], size: int = CHUNK) -> list[tuple[StudyPoint, ...]]:

@@ -60,10 +60,11 @@ def speed_factors(a: float, b: float, n: int, spacing: str = "log") -> np.ndarra
 
 
 def speed_study(problem_path: str | Path, speeds=(1.0, 100.0, 13), spacing: str = "log", planner: str = "both",
-                nodes: int | None = None, out: str | Path | None = None):
+                nodes: int | None = None, out: str | Path | None = None, simulate: bool = False):
     """The speed study of a problem: speed factors ``speeds`` = (from, to, count) spaced ``spacing``,
     ``planner`` baseline, optimized or both, the optimizer on ``nodes`` collocation intervals (None: the
-    problem's ``solver.nodes``); results in ``out`` (default ``results/<name>/study_speed``)."""
+    problem's ``solver.nodes``); results in ``out`` (default ``results/<name>/study_speed``). ``simulate``: each
+    plan also runs in closed loop under every controller (:func:`closed_loop_metrics`)."""
     from .design import Study
     from .engine import StudyPoint
 
@@ -75,7 +76,8 @@ def speed_study(problem_path: str | Path, speeds=(1.0, 100.0, 13), spacing: str 
         raise ValueError(f"--planner must be baseline, optimized or both, got {planner!r}")
     planners = ("baseline", "optimized") if planner == "both" else (planner,)
     out = Path(out) if out is not None else Path("results") / problem.name / "study_speed"
-    return Study(str(problem_path), "speed", points, planners, out, chunk_size=1, nodes=nodes, spacing=spacing)
+    return Study(str(problem_path), "speed", points, planners, out, chunk_size=1, nodes=nodes, spacing=spacing,
+                 simulate=simulate)
 
 
 @lru_cache(maxsize=8)
@@ -226,7 +228,82 @@ def _speed_row(task: Task, point) -> dict:
         row.update(limit_facts(summary["limit_violations"], use))
     else:  # the welding speed is the law's, plan or not
         row["welding_speed_mm_s"] = 1e3 * problem.seam_law.cruise_speed
+    if plan is not None and task.simulate:
+        row.update(closed_loop_metrics(problem, plan))
     return row
+
+
+# ---------------------------------------------------------------------------------------------- closed loop
+
+ACCURACY = 0.5e-3  # m: the ±0.5 mm track accuracy arc-welding robots are sold on (issue 26)
+
+
+def _key(controller: str) -> str:
+    return controller.replace("-", "_")
+
+
+def closed_loop_metrics(problem, plan) -> dict:
+    """``path_accuracy_<controller>_m`` (max) and ``path_accuracy_rms_<controller>_m`` of the plan run in
+    closed loop (:func:`omniwmr_opt.simulation.simulate_plan`, default settings) under every controller, and
+    ``plan_path_accuracy_m``, the plan's own; None where a run diverged or the plan is not one of the problem
+    (a failed solve's last iterate off the seam)."""
+    from ..simulation import CONTROLLERS, simulate_plan, simulation_summary, tracking
+
+    row = {"plan_path_accuracy_m": None}
+    for name in CONTROLLERS:
+        row[f"path_accuracy_{_key(name)}_m"] = row[f"path_accuracy_rms_{_key(name)}_m"] = None
+        try:
+            result = simulate_plan(problem, plan, name)
+        except OmniWMRError:
+            continue
+        s = simulation_summary(problem, result, tracking(problem, result))
+        row["plan_path_accuracy_m"] = s["plan_path_accuracy_max_m"]
+        if s["completed"]:
+            row[f"path_accuracy_{_key(name)}_m"] = s["path_accuracy_max_m"]
+            row[f"path_accuracy_rms_{_key(name)}_m"] = s["path_accuracy_rms_m"]
+    return row
+
+
+def closed_loop_answer(table, planners, v1: float) -> list[str]:
+    """The welding question: up to which speed each controller holds the seam within ±ACCURACY, per planner
+    (the first speed at which the path accuracy reaches it, interpolated like the shares; a diverged run or
+    a failed plan counts as beyond), and the table. [] when the study did not simulate."""
+    from ..simulation import CONTROLLERS
+
+    if not any("path_accuracy_fixed_base_m" in r for r in table.rows):
+        return []
+    parts, tables = [], []
+    for planner in planners:
+        rows = planner_rows(table, planner)
+        if not rows:
+            continue
+        s = [r["speed"] for r in rows]
+        said = []
+        for name in CONTROLLERS:
+            vals = [np.inf if r.get(f"path_accuracy_{_key(name)}_m") is None else r[f"path_accuracy_{_key(name)}_m"]
+                    for r in rows]
+            speed = crossing(s, vals, ACCURACY)
+            if speed is None:
+                said.append(f"{name} over the whole range (to s = {s[-1]:.3g})")
+            elif speed <= s[0] and vals[0] >= ACCURACY:
+                said.append(f"{name} not even at s = {s[0]:.3g} ({1e3 * vals[0]:.2f} mm)")
+            else:
+                said.append(f"{name} up to s = {speed:.3g} ({_mm(v1 * speed)} mm/s)")
+        own = rows[0].get("plan_path_accuracy_m")
+        parts.append(f"with the {planner} plan (its own tip {1e3 * own:.2f} mm off the seam at s = {s[0]:.3g}): "
+                     + ", ".join(said) if own is not None else f"with the {planner} plan: " + ", ".join(said))
+        tables += ["| s | welding speed [mm/s] | plan | the plan's own | "
+                   + " | ".join(CONTROLLERS) + " |", "|" + "---|" * (4 + len(CONTROLLERS))] if not tables else []
+        for r in rows:
+            cells = ["" if r.get(k) is None else f"{1e3 * r[k]:.3f}"
+                     for k in ["plan_path_accuracy_m"] + [f"path_accuracy_{_key(n)}_m" for n in CONTROLLERS]]
+            tables.append(f"| {r['speed']:.3g} | {r['welding_speed_mm_s']:.1f} | {planner} | " + " | ".join(cells) + " |")
+    sentence = (f"**Closed loop (`--simulate`):** the torch tip stays within ±{1e3 * ACCURACY:g} mm of the seam (the "
+                "path accuracy: its largest distance from the seam while welding, in MuJoCo) " + "; ".join(parts) + ".")
+    return ["## Closed loop", "", sentence, "",
+            "Path accuracy in mm under each controller of `omniwmr_opt/simulation/defaults.yaml` (fixed-base: joint PD "
+            "+ fixed-base gravity, blind to the coupling; feedforward: the same + the plan's coupled torques; "
+            "computed-torque: on the full coupled model); empty where the run diverged.", ""] + tables + [""]
 
 
 # ---------------------------------------------------------------------------------------------- answer
@@ -528,6 +605,7 @@ def speed_readme(study, table, figures: list[str]) -> str:
             lines += [f"- s = {r['speed']:.3g}: {r['status']} after {r['iterations']} iterations; {r['binding']}"
                       for r in failed]
         lines.append("")
+    lines += closed_loop_answer(table, study.planners, v1)
     lines += ["## Figures", ""] + [f"![{f}](plots/{f})" for f in figures] + [""]
     return "\n".join(lines)
 
