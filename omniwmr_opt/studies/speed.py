@@ -247,9 +247,14 @@ def closed_loop_metrics(problem, plan) -> dict:
     closed loop (:func:`omniwmr_opt.simulation.simulate_plan`, default settings) under every controller, and
     ``plan_path_accuracy_m``, the plan's own; None where a run diverged or the plan is not one of the problem
     (a failed solve's last iterate off the seam)."""
+    from ..dynamics import tool_poses
+    from ..paths.seam import seam_distance
     from ..simulation import CONTROLLERS, simulate_plan, simulation_summary, tracking
 
-    row = {"plan_path_accuracy_m": None}
+    # the plan's own on its samples, unless a completed run gives it on the control grid (a diverged run
+    # covers only its beginning)
+    own = float(seam_distance(tool_poses(problem.model, plan.q, plan.mount_offset)[0], problem.seam).max())
+    row = {"plan_path_accuracy_m": own}
     for name in CONTROLLERS:
         row[f"path_accuracy_{_key(name)}_m"] = row[f"path_accuracy_rms_{_key(name)}_m"] = None
         try:
@@ -257,10 +262,12 @@ def closed_loop_metrics(problem, plan) -> dict:
         except OmniWMRError:
             continue
         s = simulation_summary(problem, result, tracking(problem, result))
-        row["plan_path_accuracy_m"] = s["plan_path_accuracy_max_m"]
         if s["completed"]:
+            row["plan_path_accuracy_m"] = s["plan_path_accuracy_max_m"]
             row[f"path_accuracy_{_key(name)}_m"] = s["path_accuracy_max_m"]
             row[f"path_accuracy_rms_{_key(name)}_m"] = s["path_accuracy_rms_m"]
+        else:
+            row[f"divergence_{_key(name)}"] = s["divergence"]
     return row
 
 
@@ -303,7 +310,9 @@ def closed_loop_answer(table, planners, v1: float) -> list[str]:
     return ["## Closed loop", "", sentence, "",
             "Path accuracy in mm under each controller of `omniwmr_opt/simulation/defaults.yaml` (fixed-base: joint PD "
             "+ fixed-base gravity, blind to the coupling; feedforward: the same + the plan's coupled torques; "
-            "computed-torque: on the full coupled model); empty where the run diverged.", ""] + tables + [""]
+            "computed-torque: on the full coupled model); empty where the run diverged (stopped: a tracking or rate error beyond "
+            "the limits of `divergence` in `defaults.yaml`, or torques chattering between their limits; the reason is in "
+            "`points.csv`).", ""] + tables + [""]
 
 
 # ---------------------------------------------------------------------------------------------- answer
