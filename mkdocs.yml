@@ -44,6 +44,7 @@ nav:
   - The optimizer: optimizer.md
   - Studies: studies.md
   - Weld jobs: jobs.md
+  - Closed loop: simulation.md
   - Validation: validation.md
   - Benchmarks: benchmarks.md
   - Design decisions:
@@ -79,4 +80,5 @@ nav:
       - reference/plan.md
       - reference/report.md
       - reference/studies.md
+      - reference/simulation.md
       - reference/errors.md
