@@ -40,6 +40,10 @@ class ReachError(OmniWMRError):
         self.distance = distance
 
 
+class ConfigError(OmniWMRError):
+    """An environment setting is malformed (e.g. ``OMNIWMR_OPT_CACHE_SIZE``)."""
+
+
 class InfeasibleError(OmniWMRError):
     """The optimizer found no plan satisfying the limits; the message names the binding constraint."""
 
