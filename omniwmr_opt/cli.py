@@ -218,8 +218,13 @@ def cmd_cache(args) -> int:
         print(f"cleared {folder} ({size / 1e6:.1f} MB)" if folder else "the NLP cache is off (OMNIWMR_OPT_CACHE=off)")
         return 0
     folder, entries, size = nlp_cache.usage()
-    print(f"NLP cache: {folder}: {entries} problem structure(s), {size / 1e6:.1f} MB" if folder
-          else "the NLP cache is off (OMNIWMR_OPT_CACHE=off)")
+    if folder is None:
+        print("the NLP cache is off (OMNIWMR_OPT_CACHE=off)")
+        return 0
+    bound = nlp_cache.cache_bound()
+    limit = f"of {nlp_cache.format_size(bound)}" if bound else "(no bound)"
+    print(f"NLP cache: {folder}: {entries} problem structure(s), {nlp_cache.format_size(size)} {limit} "
+          f"(the bound: {nlp_cache.SIZE_ENV}; least recently used evicted first)")
     return 0
 
 
@@ -328,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--max-frames", type=int, default=200, help="time steps on the slider (default 200)")
             p.set_defaults(run=cmd_view)
 
-    p = sub.add_parser("cache", help="where the built-NLP cache is and how big (info), or empty it (clear)")
+    p = sub.add_parser("cache", help="where the built-NLP cache is, how big and its bound (info), or empty it (clear)")
     p.add_argument("action", choices=("info", "clear"), nargs="?", default="info")
     p.set_defaults(run=cmd_cache)
 
