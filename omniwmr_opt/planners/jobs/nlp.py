@@ -25,10 +25,12 @@ furthest beyond at that point and at the next one (per point, so a platform can 
 workpiece; the next point's edge too, so that it cannot cut a corner between two points). Objective:
 
     w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) + w_T Σ transit durations
-      + σ Σ_welds (1/T)∫|q̈|²dt + σ_T Σ_transits ∫|T_ref² q̈|² dτ + ε (q5 − q5_ref)²
+      + Σ_welds (T/T_w) σ (1/T)∫|q̈|²dt + σ_T Σ_transits ∫|T_ref² q̈|² dτ + ε (q5 − q5_ref)²
 
-with the single-seam NLP's ρ, σ, ε; w_T = ``solver.weights.time`` (1/s). Parameters p = (w_J, w_W, w_T,
-ω_s). The keep-out sides and T_ref come from the start, so the NLP is built per start (no disk cache).
+with the single-seam NLP's ρ, ε and each seam's own σ (:func:`.nlp.smoothness_weight`), weighted by the
+seam's share of the welding time T_w (a job of like seams is regularized as one of them is);
+w_T = ``solver.weights.time`` (1/s). Parameters p = (w_J, w_W, w_T, ω_s). The keep-out sides and T_ref come
+from the start, so the NLP is built per start (no disk cache).
 """
 
 from __future__ import annotations
@@ -492,6 +494,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     placed = [PlacedBlock(blocks[name], np.vstack(rows)) for name, rows in rows_of.items()]
 
     roll = np.array([phases[o].problem.torch.roll for o in owner])  # each seam's own q5 (a transit: the one before)
+    welding_time = sum(ph.scale for ph in phases if ph.weld)  # s
     terms = dict.fromkeys(OBJECTIVE_TERMS, 0)
     terms.update({"joint torque peaks": p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5),
                   "wheel torque peaks": p[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4),
@@ -499,8 +502,8 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     for ph in phases:
         acc = a[:, ph.points]
         quad = _quadrature_weights(method, ph.nodes)
-        if ph.weld:  # σ/T ∫|q̈|² dt, q̈ = a / T²
-            terms["smoothness"] += (smoothness_weight(ph.problem) / ph.scale
+        if ph.weld:  # (T/T_w) σ/T ∫|q̈|² dt = σ/T_w ∫|q̈|² dt, q̈ = a / T²
+            terms["smoothness"] += (smoothness_weight(ph.problem) / welding_time
                                     * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T) / ph.scale**4)
         else:
             terms["transit smoothness"] += TRANSIT_SMOOTHNESS * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T)
