@@ -13,9 +13,10 @@ from pathlib import Path
 from .errors import ReachError
 from .plan import Plan
 from .planners import baseline_plan
-from .planners.basins import baseline_platform
+from .planners.multistart import optimize
 from .planners.nlp import TORQUE_TERMS, torque_objective
-from .planners.optimizer import Solution, optimize, resample
+from .planners.solving import Solution, resample
+from .planners.starts import baseline_platform
 from .problem import Problem
 from .report.comparison import comparison_markdown, comparison_plot
 from .report.output import atomic_directory, atomic_file, write_json
@@ -44,7 +45,7 @@ def results_directory(problem: Problem, out: str | Path | None = None) -> Path:
 
 def baseline_problem(problem: Problem) -> tuple[Problem, str]:
     """The problem the baseline plans and how its platform path came about (see
-    :func:`.planners.basins.baseline_platform`)."""
+    :func:`.planners.starts.baseline_platform`)."""
     return baseline_platform(problem)
 
 

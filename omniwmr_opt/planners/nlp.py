@@ -78,11 +78,11 @@ def node_times(problem: Problem, n_intervals: int) -> np.ndarray:
         share[np.argmax(durations / share)] += 1
     while share.sum() > n_intervals:
         share[np.argmax(np.where(share > 2, share, 0))] -= 1
-    parts = [t0 + d * _clustered(k) for t0, d, k in zip(law.segment_times, durations, share)]
+    parts = [t0 + d * clustered(k) for t0, d, k in zip(law.segment_times, durations, share)]
     return np.concatenate(parts + [[law.duration]])
 
 
-def _clustered(n: int) -> np.ndarray:
+def clustered(n: int) -> np.ndarray:
     """n points in [0, 1) denser toward both ends, where the time law's jerk-limited ramps are."""
     u = np.arange(n) / n
     return u - NODE_CLUSTERING * np.sin(2 * np.pi * u) / (2 * np.pi)
@@ -246,7 +246,7 @@ def keepout_side(problem: Problem, pose0) -> tuple[np.ndarray, float]:
     return best.normal, best.offset
 
 
-def _layout(n_pts: int, extra: tuple = ()) -> tuple[dict, int]:
+def variable_layout(n_pts: int, extra: tuple = ()) -> tuple[dict, int]:
     """Variable name -> (slice of x, shape) and the size of x: the collocation points' q, v, a, then the
     shared ones, then ``extra`` (name, shape) pairs."""
     layout, offset = {}, 0
@@ -258,7 +258,7 @@ def _layout(n_pts: int, extra: tuple = ()) -> tuple[dict, int]:
     return layout, offset
 
 
-def _welding_points(problem: Problem, times: np.ndarray) -> np.ndarray:
+def welding_points(problem: Problem, times: np.ndarray) -> np.ndarray:
     """Collocation points off the seam's corners (where the torch axis is defined)."""
     corner_times = problem.seam_law.segment_times[1:]
     return np.flatnonzero(~np.isin(np.round(times, 12), np.round(corner_times, 12)))
@@ -286,7 +286,7 @@ def _constraint_blocks(problem: Problem, method, nodes, times) -> list[dict]:
     blocks += [
         dict(name="torch tip off the seam", source=("main", "tip"), per_point=3, points=every, lo=-box, hi=box,
              labels=("x", "y", "z"), unit=f"x {tol * 1e3:g} mm"),
-        dict(name="torch angle", source=("angle", "angle"), per_point=2, points=_welding_points(problem, times),
+        dict(name="torch angle", source=("angle", "angle"), per_point=2, points=welding_points(problem, times),
              lo=-1.0, hi=1.0, labels=("travel", "work"), unit=f"x sin({opts.angle_tolerance_deg:g} deg)"),
         dict(name="joint torque", source=("main", "joint"), per_point=10, points=every, lo=-np.inf, hi=0.0,
              labels=tuple(f"q{i} {sgn}" for sgn in "+-" for i in range(1, 6)), unit="of limit"),
@@ -322,7 +322,7 @@ def _variable_bounds(problem: Problem, layout: dict, n_x: int, n_pts: int, durat
         lbx[s], ubx[s] = lo_a.ravel(order="F"), hi_a.ravel(order="F")
 
     qlim = lim.joint_position.copy()
-    elbow_lo, elbow_hi = _elbow_range(problem)
+    elbow_lo, elbow_hi = elbow_range(problem)
     if problem.torch.elbow == "up":
         qlim[2] = [max(qlim[2, 0], -elbow_hi), min(qlim[2, 1], -elbow_lo)]
     else:
@@ -454,7 +454,7 @@ def objective_terms(problem: Problem, method, nodes, q, a, p_joint, p_wheel, pea
     """The NLP objective's terms by name (CasADi symbols, or DM numbers for numeric arguments): the two
     torque terms w (P + ρ·mean p), the smoothness regularizer σ/T ∫|q̈|²dt (σ = ``smoothness``, q̈ = ``a``,
     SI) and the roll regularization. Their sum is the objective."""
-    quad = _quadrature_weights(method, nodes)
+    quad = quadrature_weights(method, nodes)
     duration = float(nodes[-1] - nodes[0])
     return {
         "joint torque peaks": weights[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5),
@@ -485,7 +485,7 @@ def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | No
     nodes = node_times(problem, n_intervals or problem.solver.nodes)
     times = method_obj.point_times(nodes)
     n_pts = len(times)
-    layout, n_x = _layout(n_pts)
+    layout, n_x = variable_layout(n_pts)
     spec = _constraint_blocks(problem, method_obj, nodes, times)
     build = lambda: _symbolic_functions(problem, method_obj, nodes, times, layout, n_x, spec)  # noqa: E731
     if cache:
@@ -528,19 +528,19 @@ def _seam_constants(problem: Problem, times) -> tuple[np.ndarray, ...]:
     """The per-point data of the point functions: scheduled torch tips (N, 3, m), the welding points
     (off the corners), and there the travel and across directions (unit, world)."""
     target, target_axis, s = seam_targets(problem, times)
-    welding = _welding_points(problem, times)
-    travel, across = _torch_error_directions(problem.seam.tangent(s)[welding], target_axis[welding])
+    welding = welding_points(problem, times)
+    travel, across = torch_error_directions(problem.seam.tangent(s)[welding], target_axis[welding])
     return target, welding, travel, across
 
 
-def _torch_error_directions(tangent: np.ndarray, target_axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def torch_error_directions(tangent: np.ndarray, target_axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors perpendicular to the requested torch axis: along the travel direction and across."""
     travel = tangent - np.sum(tangent * target_axis, axis=1, keepdims=True) * target_axis
     travel /= np.linalg.norm(travel, axis=1, keepdims=True)
     return travel, np.cross(target_axis, travel)
 
 
-def _elbow_range(problem: Problem) -> tuple[float, float]:
+def elbow_range(problem: Problem) -> tuple[float, float]:
     """|q3| range (rad) that keeps the wrist centre inside the reach annulus by the reach margin:
     D² = a2² + a3² + 2 a2 a3 cos q3 is the shoulder-to-wrist distance."""
     geo, m = ArmGeometry.of(problem.model), problem.limits.reach_margin
@@ -550,7 +550,7 @@ def _elbow_range(problem: Problem) -> tuple[float, float]:
     return angle(geo.max_reach - m), angle(geo.min_reach + m)
 
 
-def _quadrature_weights(method, nodes) -> np.ndarray:
+def quadrature_weights(method, nodes) -> np.ndarray:
     """Weights of ∫ f dt over the collocation points (trapezoid, or Simpson for Hermite–Simpson)."""
     h = np.diff(nodes)
     if method.name == "hermite_simpson":

@@ -8,7 +8,7 @@ from ..dynamics import torch_pitch, world_to_mount, wrist_reach
 from ..errors import ReachError
 from ..paths.keepout import keepout_clearance
 from ..planners.baseline import baseline_plan, seam_targets
-from ..planners.basins import automatic_platform, candidate_starts, require_usable
+from ..planners.starts import automatic_platform, candidate_starts, require_usable
 from ..problem import Job, Problem
 from ..problem.job import transit_endpoints
 

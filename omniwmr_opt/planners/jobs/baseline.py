@@ -32,7 +32,7 @@ from ...plan import JobPlan, PhaseSpan, Plan
 from ...problem import Problem
 from ...problem.job import Job
 from ..baseline import baseline_plan, seam_targets
-from ..basins import baseline_platform
+from ..starts import baseline_platform
 from ..evaluation import evaluate_transit_motion, join_phases
 
 SAMPLE_RATE = 50.0  # Hz, samples of the baseline's transit moves (their profiles are exact between)

@@ -44,9 +44,9 @@ from ...paths.keepout import platform_corners, workpiece_edges
 from ...problem import Problem
 from ...problem.job import Job, check_job_transcription
 from ..baseline import seam_targets
-from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, Block, _layout,
-                   ipopt_options, ipopt_solver, mount_bounds, smoothness_weight, torch_angle_function,
-                  _clustered, _elbow_range, _quadrature_weights, _torch_error_directions, _welding_points, node_times)
+from ..nlp import (CLEARANCE_MARGIN, LIMIT_MARGIN, PEAK_SPREAD, POSITION_MARGIN, ROLL_REGULARIZATION, Block, clustered,
+                   elbow_range, ipopt_options, ipopt_solver, mount_bounds, node_times, quadrature_weights,
+                   smoothness_weight, torch_angle_function, torch_error_directions, variable_layout, welding_points)
 from ..progress import IterationProgress
 from ..structured import PlacedBlock, PointBlock, nlp_derivatives
 from ..transcription import HermiteSimpson
@@ -94,7 +94,7 @@ def job_phases(job: Job, transit_scales) -> list[Phase]:
         grids = [("weld", i, problem, node_times(problem, problem.solver.nodes), problem.duration, None)]
         if i + 1 < len(job.seams):
             for stage in ("retract", "move", "approach"):
-                tau = np.append(_clustered(counts[stage]), 1.0)
+                tau = np.append(clustered(counts[stage]), 1.0)
                 grids.append((stage, i, problem, tau, float(transit_scales[i]), r))
                 r += 1
         for stage, index, prob, nodes, scale, var in grids:
@@ -162,9 +162,9 @@ def point_constants(job: Job, phases: list[Phase], owner: np.ndarray, edges: np.
             const[3:12, pts] = (np.eye(3) / tol).ravel()[:, None]
             lo[:, pts], hi[:, pts] = -box, box
             welding = np.zeros(len(times), bool)
-            welding[_welding_points(ph.problem, times)] = True
+            welding[welding_points(ph.problem, times)] = True
             sel = welding & mine
-            travel, across = _torch_error_directions(ph.problem.seam.tangent(s)[sel], axis[sel])
+            travel, across = torch_error_directions(ph.problem.seam.tangent(s)[sel], axis[sel])
             angle_points.append(ph.points[sel])
             angle_dirs.append(np.vstack([travel.T, across.T]))
             continue
@@ -332,7 +332,7 @@ def _variable_bounds(job: Job, phases, layout, n_x, n_r, transit_scales):
     for ph in phases:
         pts = ph.points
         qlim = lim.joint_position.copy()
-        e_lo, e_hi = _elbow_range(ph.problem)
+        e_lo, e_hi = elbow_range(ph.problem)
         qlim[2] = ([max(qlim[2, 0], -e_hi), min(qlim[2, 1], -e_lo)] if ph.problem.torch.elbow == "up"
                    else [max(qlim[2, 0], e_lo), min(qlim[2, 1], e_hi)])
         q_lo[3:, pts] = (qlim[:, 0] + POSITION_MARGIN)[:, None]
@@ -377,7 +377,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
     phases = job_phases(job, transit_scales) if phases is None else list(phases)
     n_pts = int(phases[-1].points[-1]) + 1
     n_r = sum(1 for ph in phases if not ph.weld)
-    layout, n_x = _layout(n_pts, (("r", (n_r,)),))
+    layout, n_x = variable_layout(n_pts, (("r", (n_r,)),))
     owner = _owner(phases, n_pts)
     edges = keepout_edges(job, q_guess)
     const, tip_lo, tip_hi, angle_pts, angle_dirs = point_constants(job, phases, owner, edges)
@@ -498,7 +498,7 @@ def build_job_nlp(job: Job, q_guess: np.ndarray, transit_scales, verbose: bool =
                   "roll regularization": ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - ca.DM(roll).T) / n_pts})
     for ph in phases:
         acc = a[:, ph.points]
-        quad = _quadrature_weights(method, ph.nodes)
+        quad = quadrature_weights(method, ph.nodes)
         if ph.weld:  # σ/T ∫|q̈|² dt, q̈ = a / T²
             terms["smoothness"] += (smoothness_weight(ph.problem) / ph.scale
                                     * ca.sum2(ca.sum1(acc**2) * ca.DM(quad).T) / ph.scale**4)

@@ -22,7 +22,7 @@ from ..evaluation import evaluate_motion, evaluate_transit_motion, join_phases
 from .baseline import continued_heading, job_with_transits
 from .nlp import MIN_PHASE_DURATION, JobNLP, build_job_nlp, job_phases
 from ..nlp import LIMIT_MARGIN
-from ..optimizer import SUCCESS, sampled_motion, seam_start, start_peaks
+from ..solving import SUCCESS, sampled_motion, seam_start, start_peaks
 from ..transcription import HermiteSimpson
 
 FINE_FACTOR = 10  # verification samples per collocation interval
@@ -189,7 +189,7 @@ def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[di
     ``on_seam`` (the seams already hold the torch on the seam)."""
     from ...errors import ReachError
     from ..baseline import baseline_plan
-    from ..optimizer import optimize
+    from ..multistart import optimize
 
     seams, reports = [], []
     last_yaw = None

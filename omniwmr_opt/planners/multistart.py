@@ -1,0 +1,135 @@
+"""The multi-start on top of :mod:`.solving` and :mod:`.starts`: solve every screened start, keep the best
+verified solution, lighten the regularizer where the optimum ends above the user's own plan, and
+:func:`optimize` a problem (from a warm solution, or over the basins its ``solver.starts`` selects).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import InfeasibleError
+from ..plan import Plan
+from ..problem import Problem
+from .evaluation import limit_violations
+from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
+from .solving import Solution, diagnose, initial_guess, solve_nlp
+from .starts import Start, candidate_starts, require_usable, start_plan
+
+# factors on the regularizer's weight σ tried in turn when the chosen optimum's torques come out above the
+# user's own plan's by more than CONTINUATION_TOLERANCE (relative; the same optimum reached twice differs
+# by ~1e-9) (see lighter_regularizer)
+CONTINUATION = (0.1, 0.01)
+CONTINUATION_TOLERANCE = 1e-3
+
+
+def solution_key(sol) -> tuple:
+    """Order of preference among solutions: converged, then no limit violated on the fine grid, then
+    the lowest objective."""
+    return (not sol.success, len(limit_violations(sol.plan, sol.nlp.problem.limits)) > 0, sol.objective)
+
+
+def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = True, weights=None):
+    """Solve every feasible start on ``nlp``; returns (best Solution or None, one report per start).
+    ``mount_offset`` fixes the mount (None: the NLP's problem decides). With the mount free, each start is
+    solved with its mount fixed first and then freed, warm (from a free start IPOPT can move a side-mounted
+    arm back to the front and end worse: docs/decisions/0009-multi-start-screen.md)."""
+    polish = mount_offset is None and nlp.problem.mount_free
+    lim = nlp.problem.limits
+    best, reports = None, []
+    for st in starts:
+        row = st.report()
+        if st.feasible:
+            x0 = initial_guess(nlp, start_plan(nlp.problem, st), st.mount_offset)
+            fixed = st.mount_offset if polish else mount_offset
+            sol = solve_nlp(nlp, x0, fixed, progress=progress, label=f"start {st.name}", weights=weights)
+            iterations = sol.iterations
+            if polish and sol.success:
+                row["objective_at_start_mount"] = sol.objective
+                sol = solve_nlp(nlp, sol.x, None, warm=sol, progress=progress, label=f"start {st.name}, mount free",
+                                weights=weights)
+                iterations += sol.iterations
+            row.update(status=sol.status, success=sol.success, objective=sol.objective, iterations=iterations,
+                       time_s=sol.solve_time, peak_joint=float(np.max(np.abs(sol.plan.tau_arm) / lim.joint_torque)),
+                       peak_wheel=float(np.max(np.abs(sol.plan.tau_wheel)) / lim.wheel_torque),
+                       mount_offset=[float(v) for v in sol.mount_offset])
+            if best is None or solution_key(sol) < solution_key(best[0]):
+                best = (sol, len(reports))
+        reports.append(row)
+    if best is None:
+        return None, reports
+    for i, row in enumerate(reports):
+        row["chosen"] = i == best[1]
+    return best[0], reports
+
+
+def lighter_regularizer(nlp, sol, reference: float, progress: bool = True):
+    """``sol`` and, when its verified torque objective is above ``reference`` (the user's own plan's, a
+    point the optimizer could have stayed at; by more than ``CONTINUATION_TOLERANCE``), the solutions warm
+    from it with the regularizer's weight σ lighter by each of ``CONTINUATION`` in turn until one is not
+    above: the regularizer makes the optimum
+    unique and the iterations few, and here it has cost torque instead. Returns the best converged
+    solution (by verified torque objective) and one report per extra solve."""
+    lim, steps = nlp.problem.limits, []
+    best, best_value = sol, torque_objective(sol.plan, lim, sol.weights)
+    sigma = smoothness_weight(nlp.problem) if sol.smoothness is None else sol.smoothness
+    current = sol
+    for factor in CONTINUATION:
+        if best_value <= reference * (1 + CONTINUATION_TOLERANCE):
+            break
+        current = solve_nlp(nlp, current.x, None, warm=current, progress=progress,
+                            label=f"regularizer x{factor:g}", weights=sol.weights, smoothness=sigma * factor)
+        value = torque_objective(current.plan, lim, sol.weights)
+        steps.append({"smoothness_factor": factor, "status": current.status, "iterations": current.iterations,
+                      "torque_objective": value})
+        if not current.success:
+            break
+        if value < best_value and not limit_violations(current.plan, lim):
+            best, best_value = current, value
+    if steps:
+        best = replace(best, iterations=sol.iterations + sum(st["iterations"] for st in steps))
+    return best, steps
+
+
+def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True):
+    """The optimizer over the basins ``problem.solver.starts`` selects; returns the best Solution, with
+    every start's report in its ``starts``. Raises InfeasibleError when none converges (with the
+    diagnosis of the one that came closest) or when no start can reach the seam."""
+    starts = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
+    sol, reports = solve_starts(nlp, starts, progress=progress)
+    own = next((s for s in starts if s.name == "given" and s.feasible), None)
+    if sol.success and own is not None and not limit_violations(own.plan, problem.limits):
+        sol, steps = lighter_regularizer(nlp, sol, torque_objective(own.plan, problem.limits, sol.weights), progress)
+        if steps:
+            chosen = next(r for r in reports if r.get("chosen"))
+            chosen["continuation"] = steps
+            chosen.update(objective=sol.objective, iterations=chosen["iterations"] + sum(st["iterations"] for st in steps))
+    if not sol.success:
+        reasons = diagnose(nlp, sol.x, sol.keepout)
+        detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
+        raise InfeasibleError(f"{problem.source or problem.name}: optimizer stopped with {sol.status} after "
+                              f"{sol.iterations} iterations from every start: {detail}")
+    return replace(sol, starts=tuple(reports))
+
+
+def optimize(problem: Problem, initial: Plan | None, warm: Solution | None = None, nlp: CollocationNLP | None = None,
+             progress: bool = True, verbose: bool = False) -> Solution:
+    """Optimize ``problem``: from ``warm`` (a previous solution) if given, else over the basins
+    ``solver.starts`` selects (:func:`multistart`), ``initial`` being the user's own plan (the
+    baseline on the given platform path; None when there is none). Raises :class:`InfeasibleError` with
+    a diagnosis naming the binding constraint when IPOPT fails."""
+    nlp = nlp or build_nlp(problem, verbose=verbose)
+    if warm is None:
+        return multistart(problem, nlp, initial, progress)
+    sol = solve_nlp(nlp, warm.x, warm=warm, progress=progress)
+    if not sol.success:
+        reasons = diagnose(nlp, sol.x, sol.keepout)
+        detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
+        raise InfeasibleError(f"{problem.source or problem.name}: optimizer stopped with {sol.status} after "
+                              f"{sol.iterations} iterations: {detail}")
+    return sol
+
+
+__all__ = ["CONTINUATION", "CONTINUATION_TOLERANCE", "lighter_regularizer", "multistart", "optimize", "solution_key",
+           "solve_starts"]
