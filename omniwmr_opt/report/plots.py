@@ -4,24 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..paths.keepout import platform_corners  # noqa: E402
-from ..plan import STAGES, WHEELS, Plan  # noqa: E402
-from ..problem import Problem  # noqa: E402
+from ..paths.keepout import platform_corners
+from ..plan import STAGES, WHEELS, Plan
+from ..problem import Problem
+from .figures import plt, save_figure
+from .timeline import plot_timeline
 
 JOINT_LABELS = ("q1 base", "q2 shoulder", "q3 elbow", "q4 pitch", "q5 roll")
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
 
 
 def plot_top_view(plan: Plan, problem: Problem, path: Path, title: str = "") -> Path:
@@ -53,7 +44,7 @@ def _finish_top_view(fig, ax, path: Path, title: str) -> Path:
     ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _lines(ax, t, values, labels, ylabel):
@@ -70,7 +61,7 @@ def plot_joint_angles(plan: Plan, path: Path, title: str = "") -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     _lines(ax, plan.t, np.rad2deg(plan.q[:, 3:]), JOINT_LABELS, "joint angle [deg]")
     ax.set_title(title or "arm joint angles")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_joint_torques(plan: Plan, path: Path, title: str = "") -> Path:
@@ -78,7 +69,7 @@ def plot_joint_torques(plan: Plan, path: Path, title: str = "") -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     _lines(ax, plan.t, plan.tau_arm, JOINT_LABELS, "joint torque [N·m]")
     ax.set_title(title or "arm joint torques (link side)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_wheels(plan: Plan, path: Path, title: str = "") -> Path:
@@ -87,7 +78,7 @@ def plot_wheels(plan: Plan, path: Path, title: str = "") -> Path:
     _lines(a1, plan.t, plan.tau_wheel, WHEELS, "wheel torque [N·m]")
     _lines(a2, plan.t, plan.omega_wheel, WHEELS, "wheel speed [rad/s]")
     a1.set_title(title or "wheel torques and speeds")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_normal_loads(plan: Plan, path: Path, min_load: float | None = None, title: str = "") -> Path:
@@ -98,7 +89,7 @@ def plot_normal_loads(plan: Plan, path: Path, min_load: float | None = None, tit
         ax.axhline(min_load, color="r", ls="--", lw=1, label="minimum allowed")
         ax.legend(fontsize=8, loc="best")
     ax.set_title(title or "wheel normal loads")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_seam_error(plan: Plan, path: Path, title: str = "") -> Path:
@@ -111,7 +102,7 @@ def plot_seam_error(plan: Plan, path: Path, title: str = "") -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or "seam error")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plan_plots(plan: Plan, problem: Problem, directory: Path, label: str) -> list[Path]:
@@ -186,14 +177,12 @@ def plot_job_seam_error(job_plan, path: Path, title: str = "") -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(title or "seam error while welding")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def job_plan_plots(job_plan, job, directory: Path, label: str) -> list[Path]:
     """All standard plots of a job plan into ``directory``: its timeline, the top view, the time series of
     the whole job and the seam error while welding."""
-    from .timeline import plot_timeline
-
     d = Path(directory)
     name = f"{job.name} ({label})"
     plan = job_plan.plan

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..plan import STAGES, JobPlan
-from .plots import _save, plt
+from .figures import plt, save_figure
 
 # transit stages' colours; the welds take shades of one colour family (see weld_colour)
 STAGE_COLOURS = {"retract": "tab:orange", "move": "tab:green", "approach": "tab:purple"}
@@ -82,4 +82,4 @@ def plot_timeline(job_plans: dict[str, JobPlan], path: str | Path, title: str = 
     ax_tau.set_ylim(bottom=0)
     ax_tau.grid(alpha=0.3)
     ax_tau.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
