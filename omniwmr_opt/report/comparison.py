@@ -8,10 +8,14 @@ from ..plan import WHEELS
 from .summary import JOINTS
 
 
-def _pct(new: float, old: float) -> str:
+def percent_change(new: float, old: float) -> str:
+    """``new`` against ``old`` as a signed change in % ("n/a" when both are zero, "new" when only old is)."""
     if abs(old) < 1e-12:
         return "n/a" if abs(new) < 1e-12 else "new"
     return f"{100 * (new / old - 1):+.1f} %"
+
+
+_pct = percent_change  # the older private name (tests/test_job_reports.py reads the rows with it)
 
 
 def starts_markdown(optimized: dict) -> list[str]:
@@ -85,15 +89,16 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
         for n in names:
             b, o = baseline[group][n], optimized[group][n]
             lines.append(f"| {n} | {b['peak_torque_Nm']:.4f} | {o['peak_torque_Nm']:.4f} | "
-                         f"{_pct(o['peak_torque_Nm'], b['peak_torque_Nm'])} | {100 * b['peak_torque_normalized']:.2f} % | "
+                         f"{percent_change(o['peak_torque_Nm'], b['peak_torque_Nm'])} | "
+                         f"{100 * b['peak_torque_normalized']:.2f} % | "
                          f"{100 * o['peak_torque_normalized']:.2f} % |")
     bj, oj = baseline["peak_joint_torque_normalized"], optimized["peak_joint_torque_normalized"]
     bw, ow = baseline["peak_wheel_torque_normalized"], optimized["peak_wheel_torque_normalized"]
     solver = optimized.get("solver", {})
     lines += [
         "", "| quantity | baseline | optimized |", "|---|---|---|",
-        f"| largest joint peak, of limit | {100 * bj:.2f} % | {100 * oj:.2f} % ({_pct(oj, bj)}) |",
-        f"| largest wheel peak, of limit | {100 * bw:.2f} % | {100 * ow:.2f} % ({_pct(ow, bw)}) |",
+        f"| largest joint peak, of limit | {100 * bj:.2f} % | {100 * oj:.2f} % ({percent_change(oj, bj)}) |",
+        f"| largest wheel peak, of limit | {100 * bw:.2f} % | {100 * ow:.2f} % ({percent_change(ow, bw)}) |",
         f"| seam error, max [mm] | {1e3 * baseline['seam_error_m']['max']:.4f} | {1e3 * optimized['seam_error_m']['max']:.4f} |",
         f"| torch angle error, max work / travel [deg] | {baseline['torch_angle_error_deg']['work']:.2f} / "
         f"{baseline['torch_angle_error_deg']['travel']:.2f} | {optimized['torch_angle_error_deg']['work']:.2f} / "

@@ -14,8 +14,8 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..plan import STAGES, JobPlan, Plan
-from .comparison import _pct, objective_markdown, starts_markdown
-from .summary import _rms, _trapz, plan_summary, worst_violations
+from .comparison import objective_markdown, percent_change, starts_markdown
+from .summary import plan_summary, time_integral, time_rms, worst_violations
 
 # extras defined only while welding (NaN elsewhere): measured per seam, not over the whole plan
 WELD_EXTRAS = ("seam_error", "tracking_error", "work_angle_deg", "travel_angle_deg")
@@ -68,7 +68,7 @@ def _seam_metrics(job_plan: JobPlan, job) -> tuple[list[dict], dict]:
         seams.append({
             "index": i,
             "name": problem.name,
-            "seam_error_m": {"max": float(err.max()), "rms": _rms(err, t) if len(t) > 1 else float(abs(err[0]))},
+            "seam_error_m": {"max": float(err.max()), "rms": time_rms(err, t) if len(t) > 1 else float(abs(err[0]))},
             "tracking_error_m": {"max": float(track.max())},
             "torch_angle_error_deg": {"work": float(work.max()), "travel": float(travel.max())},
             "duration_s": float(sum(p.duration for p in spans)),
@@ -77,7 +77,7 @@ def _seam_metrics(job_plan: JobPlan, job) -> tuple[list[dict], dict]:
             "t1_s": float(spans[-1].t1),
             "samples": int(mask.sum()),
         })
-        sq_integral += _trapz(err**2, t)
+        sq_integral += time_integral(err**2, t)
         weld_span += float(t[-1] - t[0])
         for key, values in (("seam_error", err), ("tracking_error", track), ("work", work), ("travel", travel)):
             whole[key].append(values.max())
@@ -261,7 +261,7 @@ def job_comparison_markdown(job_name: str, baseline: dict, optimized: dict) -> s
     b_by_name = {q: (shown, v) for q, shown, v in b_rows}
     for q, shown, v in o_rows:
         b_shown, b_v = b_by_name.get(q, ("—", None))
-        change = _pct(v, b_v) if v is not None and b_v is not None else ""
+        change = percent_change(v, b_v) if v is not None and b_v is not None else ""
         lines.append(f"| {q} | {b_shown} | {shown} | {change} |")
     o_names = {q for q, _, _ in o_rows}
     for q, shown, _ in b_rows:  # rows only the baseline has (e.g. a transit more)

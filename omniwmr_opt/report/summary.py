@@ -12,12 +12,14 @@ from ..plan import WHEELS, Plan
 from ..planners.evaluation import JOINTS, Violation, limit_violations, worst_violations  # noqa: F401 (the API)
 from ..problem import Problem
 
-def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+def time_integral(y: np.ndarray, t: np.ndarray) -> float:
+    """∫ y dt over the samples ``t`` (trapezoids)."""
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def _rms(y: np.ndarray, t: np.ndarray) -> float:
-    return float(np.sqrt(_trapz(y**2, t) / max(t[-1] - t[0], 1e-12)))
+def time_rms(y: np.ndarray, t: np.ndarray) -> float:
+    """The root mean square of y over the time span of ``t`` (trapezoids)."""
+    return float(np.sqrt(time_integral(y**2, t) / max(t[-1] - t[0], 1e-12)))
 
 
 def plan_summary(plan: Plan, problem: Problem, planner: str, info: dict | None = None) -> dict:
@@ -29,7 +31,7 @@ def plan_summary(plan: Plan, problem: Problem, planner: str, info: dict | None =
         joints[name] = {
             "peak_torque_Nm": float(np.abs(tau).max()),
             "peak_torque_normalized": float(np.abs(tau).max() / lim.joint_torque[j]),
-            "rms_torque_Nm": _rms(tau, t),
+            "rms_torque_Nm": time_rms(tau, t),
             "peak_speed_rad_s": float(np.abs(plan.qd[:, 3 + j]).max()),
             "torque_limit_Nm": float(lim.joint_torque[j]),
         }
@@ -39,7 +41,7 @@ def plan_summary(plan: Plan, problem: Problem, planner: str, info: dict | None =
         wheels[name] = {
             "peak_torque_Nm": float(np.abs(tau).max()),
             "peak_torque_normalized": float(np.abs(tau).max() / lim.wheel_torque),
-            "rms_torque_Nm": _rms(tau, t),
+            "rms_torque_Nm": time_rms(tau, t),
             "peak_speed_rad_s": float(np.abs(plan.omega_wheel[:, w]).max()),
             "min_normal_load_N": float(plan.normal_loads[:, w].min()),
         }
@@ -57,13 +59,13 @@ def plan_summary(plan: Plan, problem: Problem, planner: str, info: dict | None =
         "peak_joint_torque_normalized": max(j["peak_torque_normalized"] for j in joints.values()),
         "peak_wheel_torque_normalized": max(w["peak_torque_normalized"] for w in wheels.values()),
         "energy_J": {
-            "joints": _trapz(np.abs(plan.tau_arm * plan.qd[:, 3:]).sum(1), t),
-            "wheels": _trapz(np.abs(plan.tau_wheel * plan.omega_wheel).sum(1), t),
+            "joints": time_integral(np.abs(plan.tau_arm * plan.qd[:, 3:]).sum(1), t),
+            "wheels": time_integral(np.abs(plan.tau_wheel * plan.omega_wheel).sum(1), t),
         },
         "min_normal_load": {"N": float(loads[k_min]), "wheel": WHEELS[k_min[1]], "time_s": float(t[k_min[0]])},
     }
     if "seam_error" in ex:
-        summary["seam_error_m"] = {"max": float(ex["seam_error"].max()), "rms": _rms(ex["seam_error"], t)}
+        summary["seam_error_m"] = {"max": float(ex["seam_error"].max()), "rms": time_rms(ex["seam_error"], t)}
         summary["tracking_error_m"] = {"max": float(ex["tracking_error"].max())}
         work_err = np.abs(ex["work_angle_deg"] - np.rad2deg(problem.torch.work_angle))
         travel_err = np.abs(ex["travel_angle_deg"] - np.rad2deg(problem.torch.travel_angle))
