@@ -1,5 +1,6 @@
 """Mounting-position design studies: grid sweeps of the mount offset and joint/wheel weight sweeps
-(Pareto fronts); speed studies (:mod:`.speed`) run through the same :func:`run_study`. The Python API
+(Pareto fronts): the ``mount`` and ``pareto`` study kinds of the engine (:mod:`.engine`); speed studies
+(:mod:`.speed`) are another kind run by the same :func:`run_study`. The Python API
 behind ``omniwmr-opt study``; the same from a notebook:
 
 >>> study = mount_study("problems/case2_zigzag_offset.yaml", x=(-0.2, 0.2, 9))
@@ -9,85 +10,17 @@ behind ``omniwmr-opt study``; the same from a notebook:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import OmniWMRError
 from ..problem import load_problem
-from ..report.output import atomic_directory, atomic_file
-from .engine import (
-    CHUNK,
-    PROPAGATION_GAIN,
-    Seed,
-    StudyPoint,
-    Task,
-    chunks,
-    executor,
-    load_arrays,
-    point_files,
-    stored_row,
-    tried_seeds,
-    write_points_csv,
-)
-
-MAX_PROPAGATION_ROUNDS = 20  # a pass that has not settled by then is reported as such
-INVARIANCE_TOLERANCE = 0.01  # mirrored mounts must agree within this share of the joint peak...
-Q1_STOP_MARGIN_DEG = 0.5  # ...or the worse hold its base joint this close to a stop (deg)
-
-CRITERIA = {  # column, better, description
-    "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
-    "peak_wheel_norm": (min, "largest wheel torque peak, of its limit"),
-    "min_normal_load_N": (max, "smallest wheel normal load (tip-over margin), N"),
-    "energy_joints_J": (min, "joint energy ∫Σ|τω|dt, J"),
-    "energy_wheels_J": (min, "wheel energy ∫Σ|τω|dt, J"),
-}
-
-
-@dataclass(frozen=True)
-class Study:
-    """A design study of one problem: its points, the planner and where results go."""
-
-    problem_path: str
-    kind: str  # "mount", "pareto" or "speed"
-    points: tuple[StudyPoint, ...]
-    planners: tuple[str, ...]
-    out: Path
-    grid: tuple[np.ndarray, np.ndarray] | None = None  # mount study: the x and y values (m)
-    starts: str = "auto"  # "auto": chains begin at the best-screened basin, then basin propagation; "single"
-    chunk_size: int = CHUNK  # points per task (a warm chain); 1 where points share no NLP (speed study)
-    nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's)
-    spacing: str = "linear"  # speed study: how its factors are spaced (log or linear)
-
-    def tasks(self, planner: str) -> list[Task]:
-        store = str(self.out / "points" / planner)
-        return [Task(self.problem_path, planner, c, store, self.starts, nodes=self.nodes)
-                for c in chunks(list(self.points), self.chunk_size)]
-
-
-@dataclass(frozen=True, eq=False)
-class StudyTable:
-    """The study's points as rows (dicts); columns by name as numpy arrays."""
-
-    rows: tuple[dict, ...]
-
-    def column(self, name: str, planner: str | None = None) -> np.ndarray:
-        return np.array([np.nan if r.get(name) is None else r[name] for r in self.select(planner)], dtype=float)
-
-    def select(self, planner: str | None = None, success_only: bool = False) -> list[dict]:
-        return [r for r in self.rows if (planner is None or r.get("planner") == planner)
-                and (not success_only or r.get("success"))]
-
-    def best(self, criterion: str, planner: str | None = None) -> dict:
-        """The successful point that is best by ``criterion`` (a key of CRITERIA)."""
-        better, _ = CRITERIA[criterion]
-        rows = [r for r in self.select(planner, success_only=True) if r.get("label") not in ("free", "free-start")]
-        if not rows:
-            raise ValueError("no successful point in the study")
-        return better(rows, key=lambda r: r[criterion])
-
-    def to_csv(self, path: Path) -> Path:
-        return write_points_csv(list(self.rows), path)
+from ..report.output import atomic_directory
+from .engine import (CRITERIA, Study, StudyKind, StudyPoint, StudyTable, Task, load_arrays, point_files, register_kind,
+                     run_study, store_row, store_solution, stored_row, stored_solution, tried_seeds, worker_context)
+from .points import solve_baseline, solve_optimized
+from .propagation import INVARIANCE_TOLERANCE, Q1_STOP_MARGIN_DEG, propagate, propagate_point
 
 
 def parse_range(text: str, name: str) -> tuple[float, float, int]:
@@ -140,103 +73,49 @@ def pareto_study(problem_path: str | Path, n_weights: int, out: str | Path | Non
     return Study(str(problem_path), "pareto", points, ("optimized",), out)
 
 
-def run_study(study: Study, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True) -> StudyTable:
-    """Solve every point not yet stored, propagate basins between neighbours (mount studies, unless
-    ``starts`` is single), then write ``points.csv``, plots and ``README.md``."""
-    rows, facts = [], {}
-    with executor(workers, scheduler) as run:
-        for planner in study.planners:
-            tasks = study.tasks(planner)
-            run(tasks, progress)
-            if planner == "optimized" and study.kind == "mount" and study.starts != "single":
-                facts = propagate(study, run, progress)
-            rows += [{"planner": planner, **r} for r in run(tasks, False)]  # stored rows: nothing re-solved
-        if study.kind == "mount" and "optimized" in study.planners:
-            rows += _free_optimum(study, rows, run)
-    table = StudyTable(tuple(rows))
-    study.out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(study.out / "points.csv")
-    if study.kind == "speed":
-        from .speed import speed_plots, speed_readme
-
-        with atomic_directory(study.out / "plots") as tmp:
-            figures = speed_plots(study, table, tmp)
-        text = speed_readme(study, table, figures)
-        atomic_file(study.out / "README.md", lambda tmp: tmp.write_text(text))
-        return table
-    with atomic_directory(study.out / "plots") as tmp:
-        figures = _plots(study, table, tmp)
-    (study.out / "README.md").write_text(_readme(study, table, figures, facts))
-    return table
-
-
-def grid_neighbours(study: Study) -> dict[int, list[int]]:
-    """Each grid point's neighbours along x and y (indices of ``study.points``)."""
-    xs, ys = study.grid
-    cell = {(int(np.argmin(np.abs(xs - p.mount[0]))), int(np.argmin(np.abs(ys - p.mount[1])))): p.index
-            for p in study.points}
-    return {idx: [cell[(i + di, j + dj)] for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)) if (i + di, j + dj) in cell]
-            for (i, j), idx in cell.items()}
-
-
-def propagate(study: Study, run, progress: bool = True) -> dict:
-    """Basin propagation: offer every point its best neighbour with a lower objective (by
-    ``PROPAGATION_GAIN``) whose solution it has not tried, in rounds until no neighbour improves any point;
-    the worker re-solves the point from it where the shifted solution would improve it
-    (:func:`.engine.seed_worth_solving`), and, once no neighbour is left to offer, from its mirror
-    turned round where the mirrored pair disagrees. Each round reads its seeds from the store before it
-    runs (so serial, pool and Dask runs agree); every seed tried is recorded, so a resumed study does not
-    retry it."""
-    store = study.out / "points" / "optimized"
-    neighbours, mirrors = grid_neighbours(study), grid_mirrors(study)
-    changed, attempts, rounds = set(), 0, 0
-    for rounds in range(1, MAX_PROPAGATION_ROUNDS + 1):
-        rows = {p.index: stored_row(store, p.index) for p in study.points}
-        tasks = []
-        for point in study.points:
-            row = rows[point.index]
-            own = row["objective"] if row.get("success") else np.inf
-            tried = {(int(t[0]), float(t[1])) for t in tried_seeds(store, point.index)}
-            lower = [j for j in neighbours[point.index] if rows[j].get("success")
-                     and rows[j]["objective"] < own - PROPAGATION_GAIN * abs(own if np.isfinite(own) else 0.0)
-                     and (j, rows[j]["objective"]) not in tried and point_files(store, j)[1].exists()]
-            # the best one: the worker (which has the NLP) decides whether it is worth a solve; one seed per
-            # point and round (why: docs/decisions/0010-propagation-seeds.md)
-            seeds = [Seed(j, rows[j]["objective"], load_arrays(point_files(store, j)[1]), rows[j].get("basin"),
-                          rows[j].get("heading_deg", 0.0))
-                     for j in sorted(lower, key=lambda j: rows[j]["objective"])[:1]]
-            m = mirrors.get(point.index)
-            if not seeds and m is not None and _mirror_may_improve(row, rows[m], tried, m):
-                seeds.append(Seed(m, rows[m]["objective"], load_arrays(point_files(store, m)[1]), rows[m].get("basin"),
-                                  rows[m].get("heading_deg", 0.0), mirror=True))
-            if seeds:
-                tasks.append(Task(study.problem_path, "optimized", (point,), str(store), study.starts, tuple(seeds)))
-        if not tasks:
-            return {"rounds": rounds - 1, "attempts": attempts, "changed": len(changed), "settled": True}
-        attempts += sum(len(t.seeds) for t in tasks)
-        for r in run(tasks, progress):
-            if r["objective"] is not None and r["objective"] != rows[r["index"]].get("objective"):
-                changed.add(r["index"])
-    return {"rounds": rounds, "attempts": attempts, "changed": len(changed), "settled": False}
-
-
-def grid_mirrors(study: Study) -> dict[int, int]:
-    """Each grid point's mirror (−x, −y) on the grid, where there is one (not the point itself)."""
-    at = {(round(p.mount[0], 9), round(p.mount[1], 9)): p.index for p in study.points}
-    return {p.index: at[key] for p in study.points
-            if (key := (round(-p.mount[0], 9) + 0.0, round(-p.mount[1], 9) + 0.0)) in at and at[key] != p.index}
-
-
-def _mirror_may_improve(row: dict, mirror: dict, tried: set, m: int) -> bool:
-    """Whether to solve a point from its mirror turned round: the pair fails the invariance check (joint
-    peaks apart by more than ``INVARIANCE_TOLERANCE``, this point the worse), the point is free of the
-    base joint's stops (one held at a stop is limited by it, which explains the difference) and that start
-    is untried."""
-    if not (row.get("success") and mirror.get("success")) or (m, mirror["objective"]) in tried:
-        return False
-    return (row["peak_joint_norm"] > mirror["peak_joint_norm"] * (1 + INVARIANCE_TOLERANCE)
-            and row["q1_stop_margin_deg"] >= Q1_STOP_MARGIN_DEG)
+def solve_chain(task: Task) -> list[dict]:
+    """A mount or Pareto study's task (in this process): its points solved in sequence, each warm from the
+    one before, and stored as it is done; with seeds, its one point re-solved from them (basin
+    propagation). Returns the task's rows."""
+    store = Path(task.store)
+    store.mkdir(parents=True, exist_ok=True)
+    if task.seeds:
+        return [propagate_point(task, store)]
+    stored = [stored_row(store, p.index) for p in task.points]
+    if all(r is not None for r in stored):  # nothing left to solve: no NLP to build
+        return stored
+    problem, base, nlp = worker_context(task.problem_path)
+    rows, previous, basin = [], None, None
+    for point, done in zip(task.points, stored):
+        json_path, npz_path = point_files(store, point.index)
+        if done is not None:
+            rows.append(done)
+            if task.planner == "optimized" and npz_path.exists():
+                previous, basin = stored_solution(load_arrays(npz_path), nlp), done.get("basin")
+            continue
+        # None (an empty cell) where a value does not apply; NaN would not compare equal to itself
+        base_row = {"index": point.index, "label": point.label,
+                    "mount_x": None if point.mount is None else point.mount[0],
+                    "mount_y": None if point.mount is None else point.mount[1],
+                    "w_joints": None if point.weights is None else point.weights[0],
+                    "w_wheels": None if point.weights is None else point.weights[1]}
+        if task.planner == "baseline":
+            row = {**base_row, **solve_baseline(problem, point)[0]}
+        else:
+            try:
+                result, sol, basin = solve_optimized(problem, base, nlp, point, previous, basin, task.starts)
+            except OmniWMRError as exc:  # no start reaches the seam from this mount: a point of the study all the same
+                result, sol = {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
+                               "objective": None, "message": str(exc)[:300]}, None
+            row = {**base_row, **result}
+            if sol is not None:
+                row.update(mount_x=float(sol.mount_offset[0]), mount_y=float(sol.mount_offset[1]))
+            # a failed solve is a poor start for its neighbour: restart the chain cold
+            previous = sol if sol is not None and sol.success else None
+            if previous is not None:
+                store_solution(npz_path, sol)
+        rows.append(store_row(json_path, row))
+    return rows
 
 
 def mirrored_pairs(table: StudyTable, limits_q1, planner: str = "optimized") -> list[dict]:
@@ -305,7 +184,7 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
         # the free mount as well, since the families already cover the basins;
         # why: docs/decisions/0011-free-mount-polish.md)
         tasks.append(Task(study.problem_path, "optimized", (seed, StudyPoint(len(study.points) + k, None, None, "free")),
-                          str(store), "single"))
+                          str(store), "single", kind=study.kind))
     free_indices = {t.points[1].index for t in tasks}
     found = [r for r in run(tasks, progress=False) if r["index"] in free_indices]
     solved = [r for r in found if r.get("success")]
@@ -477,3 +356,29 @@ def _readme(study: Study, table: StudyTable, figures: list[str], facts: dict | N
         lines.append("")
     lines += ["## Figures", ""] + [f"![{f}](plots/{f})" for f in figures] + [""]
     return "\n".join(lines)
+
+
+def _refine(study: Study, planner: str, run, progress: bool) -> dict | None:
+    """A mount study's basin propagation, after its optimized points (unless ``starts`` is single)."""
+    if planner == "optimized" and study.starts != "single":
+        return propagate(study, run, progress)
+    return None
+
+
+def _extra_rows(study: Study, rows, run) -> list[dict]:
+    """A mount study's free-mount optimum, where the optimizer ran."""
+    return _free_optimum(study, rows, run) if "optimized" in study.planners else []
+
+
+def _write(study: Study, table: StudyTable, facts: dict) -> None:
+    """A mount or Pareto study's plots and ``README.md``."""
+    with atomic_directory(study.out / "plots") as tmp:
+        figures = _plots(study, table, tmp)
+    (study.out / "README.md").write_text(_readme(study, table, figures, facts))
+
+
+register_kind(StudyKind("mount", mount_study, solve_chain, _write, refine=_refine, extra_rows=_extra_rows))
+register_kind(StudyKind("pareto", pareto_study, solve_chain, _write))
+
+__all__ = ["CRITERIA", "Study", "StudyTable", "basin_family", "mirrored_pairs", "mount_study", "pareto_study",
+           "parse_range", "run_study", "solve_chain"]

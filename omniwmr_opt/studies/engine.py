@@ -1,22 +1,28 @@
-"""Run a design study's points: serially, on a local process pool, or on a Dask cluster; resumable.
+"""The study engine: a study's points, their store, where they run and the kinds of study.
 
-A study is a list of points (a mount offset and objective weights each). Points are grouped into fixed
-*chunks* along the study's order (serpentine over a grid, so neighbours follow each other); a chunk
-is one task: its first point starts cold from the baseline, every next point warm-starts from the
-one before it (primal and dual values). The chunks do not depend on how they are executed, so the
-serial, process-pool and Dask runs of a study give the same numbers.
+A study is a list of points (a mount offset and objective weights each, or a speed factor). Points are
+grouped into fixed *chunks* along the study's order (serpentine over a grid, so neighbours follow each
+other); a chunk is one task: its first point starts cold from the baseline, every next point warm-starts
+from the one before it (primal and dual values). The chunks do not depend on how they are executed, so
+the serial, process-pool and Dask runs of a study give the same numbers.
 
 Every solved point is written to ``<study>/points/<index>.json`` (metrics) and ``<index>.npz`` (its
 primal/dual values, for warm-starting the next point on resume) as soon as it is done, each by an
-atomic rename. A re-run skips stored points and resumes each chunk from its last stored point;
-``points.csv`` is assembled from the stored points and replaced atomically, never half-written.
+atomic rename (:func:`store_row`, :func:`store_solution`). A re-run skips stored points and resumes each
+chunk from its last stored point; ``points.csv`` is assembled from the stored points and replaced
+atomically, never half-written.
+
+What a study *is* belongs to its kind (:class:`StudyKind`, registered by name with :func:`register_kind`:
+the mount and Pareto studies in :mod:`.design`, the speed study in :mod:`.speed`): how its points are
+made, how a task of them is solved and what it writes beside ``points.csv``. :func:`run_study` and
+:func:`run_task` only look the kind up.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import time
+from collections.abc import Callable
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -25,16 +31,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OmniWMRError
-from ..paths.keepout import keepout_clearance
-from ..planners.basins import rotation
-from ..plan import WHEELS
+from ..planners import baseline_plan
+from ..planners.nlp import build_nlp
+from ..planners.solving import Solution
+from ..problem import load_problem, problem_from_dict, read_yaml_mapping
 from ..report.output import atomic_file
-from ..report.summary import JOINTS, plan_summary
 
 CHUNK = 4  # points per task; a chunk shares one warm-start chain
-# a neighbour's solution must lower a point's objective by this share to be tried and to replace it:
-# warm chains that stop at IPOPT's acceptable level differ by ~1e-4, noise for a design answer
-PROPAGATION_GAIN = 1e-3
 
 
 @dataclass(frozen=True)
@@ -74,280 +77,107 @@ class Task:
     starts: str = "auto"  # "auto": a chain begins at the best-screened basin; "single": at the given path
     seeds: tuple[Seed, ...] = ()
     nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's solver.nodes)
+    kind: str = "mount"  # the study kind whose ``solve`` runs the task (see register_kind)
+
+
+CRITERIA = {  # column, better, description
+    "peak_joint_norm": (min, "largest joint torque peak, of its limit"),
+    "peak_wheel_norm": (min, "largest wheel torque peak, of its limit"),
+    "min_normal_load_N": (max, "smallest wheel normal load (tip-over margin), N"),
+    "energy_joints_J": (min, "joint energy ∫Σ|τω|dt, J"),
+    "energy_wheels_J": (min, "wheel energy ∫Σ|τω|dt, J"),
+}
+
+
+@dataclass(frozen=True)
+class Study:
+    """A design study of one problem: its points, the planner and where results go."""
+
+    problem_path: str
+    kind: str  # "mount", "pareto" or "speed"
+    points: tuple[StudyPoint, ...]
+    planners: tuple[str, ...]
+    out: Path
+    grid: tuple[np.ndarray, np.ndarray] | None = None  # mount study: the x and y values (m)
+    starts: str = "auto"  # "auto": chains begin at the best-screened basin, then basin propagation; "single"
+    chunk_size: int = CHUNK  # points per task (a warm chain); 1 where points share no NLP (speed study)
+    nodes: int | None = None  # the optimizer's collocation intervals (None: the problem's)
+    spacing: str = "linear"  # speed study: how its factors are spaced (log or linear)
+
+    def tasks(self, planner: str) -> list[Task]:
+        store = str(self.out / "points" / planner)
+        return [Task(self.problem_path, planner, c, store, self.starts, nodes=self.nodes, kind=self.kind)
+                for c in chunks(list(self.points), self.chunk_size)]
+
+
+@dataclass(frozen=True, eq=False)
+class StudyTable:
+    """The study's points as rows (dicts); columns by name as numpy arrays."""
+
+    rows: tuple[dict, ...]
+
+    def column(self, name: str, planner: str | None = None) -> np.ndarray:
+        return np.array([np.nan if r.get(name) is None else r[name] for r in self.select(planner)], dtype=float)
+
+    def select(self, planner: str | None = None, success_only: bool = False) -> list[dict]:
+        return [r for r in self.rows if (planner is None or r.get("planner") == planner)
+                and (not success_only or r.get("success"))]
+
+    def best(self, criterion: str, planner: str | None = None) -> dict:
+        """The successful point that is best by ``criterion`` (a key of CRITERIA)."""
+        better, _ = CRITERIA[criterion]
+        rows = [r for r in self.select(planner, success_only=True) if r.get("label") not in ("free", "free-start")]
+        if not rows:
+            raise ValueError("no successful point in the study")
+        return better(rows, key=lambda r: r[criterion])
+
+    def to_csv(self, path: Path) -> Path:
+        return write_points_csv(list(self.rows), path)
 
 
 def chunks(points: list[StudyPoint], size: int = CHUNK) -> list[tuple[StudyPoint, ...]]:
     return [tuple(points[i:i + size]) for i in range(0, len(points), size)]
 
 
+# ---------------------------------------------------------------------------------------------- the store
+
+
 def point_files(store: Path, index: int) -> tuple[Path, Path]:
+    """A point's row (``.json``) and its primal/dual values (``.npz``) in ``store``."""
     return store / f"{index:05d}.json", store / f"{index:05d}.npz"
 
 
 def stored_row(store: Path, index: int) -> dict | None:
+    """A point's stored row; None when it is not solved yet."""
     path = point_files(store, index)[0]
     return json.loads(path.read_text()) if path.exists() else None
 
 
-@lru_cache(maxsize=4)
-def worker_context(problem_path: str, speed: float | None = None, nodes: int | None = None):
-    """Per-process cache: the problem (compressed in time by ``speed``, on ``nodes`` collocation intervals;
-    None: as the file says), its baseline plan and its NLP (built once per worker)."""
-    from ..planners import baseline_plan
-    from ..planners.optimizer import build_nlp
-    from .speed import study_problem
-
-    problem = study_problem(problem_path, speed, nodes)
-    try:
-        base = baseline_plan(problem) if problem.platform is not None else None
-    except OmniWMRError:
-        base = None  # the given path cannot reach: chains begin at automatic placements
-    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True))
-
-
-def _metrics(summary: dict) -> dict:
-    """The flat per-point row of ``points.csv`` from a plan summary."""
-    row = {}
-    for j in JOINTS:
-        row[f"peak_{j}_Nm"] = summary["joints"][j]["peak_torque_Nm"]
-        row[f"peak_{j}_norm"] = summary["joints"][j]["peak_torque_normalized"]
-        row[f"rms_{j}_Nm"] = summary["joints"][j]["rms_torque_Nm"]
-    for w in WHEELS:
-        row[f"peak_{w}_Nm"] = summary["wheels"][w]["peak_torque_Nm"]
-        row[f"peak_{w}_norm"] = summary["wheels"][w]["peak_torque_normalized"]
-        row[f"rms_{w}_Nm"] = summary["wheels"][w]["rms_torque_Nm"]
-    row["peak_joint_norm"] = summary["peak_joint_torque_normalized"]
-    row["peak_wheel_norm"] = summary["peak_wheel_torque_normalized"]
-    row["energy_joints_J"] = summary["energy_J"]["joints"]
-    row["energy_wheels_J"] = summary["energy_J"]["wheels"]
-    row["min_normal_load_N"] = summary["min_normal_load"]["N"]
-    row["seam_error_max_m"] = summary["seam_error_m"]["max"]
-    row["violations"] = len(summary["limit_violations"])
-    return row
-
-
-def shifted_start(nlp, previous, mount) -> np.ndarray:
-    """A neighbour's solution moved to another mount offset: the platform shifted by −R(yaw)·Δm, so the
-    arm's base, and with it the whole arm motion and the torch path, stay where they were."""
-    values = nlp.unpack(previous.x)
-    delta = np.asarray(mount, float) - values["mount"]
-    values["q"][:2] -= np.einsum("nij,j->in", rotation(values["q"][2]), delta)
-    values["mount"] = np.asarray(mount, float)
-    return nlp.pack(values)
-
-
-def mirrored_start(nlp, solution) -> np.ndarray:
-    """A solution for the mount (x, y) as a primal start for (−x, −y): the same platform position with the
-    platform turned by 180° and the base joint turned back by 180° (so the arm base and the whole arm
-    stay where they were in the world), the wheels' roles swapped (FL↔RR, FR↔RL). The base joint's
-    stops are not symmetric about the turned platform, so the start may lie outside them."""
-    values = nlp.unpack(solution.x)
-    values["q"][2] += np.pi
-    q1 = values["q"][3]
-    values["q"][3] = q1 - (np.pi if np.mean(q1) >= 0 else -np.pi)  # the turn that stays nearer the stops' middle
-    values["mount"] = -values["mount"]
-    values["p_wheel"] = values["p_wheel"][[3, 2, 1, 0]]
-    return nlp.pack(values)
-
-
-def cold_start(problem, base, mount, starts: str):
-    """The start a chain begins from at ``mount`` (None: the problem's, free): the best-screened basin
-    (``auto``) or the given path (``single``; the best placement when it has none)."""
-    from ..planners.basins import candidate_starts, require_usable
-
-    fixed = problem if mount is None else problem.with_mount(mount, free=False)
-    found = require_usable(fixed, candidate_starts(fixed, base, selection="single" if starts == "single" else "auto"))
-    return next(s for s in found if s.feasible)
-
-
-def _solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str | None, starts: str, seeds=()):
-    """Solve a point and name its basin: with ``seeds``, warm from each seed shifted to this point's
-    mount; else warm from the previous point of the chain (in ``basin``) and, where the point's
-    best-screened basin is another one (``auto``) or the chain begins, cold from that basin's start.
-    The best solution is kept: a chain follows the better basin across the boundary between two."""
-    from ..planners.basins import solution_key, start_plan
-    from ..planners.optimizer import initial_guess, solve_nlp
-
-    t0 = time.perf_counter()
-    mount = None if point.mount is None else np.asarray(point.mount, float)
-    found = []  # (solution, basin, how it started)
-    for seed in seeds:
-        warm = stored_solution(seed.arrays, nlp)
-        if seed.mirror:  # a turned-round start: no multipliers fit it, solve it cold
-            found.append((solve_nlp(nlp, mirrored_start(nlp, warm), mount_offset=mount, progress=False,
-                                    weights=point.weights), f"{seed.basin} turned round",
-                          f"mirrored from point {seed.index}"))
-            continue
-        x0 = warm.x if mount is None else shifted_start(nlp, warm, mount)
-        found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=warm, progress=False, weights=point.weights,
-                                max_iter=min(PROPAGATION_MAX_ITER, problem.solver.max_iter)), seed.basin,
-                      f"propagated from point {seed.index}"))
-    if not seeds and previous is not None:
-        x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
-        found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights),
-                      basin, "warm from the previous point"))
-    if not seeds and (previous is None or starts == "auto"):
-        start = cold_start(problem, base, mount, starts)
-        if previous is None or start.name != basin:
-            x0 = initial_guess(nlp, start_plan(problem, start), start.mount_offset)
-            found.append((solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights),
-                          start.name, f"cold from {start.name}"))
-    sol, basin, how = min(found, key=lambda f: solution_key(f[0]))
-    summary = plan_summary(sol.plan, problem, "optimized")
-    row = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
-           "solve_time_s": time.perf_counter() - t0, "objective": sol.objective,
-           "heading_deg": float(np.rad2deg(np.mean(sol.plan.q[:, 2]))), "basin": basin, "start": how,
-           "starts_solved": len(found)}
-    row.update(_metrics(summary))
-    q1 = sol.plan.q[:, 3]
-    row["q1_stop_margin_deg"] = float(np.rad2deg(np.min(np.abs(q1[:, None] - problem.limits.joint_position[0][None, :]))))
-    row["q1_min_deg"], row["q1_max_deg"] = float(np.rad2deg(q1.min())), float(np.rad2deg(q1.max()))
-    return row, sol, basin
-
-
-def stored_solution(arrays: dict, nlp):
-    """A :class:`Solution` (for warm starts only: no plan) from stored primal/dual arrays."""
-    from ..planners.optimizer import Solution
-
-    return Solution(None, arrays["x"], arrays["lam_x"], arrays["lam_g"], float(arrays["objective"]), "stored", True, 0,
-                    0.0, arrays["mount"], nlp, arrays["weights"], arrays["keepout"])
-
-
-def load_arrays(npz_path: Path) -> dict:
-    with np.load(npz_path) as z:
-        return {k: z[k] for k in z.files}
-
-
-def _solve_baseline(problem, point: StudyPoint):
-    """The paper's method at the point's mount (None: the problem's), on the given platform path or the
-    automatic placement: the point's row and the plan (None where the path cannot reach the seam)."""
-    from ..planners import baseline_plan
-    from ..solve import baseline_problem
-
-    start = time.perf_counter()
-    mount = problem.mount_offset if point.mount is None else point.mount
-    try:
-        plan = baseline_plan(baseline_problem(problem.with_mount(mount))[0])
-    except OmniWMRError as exc:
-        return {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
-                "objective": None, "message": str(exc).split(": ", 1)[-1][:200]}, None
-    row = {"status": "baseline", "success": True, "iterations": 0, "solve_time_s": time.perf_counter() - start,
-           "objective": None}
-    row.update(_metrics(plan_summary(plan, problem, "baseline")))
-    return row, plan
-
-
-def run_task(task: Task) -> list[dict]:
-    """Solve a chunk (in this process), storing each point as it is done; returns the chunk's rows."""
-    if any(p.speed is not None for p in task.points):  # a speed study: a problem (and NLP) per point
-        from .speed import run_speed_task
-
-        return run_speed_task(task)
-    store = Path(task.store)
-    store.mkdir(parents=True, exist_ok=True)
-    if task.seeds:
-        return [_propagate_point(task, store)]
-    stored = [stored_row(store, p.index) for p in task.points]
-    if all(r is not None for r in stored):  # nothing left to solve: no NLP to build
-        return stored
-    problem, base, nlp = worker_context(task.problem_path)
-    rows, previous, basin = [], None, None
-    for point, done in zip(task.points, stored):
-        json_path, npz_path = point_files(store, point.index)
-        if done is not None:
-            rows.append(done)
-            if task.planner == "optimized" and npz_path.exists():
-                previous, basin = stored_solution(load_arrays(npz_path), nlp), done.get("basin")
-            continue
-        # None (an empty cell) where a value does not apply; NaN would not compare equal to itself
-        base_row = {"index": point.index, "label": point.label,
-                    "mount_x": None if point.mount is None else point.mount[0],
-                    "mount_y": None if point.mount is None else point.mount[1],
-                    "w_joints": None if point.weights is None else point.weights[0],
-                    "w_wheels": None if point.weights is None else point.weights[1]}
-        if task.planner == "baseline":
-            row = {**base_row, **_solve_baseline(problem, point)[0]}
-        else:
-            try:
-                result, sol, basin = _solve_optimized(problem, base, nlp, point, previous, basin, task.starts)
-            except OmniWMRError as exc:  # no start reaches the seam from this mount: a point of the study all the same
-                result, sol = {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
-                               "objective": None, "message": str(exc)[:300]}, None
-            row = {**base_row, **result}
-            if sol is not None:
-                row.update(mount_x=float(sol.mount_offset[0]), mount_y=float(sol.mount_offset[1]))
-            # a failed solve is a poor start for its neighbour: restart the chain cold
-            previous = sol if sol is not None and sol.success else None
-            if previous is not None:
-                _store_solution(npz_path, sol)
-        rows.append(_store_row(json_path, row))
-    return rows
-
-
-def _store_solution(npz_path: Path, sol) -> None:
-    atomic_file(npz_path, lambda tmp: np.savez(str(tmp), x=sol.x, lam_x=sol.lam_x, lam_g=sol.lam_g,
-                                               objective=sol.objective, mount=sol.mount_offset, weights=sol.weights,
-                                               keepout=sol.keepout))
-
-
-def _store_row(json_path: Path, row: dict) -> dict:
+def store_row(json_path: Path, row: dict) -> dict:
+    """Write a point's row (numpy scalars as floats), atomically; returns the row as written."""
     row = {k: (float(v) if isinstance(v, (np.floating, np.integer)) else v) for k, v in row.items()}
     atomic_file(json_path, lambda tmp: tmp.write_text(json.dumps(row)))
     return row
 
 
-BASIN_HEADING_DEG = 45.0  # mean platform headings further apart than this are different basins
+def store_solution(npz_path: Path, sol) -> None:
+    """Write a solution's primal/dual values (what :func:`stored_solution` warm-starts from), atomically."""
+    atomic_file(npz_path, lambda tmp: np.savez(str(tmp), x=sol.x, lam_x=sol.lam_x, lam_g=sol.lam_g,
+                                               objective=sol.objective, mount=sol.mount_offset, weights=sol.weights,
+                                               keepout=sol.keepout))
 
 
-def _same_basin(row: dict, own: dict, seed: Seed) -> bool:
-    """Whether a point (its row and stored arrays) and a seed are in one basin: the same keep-out side
-    and mean heading within ``BASIN_HEADING_DEG``."""
-    turn = (row["heading_deg"] - seed.heading_deg + 180.0) % 360.0 - 180.0
-    return abs(turn) < BASIN_HEADING_DEG and np.allclose(own["keepout"], seed.arrays["keepout"])
+def load_arrays(npz_path: Path) -> dict:
+    """The arrays of a stored solution (:func:`store_solution`)."""
+    with np.load(npz_path) as z:
+        return {k: z[k] for k in z.files}
 
 
-# a neighbour in another basin is tried only if its solution, shifted to the point, intrudes into the
-# keep-out by at most this (m); why: docs/decisions/0010-propagation-seeds.md
-MAX_REPAIR = 0.05
-# IPOPT iterations a propagation solve may take from a neighbour's shifted solution: a warm start that
-# has not converged by then has left the neighbour's basin, and the point keeps its own solution;
-# why: docs/decisions/0010-propagation-seeds.md
-PROPAGATION_MAX_ITER = 25
-
-
-def _keepout_deficit(nlp, arrays: dict, point: StudyPoint) -> float:
-    """How far (m) a neighbour's solution, shifted to ``point``'s mount, comes inside the keep-out."""
-    q = nlp.unpack(shifted_start(nlp, stored_solution(arrays, nlp), point.mount))["q"]
-    problem = nlp.problem
-    wp = problem.workpiece
-    clearance = keepout_clearance(q[:3].T, problem.model.platform.footprint, wp.x, wp.y).min()
-    return float(problem.limits.keepout_clearance - clearance)
-
-
-SHIFT_FEASIBILITY = 1e-6  # largest constraint violation (scaled units) of a shifted solution taken as feasible
-
-
-def _shift_improves(nlp, arrays: dict, point: StudyPoint, own: float) -> bool:
-    """Whether a neighbour's solution, shifted to ``point``'s mount, is feasible there with an objective
-    lower than ``own`` by ``PROPAGATION_GAIN`` (no solve: one evaluation of the NLP's functions)."""
-    seed = stored_solution(arrays, nlp)
-    x0 = shifted_start(nlp, seed, point.mount)
-    w = nlp.problem.solver.weights
-    weights = (w.joints, w.wheels) if point.weights is None else point.weights
-    f, violation = nlp.assess(x0, arrays["keepout"], weights, point.mount)
-    return violation <= SHIFT_FEASIBILITY and f < own - PROPAGATION_GAIN * abs(own)
-
-
-def seed_worth_solving(nlp, row: dict, own: dict | None, seed: Seed, point: StudyPoint) -> bool:
-    """Whether a neighbour's solution, shifted to ``point``, would improve it: in the point's own basin,
-    when the shifted solution is already feasible with a lower objective (else it only retraces the
-    point's own descent); in another basin, when its shifted platform needs little repair (at most
-    ``MAX_REPAIR`` into the keep-out). A point without a solution takes any seed."""
-    if seed.mirror or own is None or not row.get("success"):
-        return True
-    if _same_basin(row, own, seed):
-        return _shift_improves(nlp, seed.arrays, point, row["objective"])
-    return _keepout_deficit(nlp, seed.arrays, point) <= MAX_REPAIR
+def stored_solution(arrays: dict, nlp) -> Solution:
+    """A :class:`~omniwmr_opt.planners.solving.Solution` (for warm starts only: no plan) from stored
+    primal/dual arrays."""
+    return Solution(None, arrays["x"], arrays["lam_x"], arrays["lam_g"], float(arrays["objective"]), "stored", True, 0,
+                    0.0, arrays["mount"], nlp, arrays["weights"], arrays["keepout"])
 
 
 def tried_seeds(store: Path, index: int) -> list[list]:
@@ -357,47 +187,102 @@ def tried_seeds(store: Path, index: int) -> list[list]:
     return json.loads(path.read_text()) if path.exists() else []
 
 
-def _propagate_point(task: Task, store: Path) -> dict:
-    """Re-solve the task's one point from each of its seeds; store the best if it beats the point's own
-    solution (by ``PROPAGATION_GAIN``). The seeds tried are recorded beside the point (``.tried.json``),
-    so a resumed study does not try them again; the point itself is rewritten only when it improves."""
-    point = task.points[0]
-    npz_path = point_files(store, point.index)[1]
-    row = stored_row(store, point.index)
-    problem, base, nlp = worker_context(task.problem_path)
-    own_arrays = load_arrays(npz_path) if npz_path.exists() else None
-    keep = [seed_worth_solving(nlp, row, own_arrays, s, point) for s in task.seeds]
-    solved = tuple(s for s, k in zip(task.seeds, keep) if k)
-    result, sol = (_solve_optimized(problem, base, nlp, point, None, None, task.starts, solved)[:2] if solved
-                   else (None, None))
-    # recorded after the point itself, so a study killed in between tries the seed again
-    tried = tried_seeds(store, point.index) + [[s.index, s.objective, 0.0, 0] for s, k in zip(task.seeds, keep) if not k]
-    tried += [[s.index, s.objective, result["solve_time_s"], result["iterations"]] for s in solved]
-    row = _store_improvement(store, point, row, result, sol, solved)
-    atomic_file(store / f"{point.index:05d}.tried.json", lambda tmp: tmp.write_text(json.dumps(tried)))
-    return row
+# ---------------------------------------------------------------------------------------------- a worker
 
 
-def _store_improvement(store: Path, point: StudyPoint, row: dict, result, sol, seeds) -> dict:
-    """Store a propagation solve if it improves the point; record a mirror attempt that did not."""
-    json_path, npz_path = point_files(store, point.index)
-    if sol is None:
-        return row
-    own = row.get("objective")
-    improves = sol.success and result["violations"] == 0 and (
-        not row.get("success") or own is None or sol.objective < own - PROPAGATION_GAIN * abs(own))
-    if improves:
-        _store_solution(npz_path, sol)
-        row = _store_row(json_path, {**row, **result, "mount_x": float(sol.mount_offset[0]),
-                                     "mount_y": float(sol.mount_offset[1]),
-                                     "propagated": int(row.get("propagated") or 0) + 1,
-                                     "objective_before_propagation": row.get("objective_before_propagation", own)})
-    elif any(s.mirror for s in seeds):
-        # the mirror basin, tried and worse: what it gave, for the study's invariance check
-        row = _store_row(json_path, {**row, "mirror_attempt": {
-            "objective": result["objective"], "peak_joint_norm": result["peak_joint_norm"],
-            "q1_stop_margin_deg": result["q1_stop_margin_deg"], "status": result["status"]}})
-    return row
+@lru_cache(maxsize=8)
+def study_problem(problem_path: str, speed: float | None = None, nodes: int | None = None):
+    """The problem of a study point: the file, with ``nodes`` collocation intervals (None: the file's),
+    compressed in time by ``speed`` (None: as given)."""
+    if nodes is None:
+        problem = load_problem(problem_path)
+    else:
+        data = read_yaml_mapping(problem_path)
+        data.setdefault("solver", {})["nodes"] = int(nodes)
+        problem = problem_from_dict(data, problem_path)
+    return problem if speed is None else problem.scaled_in_time(speed)
+
+
+@lru_cache(maxsize=4)
+def worker_context(problem_path: str, speed: float | None = None, nodes: int | None = None):
+    """Per-process cache: the problem (compressed in time by ``speed``, on ``nodes`` collocation intervals;
+    None: as the file says), its baseline plan and its NLP (built once per worker)."""
+    problem = study_problem(problem_path, speed, nodes)
+    try:
+        base = baseline_plan(problem) if problem.platform is not None else None
+    except OmniWMRError:
+        base = None  # the given path cannot reach: chains begin at automatic placements
+    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True))
+
+
+# ---------------------------------------------------------------------------------------------- kinds
+
+
+@dataclass(frozen=True)
+class StudyKind:
+    """A kind of study: how its points are made, how a task of them is solved, and what it writes.
+
+    ``make(problem_path, ...)`` returns the :class:`Study` (its points); ``solve(task)`` solves a task's
+    points in this process, storing each as it is done, and returns their rows; ``write(study, table,
+    facts)`` writes the kind's plots and ``README.md`` beside ``points.csv``. Optionally ``refine(study,
+    planner, run, progress)`` runs after a planner's points are solved (a mount study's basin
+    propagation; returns facts for ``write``, or None) and ``extra_rows(study, rows, run)`` adds rows after
+    every planner ran (a mount study's free-mount optimum)."""
+
+    name: str
+    make: Callable[..., Study]
+    solve: Callable[[Task], list[dict]]
+    write: Callable[[Study, StudyTable, dict], None]
+    refine: Callable | None = None
+    extra_rows: Callable | None = None
+
+
+KINDS: dict[str, StudyKind] = {}
+
+
+def register_kind(kind: StudyKind) -> StudyKind:
+    """Make ``kind`` known by its name to :func:`run_study` and :func:`run_task`."""
+    KINDS[kind.name] = kind
+    return kind
+
+
+def study_kind(name: str) -> StudyKind:
+    """The registered kind ``name`` (the built-in ones register when :mod:`omniwmr_opt.studies` is imported)."""
+    try:
+        return KINDS[name]
+    except KeyError:
+        raise ValueError(f"unknown study kind {name!r}; known: {', '.join(sorted(KINDS))}") from None
+
+
+def run_task(task: Task) -> list[dict]:
+    """Solve a chunk (in this process) as its study kind does, storing each point as it is done; returns
+    the chunk's rows."""
+    return study_kind(task.kind).solve(task)
+
+
+def run_study(study: Study, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True) -> StudyTable:
+    """Solve every point not yet stored (with the study kind's ``solve``), let the kind refine them and
+    add its extra rows (a mount study: basin propagation between neighbours unless ``starts`` is single,
+    and the free-mount optimum), then write ``points.csv`` and the kind's plots and ``README.md``."""
+    kind = study_kind(study.kind)
+    rows, facts = [], {}
+    with executor(workers, scheduler) as run:
+        for planner in study.planners:
+            tasks = study.tasks(planner)
+            run(tasks, progress)
+            if kind.refine is not None:
+                found = kind.refine(study, planner, run, progress)
+                if found is not None:
+                    facts = found
+            rows += [{"planner": planner, **r} for r in run(tasks, False)]  # stored rows: nothing re-solved
+        if kind.extra_rows is not None:
+            rows += kind.extra_rows(study, rows, run)
+    table = StudyTable(tuple(rows))
+    study.out.mkdir(parents=True, exist_ok=True)
+    table.to_csv(study.out / "points.csv")
+    kind.write(study, table, facts)
+    return table
 
 
 @contextmanager
@@ -473,6 +358,7 @@ def write_points_csv(rows: list[dict], path: Path) -> Path:
     return atomic_file(path, write)
 
 
-__all__ = ["CHUNK", "PROPAGATION_GAIN", "Seed", "StudyPoint", "Task", "chunks", "executor", "load_arrays",
-           "mirrored_start", "point_files", "run_task", "seed_worth_solving", "shifted_start", "stored_row",
-           "stored_solution", "tried_seeds", "write_points_csv"]
+__all__ = ["CHUNK", "CRITERIA", "KINDS", "Seed", "Study", "StudyKind", "StudyPoint", "StudyTable", "Task", "chunks",
+           "executor", "load_arrays", "point_files", "register_kind", "run_study", "run_task", "store_row",
+           "store_solution", "stored_row", "stored_solution", "study_kind", "study_problem", "tried_seeds",
+           "worker_context", "write_points_csv"]

@@ -28,15 +28,18 @@ and the constraint that binds are recorded), not an error.
 from __future__ import annotations
 
 import time
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import OmniWMRError, ProblemError
 from ..plan import WHEELS
+from ..planners.solving import diagnose
+from ..report.output import atomic_directory, atomic_file
 from ..report.summary import JOINTS, plan_summary
-from .engine import Task, _solve_baseline, _solve_optimized, _store_row, point_files, stored_row, worker_context
+from .engine import (Study, StudyKind, StudyPoint, Task, point_files, register_kind, store_row, stored_row, study_problem,
+                     worker_context)
+from .points import solve_baseline, solve_optimized
 
 SHARE_THRESHOLD = 0.15  # the seed paper: "15–30 % more torque at manipulator joints when platform motion is involved"
 GRAVITY_LOAD = 0.01  # a joint whose gravity torque peaks below this share of its limit carries no static load
@@ -63,9 +66,6 @@ def speed_study(problem_path: str | Path, speeds=(1.0, 100.0, 13), spacing: str 
     """The speed study of a problem: speed factors ``speeds`` = (from, to, count) spaced ``spacing``,
     ``planner`` baseline, optimized or both, the optimizer on ``nodes`` collocation intervals (None: the
     problem's ``solver.nodes``); results in ``out`` (default ``results/<name>/study_speed``)."""
-    from .design import Study
-    from .engine import StudyPoint
-
     problem = study_problem(str(problem_path), None, nodes)
     factors = speed_factors(float(speeds[0]), float(speeds[1]), int(speeds[2]), spacing)
     mount = None if problem.mount_free else tuple(float(v) for v in problem.mount_offset)
@@ -75,21 +75,6 @@ def speed_study(problem_path: str | Path, speeds=(1.0, 100.0, 13), spacing: str 
     planners = ("baseline", "optimized") if planner == "both" else (planner,)
     out = Path(out) if out is not None else Path("results") / problem.name / "study_speed"
     return Study(str(problem_path), "speed", points, planners, out, chunk_size=1, nodes=nodes, spacing=spacing)
-
-
-@lru_cache(maxsize=8)
-def study_problem(problem_path: str, speed: float | None = None, nodes: int | None = None):
-    """The problem of a study point: the file, with ``nodes`` collocation intervals (None: the file's),
-    compressed in time by ``speed`` (None: as given)."""
-    from ..problem import load_problem, problem_from_dict, read_yaml_mapping
-
-    if nodes is None:
-        problem = load_problem(problem_path)
-    else:
-        data = read_yaml_mapping(problem_path)
-        data.setdefault("solver", {})["nodes"] = int(nodes)
-        problem = problem_from_dict(data, problem_path)
-    return problem if speed is None else problem.scaled_in_time(speed)
 
 
 def coupling_metrics(problem, plan) -> dict:
@@ -185,14 +170,12 @@ def run_speed_task(task: Task) -> list[dict]:
                                f"{done['speed']:.6g}, this study has {point.speed:.6g} there; delete the folder "
                                f"or pass another --out")
         if done is None:
-            done = _store_row(json_path, _speed_row(task, point))
+            done = store_row(json_path, _speed_row(task, point))
         rows.append(done)
     return rows
 
 
 def _speed_row(task: Task, point) -> dict:
-    from ..planners.optimizer import diagnose
-
     problem = study_problem(task.problem_path, point.speed, task.nodes)
     row = {"index": point.index, "label": point.label, "speed": point.speed, "duration_s": problem.duration,
            "mount_x": None if point.mount is None else point.mount[0],
@@ -200,14 +183,14 @@ def _speed_row(task: Task, point) -> dict:
     start = time.perf_counter()
     plan = None
     if task.planner == "baseline":  # a path that cannot reach the seam is a point all the same
-        result, plan = _solve_baseline(problem, point)
+        result, plan = solve_baseline(problem, point)
         row.update(result)
         if plan is not None:
             summary = plan_summary(plan, problem, "baseline")
     else:
         problem, base, nlp = worker_context(task.problem_path, point.speed, task.nodes)
         try:
-            result, sol, _ = _solve_optimized(problem, base, nlp, point, None, None, task.starts)
+            result, sol, _ = solve_optimized(problem, base, nlp, point, None, None, task.starts)
         except OmniWMRError as exc:  # no start reaches the seam
             row.update(status="infeasible", success=False, message=str(exc)[:300])
         else:
@@ -590,6 +573,16 @@ def _mm(v: float) -> str:
     return f"{v:.0f}" if v >= 100 else f"{v:.3g}"
 
 
+def write_speed_outputs(study, table, facts: dict) -> None:
+    """The speed study's plot and ``README.md`` (``facts``: none for this kind)."""
+    with atomic_directory(study.out / "plots") as tmp:
+        figures = speed_plots(study, table, tmp)
+    text = speed_readme(study, table, figures)
+    atomic_file(study.out / "README.md", lambda tmp: tmp.write_text(text))
+
+
+register_kind(StudyKind("speed", speed_study, run_speed_task, write_speed_outputs))
+
 __all__ = ["DEFAULT_SPEEDS", "GRAVITY_LOAD", "LIMIT_TOLERANCE", "SHARE_THRESHOLD", "answer", "coupling_metrics",
            "crossing", "limit_facts", "loaded_joints", "run_speed_task", "speed_factors", "speed_study",
-           "study_problem"]
+           "study_problem", "write_speed_outputs"]
