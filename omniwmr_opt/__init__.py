@@ -1,8 +1,10 @@
 """omniwmr-opt: trajectory optimization for a SCORBOT ER-IV welding arm on a Mecanum platform.
 
-The layers, in order: ``model`` (numbers) -> ``dynamics`` (CasADi kinematics and coupled dynamics)
--> ``paths`` (seams and time laws) -> planners -> ``plan`` (plan table) -> reports and studies ->
-``cli``.
+The layers, from the bottom: ``errors`` and ``paths`` (seams, time laws, keep-out) -> ``model`` (numbers)
+-> ``dynamics`` (CasADi kinematics and coupled dynamics) -> ``plan`` (the plan table) and ``urdf`` ->
+``problem`` (problem files) and ``trajectory`` -> ``planners`` -> ``report`` -> ``solve`` and ``studies``
+-> ``jobs`` -> ``cli``. A layer imports only the layers below it, inside functions too; the contract is
+``[tool.importlinter]`` in ``pyproject.toml``, checked by ``lint-imports``.
 """
 
 from .dynamics import dynamics_functions, evaluate_coupled, torque_decomposition
