@@ -157,6 +157,35 @@ def test_job_plan_holds_every_requirement_on_the_fine_grid(short_job_results):
     assert opt["peak_joint_torque_normalized"] <= base["peak_joint_torque_normalized"] + 1e-3
 
 
+
+def test_the_move_keeps_the_lift_height_where_it_binds(tmp_path):
+    """A transit whose lift bound binds: the short stiffener with the time weighed ten times heavier, so a
+    quicker move would take the torch lower over the plate (to about 40 mm with the move's lift bound
+    dropped; here 70 mm). On the verification grid, ten samples per interval and so between the
+    collocation points too, the torch tip stays at least the lift height above the plate's top all
+    through the move, and comes within the bound's margin of it (the bound is active, not slack)."""
+    from omniwmr_opt.planners.jobs.nlp import LIFT_MARGIN
+    from omniwmr_opt.planners.jobs.optimizer import FINE_FACTOR, optimize_job, seams_first_start
+    from omniwmr_opt.problem import load_job
+
+    data = yaml.safe_load(SHORT_STIFFENER)
+    data["solver"]["weights"]["time"] = 0.1
+    path = tmp_path / "short_stiffener_hurried.yaml"
+    path.write_text(yaml.safe_dump(data))
+    job = load_job(path)
+    start, _ = seams_first_start(job, progress=False)
+    sol = optimize_job(job, start, progress=False, on_seam=True)
+    assert sol.success
+    jp = sol.job_plan
+    move = jp.samples("move")
+    intervals = sum(len(ph.nodes) - 1 for ph in sol.nlp.phases if ph.stage == "move")
+    assert move.sum() >= FINE_FACTOR * intervals  # the fine grid, not the collocation points
+    height = jp.plan.ee[move, 2] - job.workpiece.height
+    np.testing.assert_allclose(jp.plan.extras["torch_height"][move], height, atol=1e-12)
+    lift = job.transit.lift_height
+    assert height.min() >= lift - 1e-6
+    assert height.min() <= lift + LIFT_MARGIN
+
 def test_job_plan_table_round_trip(short_job_results, tmp_path):
     """The job plan's table (with its text ``phase`` column) reads back to the same phases and numbers."""
     from omniwmr_opt.plan import JobPlan, plan_from_csv
