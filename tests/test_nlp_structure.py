@@ -77,6 +77,34 @@ def test_cache_reuses_a_structure_and_rebuilds_a_new_one(tmp_path, monkeypatch):
     assert len(list(tmp_path.iterdir())) == 3
 
 
+
+def test_problems_alike_in_shape_never_share_a_cache_entry(tmp_path, monkeypatch):
+    """Two seams alike in every shape (the same points, the same grid, the same number of every kind of
+    constraint) but 1 mm apart, one point moved or the whole seam higher: each gets its own entry, and
+    the functions the cache hands back are the problem's own (a constraint evaluation equal to an
+    uncached build's), so a key that hashed only the arrays' shapes would show here."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    points = [[0.34, -0.253772], [0.42, -0.126886], [0.34, 0.0], [0.42, 0.126886], [0.34, 0.253772]]
+    moved = [list(p) for p in points]
+    moved[2][0] += 0.001  # point C, 1 mm toward the plate's middle
+    variants = {"as given": problem_from_dict(problem_data("case2_zigzag_offset", {})),
+                "one point moved 1 mm": problem_from_dict(problem_data("case2_zigzag_offset", {"seam.points": moved})),
+                "1 mm higher": problem_from_dict(problem_data("case2_zigzag_offset", {"workpiece.height": 0.321}))}
+    built = {name: build_nlp(problem, n_intervals=8) for name, problem in variants.items()}
+    assert {name: nlp.cache for name, nlp in built.items()} == dict.fromkeys(variants, "miss")
+    assert len({nlp.n_x for nlp in built.values()}) == 1 and len({len(nlp.lbg) for nlp in built.values()}) == 1
+    assert len(list(tmp_path.iterdir())) == 3
+    x = initial_guess(built["as given"], baseline_plan(variants["as given"]))
+    keepout = np.r_[keepout_side(variants["as given"], x[:3])[0], -0.325]
+    g = {name: nlp.constraints(x, keepout) for name, nlp in built.items()}
+    for name, problem in variants.items():
+        again = build_nlp(problem, n_intervals=8)  # from the cache now
+        assert again.cache == "hit"
+        np.testing.assert_allclose(again.constraints(x, keepout), build_nlp(problem, n_intervals=8, cache=False)
+                                   .constraints(x, keepout), rtol=1e-12, atol=1e-12, err_msg=name)
+        if name != "as given":
+            assert np.abs(g[name] - g["as given"]).max() > 1e-3, name  # the 1 mm shows in the seam-error rows
+
 def test_solution_reports_build_facts(small):
     problem, nlp = small
     sol = solve_nlp(nlp, initial_guess(nlp, baseline_plan(problem)), progress=False)
