@@ -231,7 +231,7 @@ def resample_job(sol: JobSolution, rate: float) -> JobPlan:
     phase as Hermite–Simpson defines, with the same evaluation as the verification."""
     end = sol.job_plan.phases[-1].t1
     grid = np.arange(0.0, end + 0.5 / rate, 1.0 / rate)
-    grid = grid[grid <= end + 1e-6 / rate]  # keep the last sample (see optimizer.resample)
+    grid = grid[grid <= end + 1e-6 / rate]  # keep the last sample (see solving.resample)
     last = len(sol.nlp.phases) - 1
 
     def local_times(k, nodes, span):
