@@ -98,6 +98,14 @@ def cmd_view(args) -> int:
     return 0
 
 
+def print_warnings(summary: dict) -> None:
+    """A planner summary's warning (optimized worse than the baseline) and its limit violations, one line each."""
+    if not summary.get("baseline_check", {}).get("holds", True):
+        print(f"  WARNING: {summary['baseline_check']['message']}")
+    for v in summary["limit_violations"]:
+        print(f"  violation: {v['text']}")
+
+
 def cmd_solve_job(args, job) -> int:
     from .jobs import job_directory, solve_job
 
@@ -120,10 +128,7 @@ def cmd_solve_job(args, job) -> int:
             sv = s["solver"]
             print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s; NLP built in "
                   f"{sv['build_time_s']:.2f} s")
-        if not s.get("baseline_check", {}).get("holds", True):
-            print(f"  WARNING: {s['baseline_check']['message']}")
-        for v in s["limit_violations"]:
-            print(f"  violation: {v['text']}")
+        print_warnings(s)
     print(f"results in {job_directory(job, args.out)}")
     return 0
 
@@ -161,10 +166,7 @@ def cmd_solve(args) -> int:
         if skipped:
             print(f"  {len(skipped)} start(s) skipped (out of reach, inside the keep-out or pruned by the screen; "
                   f"reasons in summary.json and comparison.md)")
-        if not s.get("baseline_check", {}).get("holds", True):
-            print(f"  WARNING: {s['baseline_check']['message']}")
-        for v in s["limit_violations"]:
-            print(f"  violation: {v['text']}")
+        print_warnings(s)
     print(f"results in {results_directory(problem, args.out)}")
     return 0
 

@@ -112,6 +112,15 @@ class Plan:
         return path
 
 
+def json_default(obj):
+    """``json.dumps``'s ``default`` for the numpy values of plan summaries: arrays as lists, scalars as numbers."""
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"not JSON serializable: {type(obj)}")
+
+
 def _is_text(values) -> bool:
     """Whether a column holds text (a str array, or objects of which some are str)."""
     arr = np.asarray(values)

@@ -10,7 +10,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
+from ..plan import json_default
 
 
 @contextmanager
@@ -47,14 +47,6 @@ def atomic_file(path: str | Path, write) -> Path:
     return path
 
 
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"not JSON serializable: {type(obj)}")
-
-
 def write_json(data: dict, path: Path) -> Path:
-    path.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    path.write_text(json.dumps(data, indent=2, default=json_default) + "\n")
     return path

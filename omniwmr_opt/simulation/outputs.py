@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from ..dynamics import tool_poses
 from ..paths.seam import Seam, seam_distance, torch_angles
+from ..plan import json_default
 from ..problem import Problem
 from .run import SimulationResult
 
@@ -217,14 +218,6 @@ def tracking_plot(problem: Problem, result: SimulationResult, tr: Tracking, path
     return path
 
 
-def _json_default(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    raise TypeError(f"not JSON serializable: {type(obj)}")
-
-
 def write_simulation(problem: Problem, result: SimulationResult, directory: str | Path, plan_path: str | None = None,
                      plot: bool = True) -> dict:
     """Write ``tracking.csv``, ``simulation.json`` (and ``tracking.png``) into ``directory``; returns the summary."""
@@ -233,7 +226,7 @@ def write_simulation(problem: Problem, result: SimulationResult, directory: str 
     tr = tracking(problem, result)
     summary = simulation_summary(problem, result, tr, plan_path)
     write_tracking_csv(result, tr, directory / "tracking.csv")
-    (directory / "simulation.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    (directory / "simulation.json").write_text(json.dumps(summary, indent=2, default=json_default) + "\n")
     if plot:
         tracking_plot(problem, result, tr, directory / "tracking.png")
     return summary

@@ -21,8 +21,8 @@ from ..baseline import output_grid
 from ..evaluation import evaluate_motion, evaluate_transit_motion, join_phases
 from .baseline import continued_heading, job_with_transits
 from .nlp import MIN_PHASE_DURATION, JobNLP, build_job_nlp, job_phases
-from ..nlp import LIMIT_MARGIN
-from ..optimizer import SUCCESS, sampled_motion, seam_start, start_peaks
+from ..nlp import LIMIT_MARGIN, torque_objective
+from ..solving import SUCCESS, sampled_motion, seam_start, start_peaks
 from ..transcription import HermiteSimpson
 
 FINE_FACTOR = 10  # verification samples per collocation interval
@@ -45,12 +45,13 @@ class JobSolution:
 
     def info(self) -> dict:
         n_int = sum(len(ph.nodes) - 1 for ph in self.nlp.phases)
+        p = self.nlp.parameters() if self.parameters is None else self.parameters
         return {"solver": {"status": self.status, "success": self.success, "iterations": self.iterations,
                            "time_s": self.solve_time, "objective": self.objective, "transcription": "hermite_simpson",
                            "nodes": n_int, "phases": len(self.nlp.phases), "build_time_s": self.nlp.build_time,
                            "cache": "off", "transit_scales_s": self.nlp.transit_scales.tolist()},
-                "objective_terms": self.nlp.objective_terms(
-                    self.x, self.nlp.parameters() if self.parameters is None else self.parameters)}
+                "objective_terms": self.nlp.objective_terms(self.x, p),
+                "torque_objective": torque_objective(self.job_plan.plan, self.nlp.job.limits, p[0:2])}
 
 
 def transit_scales(job: Job, start: JobPlan) -> np.ndarray:
@@ -189,7 +190,7 @@ def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[di
     ``on_seam`` (the seams already hold the torch on the seam)."""
     from ...errors import ReachError
     from ..baseline import baseline_plan
-    from ..optimizer import optimize
+    from ..multistart import optimize
 
     seams, reports = [], []
     last_yaw = None
@@ -231,7 +232,7 @@ def resample_job(sol: JobSolution, rate: float) -> JobPlan:
     phase as Hermite–Simpson defines, with the same evaluation as the verification."""
     end = sol.job_plan.phases[-1].t1
     grid = np.arange(0.0, end + 0.5 / rate, 1.0 / rate)
-    grid = grid[grid <= end + 1e-6 / rate]  # keep the last sample (see optimizer.resample)
+    grid = grid[grid <= end + 1e-6 / rate]  # keep the last sample (see solving.resample)
     last = len(sol.nlp.phases) - 1
 
     def local_times(k, nodes, span):
