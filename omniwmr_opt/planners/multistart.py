@@ -68,9 +68,9 @@ def lighter_regularizer(nlp, sol, reference: float, progress: bool = True):
     """``sol`` and, when its verified torque objective is above ``reference`` (the user's own plan's, a
     point the optimizer could have stayed at; by more than ``CONTINUATION_TOLERANCE``), the solutions warm
     from it with the regularizer's weight σ lighter by each of ``CONTINUATION`` in turn until one is not
-    above: the regularizer makes the optimum
-    unique and the iterations few, and here it has cost torque instead. Returns the best converged
-    solution (by verified torque objective) and one report per extra solve."""
+    above: the regularizer makes the optimum unique and the iterations few, and here it has cost torque
+    instead. Returns the best converged solution (by verified torque objective) and one report per extra
+    solve."""
     lim, steps = nlp.problem.limits, []
     best, best_value = sol, torque_objective(sol.plan, lim, sol.weights)
     sigma = smoothness_weight(nlp.problem) if sol.smoothness is None else sol.smoothness
