@@ -467,13 +467,19 @@ def objective_terms(problem: Problem, method, nodes, q, a, p_joint, p_wheel, pea
 TORQUE_TERMS = ("joint torque peaks", "wheel torque peaks")
 
 
+def peak_terms(p_joint, p_wheel) -> np.ndarray:
+    """(P_J + ρ·mean p_j, P_W + ρ·mean p_w) of per-actuator peak shares p (|τ| / τ_max), P their largest: the
+    objective's torque terms before their weights."""
+    pj, pw = np.asarray(p_joint, float), np.asarray(p_wheel, float)
+    return np.array([pj.max() + PEAK_SPREAD * pj.mean(), pw.max() + PEAK_SPREAD * pw.mean()])
+
+
 def torque_objective(plan, limits, weights) -> float:
     """The objective's torque terms w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) of ``plan`` on its own
     samples (the fine verification grid of a solution): p the per-actuator peak |τ| / τ_max, P their
     largest. The quantity the optimizer minimizes, measured where the limits are checked."""
-    pj = np.abs(plan.tau_arm).max(0) / limits.joint_torque
-    pw = np.abs(plan.tau_wheel).max(0) / limits.wheel_torque
-    return float(weights[0] * (pj.max() + PEAK_SPREAD * pj.mean()) + weights[1] * (pw.max() + PEAK_SPREAD * pw.mean()))
+    terms = peak_terms(np.abs(plan.tau_arm).max(0) / limits.joint_torque, np.abs(plan.tau_wheel).max(0) / limits.wheel_torque)
+    return float(np.dot(weights, terms))
 
 
 def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | None = None, verbose: bool = False,

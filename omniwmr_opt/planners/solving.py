@@ -18,7 +18,7 @@ from ..plan import Plan
 from ..problem import Problem
 from .baseline import output_grid, seam_targets
 from .evaluation import evaluate_motion
-from .nlp import LIMIT_MARGIN, PEAK_SPREAD, CollocationNLP, keepout_side, smoothness_weight, torque_objective
+from .nlp import LIMIT_MARGIN, CollocationNLP, keepout_side, peak_terms, smoothness_weight, torque_objective
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -99,8 +99,7 @@ def weighted_share(values: dict, weights) -> float:
     ``weights``, over the same with unit weights: the factor that keeps the regularizer's share of the
     torque terms when the weights are not (1, 1) (a Pareto sweep's w_J = 0.02 would otherwise leave the
     wheels' peak to the regularizer). 1 at unit weights."""
-    pj, pw = np.asarray(values["p_joint"], float), np.asarray(values["p_wheel"], float)
-    parts = np.array([pj.max() + PEAK_SPREAD * pj.mean(), pw.max() + PEAK_SPREAD * pw.mean()])
+    parts = peak_terms(values["p_joint"], values["p_wheel"])
     total = parts.sum()
     return float(np.dot(weights, parts) / total) if total > 0 else 1.0
 
