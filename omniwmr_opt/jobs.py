@@ -81,8 +81,7 @@ def plan_job(job: Job, planner: str = "both", progress: bool = True, verbose: bo
         summary = job_summary(sol.job_plan, job, "optimized", info)
         base = results.get("baseline")
         if base is not None and base.job_plan is not None:
-            check = baseline_check(job.solver.weights, job.limits, base.job_plan.plan, base.summary, sol.job_plan.plan,
-                                   summary)
+            check = baseline_check(job.solver.weights, job.limits, base.job_plan.plan, base.summary, summary)
             if check is not None:
                 summary["baseline_check"] = check
         results["optimized"] = JobResult("optimized", sol.job_plan, summary, sol)

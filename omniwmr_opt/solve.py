@@ -99,14 +99,14 @@ def plan_problem(problem: Problem, planner: str = "both", warm_start: Plan | Non
     return results
 
 
-def baseline_check(weights, limits, base_plan: Plan, base_summary: dict, opt_plan: Plan, opt_summary: dict) -> dict | None:
-    """The optimized plan's torque objective (w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) on the
-    verification grid) against the baseline's, when the baseline breaks no limit (else None): both, whether
-    the optimized is not above, and if it is, the NLP objective term that outweighed the torques."""
+def baseline_check(weights, limits, base_plan: Plan, base_summary: dict, opt_summary: dict) -> dict | None:
+    """The optimized summary's torque objective (w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) on the
+    verification grid) against the baseline plan's, when the baseline breaks no limit (else None): both,
+    whether the optimized is not above, and if it is, the NLP objective term that outweighed the torques."""
     if base_summary["limit_violations"]:
         return None
-    w = (weights.joints, weights.wheels)
-    baseline, optimized = torque_objective(base_plan, limits, w), torque_objective(opt_plan, limits, w)
+    baseline = torque_objective(base_plan, limits, (weights.joints, weights.wheels))
+    optimized = opt_summary["torque_objective"]
     check = {"baseline_torque_objective": baseline, "optimized_torque_objective": optimized,
              "holds": bool(optimized <= baseline), "fallback": False}
     if not check["holds"]:
@@ -121,15 +121,15 @@ def baseline_check(weights, limits, base_plan: Plan, base_summary: dict, opt_pla
 
 def against_baseline(problem: Problem, base: PlannerResult | None, opt: PlannerResult,
                      baseline_started: bool = True) -> PlannerResult:
-    """The optimized result checked against the baseline: when the baseline plan exists and breaks no limit,
-    the optimized plan's torque objective (w_J (P_J + ρ·mean p_j) + w_W (P_W + ρ·mean p_w) on the
-    verification grid) must not be above the baseline's. The summary's ``baseline_check`` records both and
-    whether it holds; when it does not, it names the objective term that outweighed the torques and, if
-    the baseline was one of the starts (``baseline_started`` and a solved ``given`` start), the baseline's
-    plan is returned as the optimized result (``baseline_check.fallback``), never a worse one."""
+    """The optimized result checked against the baseline (:func:`baseline_check`): when the baseline plan
+    exists and breaks no limit, the optimized torque objective must not be above the baseline's. The
+    summary's ``baseline_check`` records both and whether it holds; when it does not, it names the
+    objective term that outweighed the torques and, if the baseline was one of the starts
+    (``baseline_started`` and a solved ``given`` start), the baseline's plan is returned as the optimized
+    result (``baseline_check.fallback``), never a worse one."""
     if base is None or base.plan is None or opt.plan is None:
         return opt
-    check = baseline_check(problem.solver.weights, problem.limits, base.plan, base.summary, opt.plan, opt.summary)
+    check = baseline_check(problem.solver.weights, problem.limits, base.plan, base.summary, opt.summary)
     if check is None or check["holds"]:
         return opt if check is None else replace(opt, summary={**opt.summary, "baseline_check": check})
     given = next((r for r in opt.summary.get("starts", ()) if r["start"] == "given"), None)
