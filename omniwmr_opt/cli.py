@@ -106,31 +106,19 @@ def print_warnings(summary: dict) -> None:
         print(f"  violation: {v['text']}")
 
 
-def cmd_solve_job(args, job) -> int:
-    from .jobs import job_directory, solve_job
-
-    if args.warm_start:
-        raise SystemExit(f"omniwmr-opt solve: error: --warm-start takes a single-seam plan; {job.name} has "
-                         f"{len(job.seams)} seams")
-    results = solve_job(job, args.planner, out=args.out, export_rate=args.export_rate, progress=not args.quiet,
-                        verbose=args.verbose)
-    for name, res in results.items():
-        s = res.summary
-        if res.job_plan is None:
-            print(f"{job.name} [{name}]: infeasible: {s['reason']}")
-            continue
-        seam_err = max(seam["seam_error_m"]["max"] for seam in s["seams"]) * 1e3
-        print(f"{job.name} [{name}]: cycle {s['cycle_time_s']:.2f} s (welding {s['welding_time_s']:.2f} s, transits "
-              f"{s['transit_time_s']:.2f} s); peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, wheels "
-              f"{s['peak_wheel_torque_normalized']:.4f}; seam error max {seam_err:.3f} mm; torch clearance "
-              f"{'ok' if s['torch_clearance_ok'] else 'VIOLATED'}; {len(s['limit_violations'])} limit violation(s)")
-        if "solver" in s:
-            sv = s["solver"]
-            print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s; NLP built in "
-                  f"{sv['build_time_s']:.2f} s")
-        print_warnings(s)
-    print(f"results in {job_directory(job, args.out)}")
-    return 0
+def plan_line(name: str, planner: str, s: dict, plan) -> str:
+    """The console line of one planner's plan: a job's times and clearance, or a single seam's loads and mount;
+    the peaks, seam error and violations of both."""
+    if "seams" in s:  # a job of several seams
+        return (f"{name} [{planner}]: cycle {s['cycle_time_s']:.2f} s (welding {s['welding_time_s']:.2f} s, transits "
+                f"{s['transit_time_s']:.2f} s); peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, wheels "
+                f"{s['peak_wheel_torque_normalized']:.4f}; seam error max {s['seam_error_m']['max'] * 1e3:.3f} mm; "
+                f"torch clearance {'ok' if s['torch_clearance_ok'] else 'VIOLATED'}; "
+                f"{len(s['limit_violations'])} limit violation(s)")
+    return (f"{name} [{planner}]: peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, "
+            f"wheels {s['peak_wheel_torque_normalized']:.4f}; seam error max {s['seam_error_m']['max'] * 1e3:.3f} mm; "
+            f"min normal load {s['min_normal_load']['N']:.1f} N; mount {np.round(plan.mount_offset, 4).tolist()} m; "
+            f"{len(s['limit_violations'])} limit violation(s)")
 
 
 def cmd_solve(args) -> int:
@@ -139,21 +127,19 @@ def cmd_solve(args) -> int:
     from .solve import results_directory, solve
 
     job = load_job(args.problem)
-    if not job.single:
-        return cmd_solve_job(args, job)
-    problem = job.seams[0]
+    if args.warm_start and not job.single:
+        raise SystemExit(f"omniwmr-opt solve: error: --warm-start takes a single-seam plan; {job.name} has "
+                         f"{len(job.seams)} seams")
+    problem = job.seams[0] if job.single else job
     warm = plan_from_csv(args.warm_start) if args.warm_start else None
     results = solve(problem, args.planner, out=args.out, warm_start=warm, export_rate=args.export_rate,
                     progress=not args.quiet, verbose=args.verbose)
     for name, res in results.items():
         s = res.summary
         if res.plan is None:
-            print(f"{problem.name} [{name}]: infeasible: {s['reason']}")
+            print(f"{job.name} [{name}]: infeasible: {s['reason']}")
             continue
-        print(f"{problem.name} [{name}]: peak |tau|/limit joints {s['peak_joint_torque_normalized']:.4f}, "
-              f"wheels {s['peak_wheel_torque_normalized']:.4f}; seam error max {s['seam_error_m']['max'] * 1e3:.3f} mm; "
-              f"min normal load {s['min_normal_load']['N']:.1f} N; mount {np.round(res.plan.mount_offset, 4).tolist()} m; "
-              f"{len(s['limit_violations'])} limit violation(s)")
+        print(plan_line(job.name, name, s, res.plan))
         if "solver" in s:
             sv = s["solver"]
             print(f"  solver: {sv['status']}, {sv['iterations']} iterations, {sv['time_s']:.1f} s; NLP built in "

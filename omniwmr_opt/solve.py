@@ -1,8 +1,10 @@
-"""Solve a problem with the baseline and/or the optimizer and write ``results/<name>/``.
+"""Plan a problem — a single seam, or a weld job of several with transits — with the baseline and/or the
+optimizer, and write ``results/<name>/``.
 
-The Python API behind ``omniwmr-opt solve``; it works the same from a notebook. Everything is computed
-before anything is written, and each folder is replaced atomically, so a failed or infeasible solve
-leaves the previous results as they were.
+The Python API behind ``omniwmr-opt solve``; it works the same from a notebook. A single seam is the job
+of one weld phase: the same planners, plan type, summary, report and writer serve both, a job adding its
+cycle, transit and per-seam numbers. Everything is computed before anything is written, and each folder
+is replaced atomically, so a failed or infeasible solve leaves the previous results as they were.
 """
 
 from __future__ import annotations
@@ -11,91 +13,119 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import ReachError
-from .plan import Plan
+from .plan import JobPlan, Plan
 from .planners import baseline_plan
-from .planners.multistart import optimize
+from .planners.multistart import optimize, optimize_job, seams_first_start
 from .planners.nlp import TORQUE_TERMS, torque_objective
-from .planners.solving import Solution, resample
+from .planners.phases import single_job
+from .planners.solving import Solution, as_job_plan, resample
 from .planners.starts import baseline_platform
-from .problem import Problem
+from .planners.transits import job_baseline
+from .problem import Job, Problem
 from .report.comparison import comparison_markdown, comparison_plot
+from .report.job_report import summarize
 from .report.output import atomic_directory, atomic_file, write_json
 from .report.plots import plan_plots
-from .report.summary import plan_summary
+from .report.timeline import plot_timeline
 
 PLANNERS = ("baseline", "optimized", "both")
 
 
 @dataclass(frozen=True, eq=False)
 class PlannerResult:
-    """One planner's plan, its summary (the ``summary.json`` content) and the solver's solution."""
+    """One planner's plan by phase, its summary (the ``summary.json`` content) and the solver's solution."""
 
     planner: str
-    plan: Plan | None  # None: the planner could not plan (the summary says why)
+    job_plan: JobPlan | None  # None: the planner could not plan (the summary says why)
     summary: dict
     solution: Solution | None = None
 
+    @property
+    def plan(self) -> Plan | None:
+        """The plan (every phase in time order)."""
+        return None if self.job_plan is None else self.job_plan.plan
 
-def results_directory(problem: Problem, out: str | Path | None = None) -> Path:
-    """``out``, else the problem's ``output.directory``, else ``results/<name>`` (relative to the cwd)."""
+
+def as_job(problem: Problem | Job) -> Job:
+    """A problem as the job of its one seam; a job as it is."""
+    return single_job(problem) if isinstance(problem, Problem) else problem
+
+
+def results_directory(problem: Problem | Job, out: str | Path | None = None) -> Path:
+    """``out``, else the file's ``output.directory``, else ``results/<name>`` (relative to the cwd)."""
     if out is not None:
         return Path(out)
-    return Path(problem.output_directory) if problem.output_directory else Path("results") / problem.name
+    directory = as_job(problem).seams[0].output_directory
+    return Path(directory) if directory else Path("results") / problem.name
 
 
-def baseline_problem(problem: Problem) -> tuple[Problem, str]:
-    """The problem the baseline plans and how its platform path came about (see
-    :func:`.planners.starts.baseline_platform`)."""
-    return baseline_platform(problem)
+def run_baseline(problem: Problem | Job) -> PlannerResult:
+    """The paper's method: each seam on its given platform path, or on the automatic placement without one;
+    a job's seams joined by ruckig transits."""
+    job = as_job(problem)
+    if job.single:
+        planned, path = baseline_platform(job.seams[0])
+        job_plan, info = as_job_plan(baseline_plan(planned)), {"platform_path": path}
+    else:
+        job_plan, paths = job_baseline(job)
+        info = {"platform_paths": paths}
+    return PlannerResult("baseline", job_plan, summarize(job_plan, job, "baseline", info))
 
 
-def run_baseline(problem: Problem) -> PlannerResult:
-    """The paper's method on the given platform path, or on the automatic placement without one."""
-    planned, path = baseline_problem(problem)
-    plan = baseline_plan(planned)
-    return PlannerResult("baseline", plan, plan_summary(plan, problem, "baseline", {"platform_path": path}))
+def run_optimizer(problem: Problem | Job, initial: Plan | None, progress: bool = True, verbose: bool = False,
+                  given_failure: str | None = None, time_weight: float | None = None) -> PlannerResult:
+    """Optimize. A single seam: over the basins, ``initial`` (the baseline on the given path, or any plan:
+    a warm start) being one of the starts; ``given_failure`` says why the given path is no start (listed as
+    skipped). A job of several seams: from each seam optimized alone in the best of its basins, joined by
+    the baseline's transits (``time_weight``, 1/s, overrides ``solver.weights.time``). Raises InfeasibleError."""
+    job = as_job(problem)
+    if job.single:
+        sol = optimize(job.seams[0], initial, progress=progress, verbose=verbose)
+        info = sol.info()
+        if given_failure is not None:
+            info["starts"] = [{"start": "given", "static_joint_peak": None, "status": "skipped", "reason": given_failure,
+                               "chosen": False}] + info.get("starts", [])
+    else:
+        start, seam_starts = seams_first_start(job, progress)
+        sol = optimize_job(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
+        info = sol.info()
+        info["start"] = {"from": "each seam optimized alone in the best of its basins (solver.starts), joined by the "
+                                 "baseline's ruckig transits", "seams": seam_starts}
+    return PlannerResult("optimized", sol.job_plan, summarize(sol.job_plan, job, "optimized", info), sol)
 
 
-def run_optimizer(problem: Problem, initial: Plan | None, progress: bool = True, verbose: bool = False,
-                  given_failure: str | None = None) -> PlannerResult:
-    """Optimize over the basins, ``initial`` (the baseline on the given path, or any plan: a warm start)
-    being one of the starts; ``given_failure`` says why the given path is no start (listed as skipped).
-    Raises InfeasibleError."""
-    sol = optimize(problem, initial, progress=progress, verbose=verbose)
-    info = sol.info()
-    if given_failure is not None:
-        info["starts"] = [{"start": "given", "static_joint_peak": None, "status": "skipped", "reason": given_failure,
-                           "chosen": False}] + info.get("starts", [])
-    return PlannerResult("optimized", sol.plan, plan_summary(sol.plan, problem, "optimized", info), sol)
-
-
-def plan_problem(problem: Problem, planner: str = "both", warm_start: Plan | None = None, progress: bool = True,
-                 verbose: bool = False) -> dict[str, PlannerResult]:
-    """Run the planners (no files written). The optimizer starts from every basin ``solver.starts``
-    selects, among them ``warm_start`` or the baseline on the given path. When the given path cannot
-    reach the seam the optimizer still plans, and the baseline's result records why it could not."""
+def plan_problem(problem: Problem | Job, planner: str = "both", warm_start: Plan | None = None, progress: bool = True,
+                 verbose: bool = False, time_weight: float | None = None) -> dict[str, PlannerResult]:
+    """Run the planners (no files written). A single seam's optimizer starts from every basin
+    ``solver.starts`` selects, among them ``warm_start`` or the baseline on the given path; a job's from
+    each seam optimized so. When the baseline cannot reach the seam the optimizer still plans, and the
+    baseline's result records why it could not."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
+    job = as_job(problem)
+    if warm_start is not None and not job.single:
+        raise ValueError(f"a warm start takes a single-seam plan; {job.name} has {len(job.seams)} seams")
     results = {}
     base = None
-    if planner in ("baseline", "both") or (warm_start is None and problem.platform is not None):
+    given_path = job.single and job.seams[0].platform is not None
+    if planner in ("baseline", "both") or (warm_start is None and given_path):
         try:
-            base = run_baseline(problem)
+            base = run_baseline(job)
         except ReachError as exc:
             if planner == "baseline":
                 raise
             # the optimizer moves the platform, which is what it is for: plan without the baseline
             reason = str(exc).split(": ", 1)[-1]
-            base = PlannerResult("baseline", None, {"problem": problem.name, "planner": "baseline", "feasible": False,
+            base = PlannerResult("baseline", None, {"problem": job.name, "planner": "baseline", "feasible": False,
                                                     "reason": reason})
         if planner in ("baseline", "both"):
             results["baseline"] = base
     if planner in ("optimized", "both"):
-        given = base.plan if base is not None and problem.platform is not None else None
+        given = base.plan if base is not None and given_path else None
         failure = base.summary.get("reason") if base is not None and base.plan is None else None
-        opt = run_optimizer(problem, warm_start if warm_start is not None else given, progress, verbose,
-                            failure if warm_start is None else None)
-        results["optimized"] = against_baseline(problem, base, opt, baseline_started=warm_start is None)
+        opt = run_optimizer(job, warm_start if warm_start is not None else given, progress, verbose,
+                            failure if warm_start is None and job.single else None, time_weight)
+        results["optimized"] = against_baseline(job, base, opt, baseline_started=warm_start is None)
     return results
 
 
@@ -119,17 +149,18 @@ def baseline_check(weights, limits, base_plan: Plan, base_summary: dict, opt_sum
     return check
 
 
-def against_baseline(problem: Problem, base: PlannerResult | None, opt: PlannerResult,
+def against_baseline(problem: Problem | Job, base: PlannerResult | None, opt: PlannerResult,
                      baseline_started: bool = True) -> PlannerResult:
     """The optimized result checked against the baseline (:func:`baseline_check`): when the baseline plan
     exists and breaks no limit, the optimized torque objective must not be above the baseline's. The
     summary's ``baseline_check`` records both and whether it holds; when it does not, it names the
     objective term that outweighed the torques and, if the baseline was one of the starts
-    (``baseline_started`` and a solved ``given`` start), the baseline's plan is returned as the optimized
-    result (``baseline_check.fallback``), never a worse one."""
+    (``baseline_started`` and a solved ``given`` start: single seams), the baseline's plan is returned as
+    the optimized result (``baseline_check.fallback``), never a worse one."""
+    job = as_job(problem)
     if base is None or base.plan is None or opt.plan is None:
         return opt
-    check = baseline_check(problem.solver.weights, problem.limits, base.plan, base.summary, opt.summary)
+    check = baseline_check(job.solver.weights, job.limits, base.plan, base.summary, opt.summary)
     if check is None or check["holds"]:
         return opt if check is None else replace(opt, summary={**opt.summary, "baseline_check": check})
     given = next((r for r in opt.summary.get("starts", ()) if r["start"] == "given"), None)
@@ -138,79 +169,93 @@ def against_baseline(problem: Problem, base: PlannerResult | None, opt: PlannerR
     check["fallback"] = True
     check["message"] += "; the baseline's plan (a start of the optimizer) is reported as the optimized plan"
     info = {k: opt.summary[k] for k in ("solver", "starts", "objective_terms", "torque_objective") if k in opt.summary}
-    summary = plan_summary(base.plan, problem, "optimized", {**info, "torque_objective": check["baseline_torque_objective"],
-                                                             "baseline_check": check})
-    return PlannerResult("optimized", base.plan, summary, None)
+    summary = summarize(base.job_plan, job, "optimized", {**info, "torque_objective": check["baseline_torque_objective"],
+                                                          "baseline_check": check})
+    return PlannerResult("optimized", base.job_plan, summary, None)
 
 
-def write_planner(result: PlannerResult, problem: Problem, directory: Path, plots: bool = True,
+def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path, plots: bool = True,
                   export_rate: float | None = None) -> Path:
-    """Write ``plan.csv``, ``summary.json``, the plots (and the resampled export) into ``directory``."""
+    """Write ``plan.csv`` (a job's with its ``phase`` column), ``summary.json``, the plots (and the resampled
+    export; and, with ``output.simulate``, a single seam's closed loop) into ``directory``."""
+    job = as_job(problem)
     with atomic_directory(directory) as tmp:
-        if result.plan is not None and problem.spec.output.simulate:  # closed loop (issue 26): numbers in the summary
+        if result.plan is not None and job.single and job.seams[0].spec.output.simulate:  # closed loop: in the summary
             from .report.closed_loop import simulate_planner
 
-            result.summary["closed_loop"] = simulate_planner(result.plan, problem, tmp / "simulation")
+            result.summary["closed_loop"] = simulate_planner(result.plan, job.seams[0], tmp / "simulation")
         write_json(result.summary, tmp / "summary.json")
         if result.plan is None:  # an infeasible baseline: its reason only
             return directory
         result.plan.to_csv(tmp / "plan.csv")
         if plots:
-            plan_plots(result.plan, problem, tmp, result.planner)
+            plan_plots(result.job_plan, job, tmp, result.planner)
         if export_rate and result.solution is not None:
-            resample(result.solution, export_rate).to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
+            resample(result.solution, export_rate).plan.to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
     return directory
 
 
-def write_results(results: dict[str, PlannerResult], problem: Problem, root: Path,
+def write_results(results: dict[str, PlannerResult], problem: Problem | Job, root: Path,
                   export_rate: float | None = None, progress: bool = False) -> Path:
-    """Write each planner's folder and, with both, ``comparison.md`` and ``comparison.png``."""
+    """Write each planner's folder and, with both, ``comparison.md`` and ``comparison.png``; a job's
+    ``timeline.png`` of every plan; the 3-D views (:func:`write_3d_views`)."""
+    job = as_job(problem)
+    plots = job.seams[0].plots
     root.mkdir(parents=True, exist_ok=True)
     for name, res in results.items():
-        write_planner(res, problem, root / name, problem.plots, export_rate if name == "optimized" else None)
+        write_planner(res, job, root / name, plots, export_rate if name == "optimized" else None)
     if {"baseline", "optimized"} <= set(results):
         b, o = results["baseline"].summary, results["optimized"].summary
         from .report.closed_loop import closed_loop_markdown
 
-        text = comparison_markdown(problem.name, b, o) + closed_loop_markdown(b, o)
+        text = comparison_markdown(job.name, b, o) + closed_loop_markdown(b, o)
         atomic_file(root / "comparison.md", lambda p: p.write_text(text))
-        atomic_file(root / "comparison.png", lambda p: comparison_plot(problem.name, b, o, p))
-    write_3d_views(results, problem, root, progress)
+        if results["baseline"].plan is not None:
+            atomic_file(root / "comparison.png", lambda p: comparison_plot(job.name, b, o, p))
+    plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
+    if plots and plans and not job.single:
+        atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
+    write_3d_views(results, job, root, progress)
     return root
 
 
-def write_3d_views(results: dict[str, PlannerResult], problem: Problem, root: Path, progress: bool = False) -> list[Path]:
+def write_3d_views(results: dict[str, PlannerResult], problem: Problem | Job, root: Path,
+                   progress: bool = False) -> list[Path]:
     """``animation.gif`` (with plots and ``output.animation``) and ``viewer.html`` (with ``output.viewer``)
     of every plan that exists, side by side: in ``root`` when several planners ran, else in the one
     planner's folder."""
+    job = as_job(problem)
     plans = {name: res.plan for name, res in results.items() if res.plan is not None}
     if not plans:
         return []
     folder = root if len(results) > 1 else root / next(iter(results))
-    out, settings = [], problem.spec.output
-    if problem.plots and settings.animation:
+    scene = job.seams[0] if job.single else job  # a job's scene draws all its seams
+    out, settings = [], job.seams[0].spec.output
+    if job.seams[0].plots and settings.animation:
         from .report.animation import animate_plans
 
         # written beside and renamed, as every other result: an interrupted solve leaves no half a GIF
         out.append(atomic_file(folder / "animation.gif", lambda tmp: animate_plans(
-            plans, tmp, problem.model, problem, fps=settings.animation_fps, speed=settings.animation_speed,
+            plans, tmp, job.model, scene, fps=settings.animation_fps, speed=settings.animation_speed,
             progress=progress)))
     if settings.viewer:
         from .report.viewer import write_plan_viewer  # plotly: imported only when a viewer is written
 
-        out.append(write_plan_viewer(plans, problem.model, folder / "viewer.html", problem=problem, title=problem.name))
+        out.append(write_plan_viewer(plans, job.model, folder / "viewer.html", problem=scene, title=job.name))
     return out
 
 
-def solve(problem: Problem, planner: str = "both", out: str | Path | None = None, write: bool = True,
+def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None = None, write: bool = True,
           warm_start: Plan | None = None, export_rate: float | None = None, progress: bool = True,
           verbose: bool = False) -> dict[str, PlannerResult]:
-    """Plan ``problem`` and (with ``write``) store the results under ``results/<name>/``."""
+    """Plan ``problem`` (a single seam or a job) and (with ``write``) store the results under
+    ``results/<name>/``."""
     results = plan_problem(problem, planner, warm_start, progress, verbose)
     if write:
-        write_results(results, problem, results_directory(problem, out), export_rate or problem.export_rate, progress)
+        rate = export_rate or as_job(problem).seams[0].export_rate
+        write_results(results, problem, results_directory(problem, out), rate, progress)
     return results
 
 
-__all__ = ["PLANNERS", "PlannerResult", "against_baseline", "baseline_problem", "plan_problem", "results_directory", "solve",
-           "write_results"]
+__all__ = ["PLANNERS", "PlannerResult", "against_baseline", "as_job", "baseline_check", "plan_problem",
+           "results_directory", "run_baseline", "run_optimizer", "solve", "write_results"]

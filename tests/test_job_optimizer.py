@@ -10,9 +10,9 @@ import pytest
 import yaml
 
 from omniwmr_opt.dynamics import evaluate_coupled
-from omniwmr_opt.planners.jobs.nlp import Phase, build_job_nlp
-from omniwmr_opt.planners.jobs.optimizer import solve_job_nlp
-from omniwmr_opt.planners.nlp import LIMIT_MARGIN
+from omniwmr_opt.planners.nlp import LIMIT_MARGIN, build_nlp
+from omniwmr_opt.planners.phases import Phase
+from omniwmr_opt.planners.solving import solve_nlp
 from omniwmr_opt.problem import problem_from_dict
 from omniwmr_opt.problem.job import Job, TransitLimits, TransitSpec
 
@@ -61,12 +61,12 @@ def test_free_duration_matches_bang_bang_minimum_time(swing):
     # is a straight line (on a node, the quadratics beside it would overshoot the limit by 12 %)
     n_pts = 43
     nodes = np.linspace(0.0, 1.0, 22)
-    phase = Phase("move", 0, job.seams[0], nodes, np.arange(n_pts), t_ref, duration_var=0, free=True)
+    phase = Phase("move", 0, job.seams[0], nodes, np.arange(n_pts), duration_var=0, free=True)
     tau = np.linspace(0.0, 1.0, n_pts)
     q = np.tile(np.concatenate([FAR, POSTURE])[:, None], (1, n_pts))
     q[3] = swing * (3 * tau**2 - 2 * tau**3)  # a smooth start, far from the optimum's shape
-    nlp = build_job_nlp(job, q, [t_ref], phases=[phase])
-    lbx, ubx = nlp.mount_bounds()
+    nlp = build_nlp(job, phases=[phase], cache=False)
+    lbx, ubx = nlp.mount_bounds(transit_scales=[t_ref])
 
     def pin(name, rows, cols, value):
         s, shape = nlp.layout[name]
@@ -84,10 +84,13 @@ def test_free_duration_matches_bang_bang_minimum_time(swing):
     pin("v", [3], [0, n_pts - 1], 0.0)  # from rest to rest; the acceleration may jump at both ends (bang-bang)
     v = swing * (6 * tau - 6 * tau**2)  # normalized time: d/dτ
     a = swing * (6 - 12 * tau)
-    x0 = nlp.pack({"q": q, "v": np.vstack([np.zeros((3, n_pts)), v, np.zeros((4, n_pts))]),
-                   "a": np.vstack([np.zeros((3, n_pts)), a, np.zeros((4, n_pts))]), "r": [1.0],
-                   "mount": [0.125, 0.0], "p_joint": np.ones(5) * 0.5, "p_wheel": np.ones(4) * 0.5, "P": [0.5, 0.5]})
-    sol = solve_job_nlp(nlp, x0, (lbx, ubx), progress=False, weights=(0.0, 0.0), time_weight=1.0)
+    # physical rates of the phase at r = 1 (duration T_ref)
+    x0 = nlp.pack({"q": q, "v": np.vstack([np.zeros((3, n_pts)), v, np.zeros((4, n_pts))]) / t_ref,
+                   "a": np.vstack([np.zeros((3, n_pts)), a, np.zeros((4, n_pts))]) / t_ref**2, "r": [1.0],
+                   "mount": [0.125, 0.0], "p_joint": np.ones(5) * 0.5, "p_wheel": np.ones(4) * 0.5, "P": [0.5, 0.5]},
+                  [t_ref])
+    sol = solve_nlp(nlp, x0, bounds=(lbx, ubx), progress=False, weights=(0.0, 0.0), time_weight=1.0,
+                    transit_scales=[t_ref])
     assert sol.success, sol.status
     duration = sol.job_plan.cycle_time
     t_star = 2 * np.sqrt(swing * m11 / tau_max)
@@ -119,13 +122,13 @@ output: {plots: false}
 
 @pytest.fixture(scope="module")
 def short_job_results(tmp_path_factory):
-    from omniwmr_opt.jobs import plan_job
     from omniwmr_opt.problem import load_job
+    from omniwmr_opt.solve import plan_problem
 
     path = tmp_path_factory.mktemp("job") / "short_stiffener.yaml"
     path.write_text(SHORT_STIFFENER)
     job = load_job(path)
-    return job, plan_job(job, "both", progress=False)
+    return job, plan_problem(job, "both", progress=False)
 
 
 def test_job_plan_holds_every_requirement_on_the_fine_grid(short_job_results):
@@ -179,8 +182,9 @@ def test_the_move_keeps_the_lift_height_where_it_binds(tmp_path):
     dropped; here 70 mm). On the verification grid, ten samples per interval and so between the
     collocation points too, the torch tip stays at least the lift height above the plate's top all
     through the move, and comes within the bound's margin of it (the bound is active, not slack)."""
-    from omniwmr_opt.planners.jobs.nlp import LIFT_MARGIN
-    from omniwmr_opt.planners.jobs.optimizer import FINE_FACTOR, optimize_job, seams_first_start
+    from omniwmr_opt.planners.multistart import optimize_job, seams_first_start
+    from omniwmr_opt.planners.phases import LIFT_MARGIN
+    from omniwmr_opt.planners.solving import FINE_FACTOR
     from omniwmr_opt.problem import load_job
 
     data = yaml.safe_load(SHORT_STIFFENER)
@@ -212,61 +216,13 @@ def test_job_plan_table_round_trip(short_job_results, tmp_path):
     assert [(s.stage, s.index) for s in spans] == [(s.stage, s.index) for s in jp.phases]
 
 
-def _quick_case(tmp_path):
-    data = yaml.safe_load((ROOT / "problems" / "case1_straight_440.yaml").read_text())
-    data.setdefault("solver", {}).update(nodes=30, starts="single")
-    data["output"] = {"plots": False}
-    path = tmp_path / "case1_quick.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def test_single_seam_file_through_the_job_path_is_todays_plan(tmp_path):
-    """A single-seam problem file planned as a job gives exactly the plan of the single-seam path."""
-    from omniwmr_opt.jobs import plan_job
-    from omniwmr_opt.problem import load_job, load_problem
-    from omniwmr_opt.solve import plan_problem
-
-    path = _quick_case(tmp_path)
-    via_job = plan_job(load_job(path), "both", progress=False)
-    today = plan_problem(load_problem(path), "both", progress=False)
-    for name in ("baseline", "optimized"):
-        a, b = via_job[name].job_plan.plan, today[name].plan
-        for field in ("t", "q", "qd", "qdd", "tau_arm", "tau_wheel"):
-            assert np.array_equal(getattr(a, field), getattr(b, field)), (name, field)
-
-
-def test_weld_phase_of_the_job_nlp_matches_the_single_seam_nlp(tmp_path):
-    """The multi-phase NLP with one weld phase is the single-seam NLP written phase-wise (per-point
-    keep-out sides, the same objective): from the same start both reach the same verified peaks."""
-    from omniwmr_opt.planners.baseline import baseline_plan
-    from omniwmr_opt.planners.jobs.baseline import job_baseline
-    from omniwmr_opt.planners.jobs.optimizer import optimize_job
-    from omniwmr_opt.planners.optimizer import optimize
-    from omniwmr_opt.problem import load_job, load_problem
-
-    path = _quick_case(tmp_path)
-    problem = load_problem(path)
-    single = optimize(problem, baseline_plan(problem), progress=False)
-    job = load_job(path)
-    start, _ = job_baseline(job)
-    phased = optimize_job(job, start, progress=False)
-    lim = problem.limits
-    for sol_plan in (single.plan, phased.job_plan.plan):
-        assert np.max(sol_plan.extras["seam_error"]) <= 1e-4
-    pj = [np.max(np.abs(p.tau_arm) / lim.joint_torque) for p in (single.plan, phased.job_plan.plan)]
-    pw = [np.max(np.abs(p.tau_wheel)) / lim.wheel_torque for p in (single.plan, phased.job_plan.plan)]
-    assert pj[1] == pytest.approx(pj[0], rel=5e-3)
-    assert pw[1] == pytest.approx(pw[0], rel=2e-2)
-
-
 def test_job_export_resamples_every_phase(short_job_results):
     """``--export-rate`` on a job: a uniform grid over the whole cycle, every phase present in order, and
     each sample the verified plan's motion at that time (both interpolate the same phase polynomials)."""
-    from omniwmr_opt.planners.jobs.optimizer import resample_job
+    from omniwmr_opt.planners.solving import resample
 
     sol = short_job_results[1]["optimized"].solution
-    export = resample_job(sol, 5.0)
+    export = resample(sol, 5.0)
     t = export.plan.t
     assert np.allclose(np.diff(t), 0.2) and t[0] == 0.0 and t[-1] == pytest.approx(sol.job_plan.cycle_time, abs=0.2)
     stages = [s.stage for s in export.phases]
@@ -330,8 +286,8 @@ def test_job_settings_the_transits_cannot_serve_are_refused(tmp_path, change, me
 
 
 def test_job_built_in_code_with_another_transcription_is_refused():
-    """A job assembled in code, not read from a file, with trapezoidal seams: the job NLP refuses it
-    with the loader's message instead of transcribing its free durations wrongly."""
+    """A job of two seams assembled in code, not read from a file, with trapezoidal seams: the NLP refuses
+    it with the loader's message instead of transcribing its transits' free durations wrongly."""
     import dataclasses
 
     from omniwmr_opt.errors import ProblemError
@@ -339,9 +295,9 @@ def test_job_built_in_code_with_another_transcription_is_refused():
     job = _single_joint_job(10.0)
     seam = job.seams[0]
     seam = dataclasses.replace(seam, solver=seam.solver.model_copy(update={"transcription": "trapezoidal"}))
-    job = dataclasses.replace(job, seams=(seam,))
+    job = dataclasses.replace(job, seams=(seam, seam))
     with pytest.raises(ProblemError, match="Hermite–Simpson only"):
-        build_job_nlp(job, np.zeros((8, 1)), [])
+        build_nlp(job, cache=False)
 
 
 def test_job_viewer_page_holds_every_seam(short_job_results):
@@ -366,10 +322,10 @@ def test_job_results_folder(short_job_results, tmp_path):
     cycle times, and the optimized plan exported at a controller rate."""
     import json
 
-    from omniwmr_opt.jobs import write_job_results
+    from omniwmr_opt.solve import write_results
 
     job, results = short_job_results
-    root = write_job_results(results, job, tmp_path / "out", export_rate=5.0)
+    root = write_results(results, job, tmp_path / "out", export_rate=5.0)
     for name in ("baseline", "optimized"):
         summary = json.loads((root / name / "summary.json").read_text())
         assert summary["cycle_time_s"] == pytest.approx(results[name].summary["cycle_time_s"])

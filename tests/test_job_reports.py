@@ -23,8 +23,9 @@ from omniwmr_opt.plan import PLAN_COLUMNS, STAGES, JobPlan, PhaseSpan, plan_from
 from omniwmr_opt.problem import load_problem
 from omniwmr_opt.problem.job import Job, TransitSpec
 from omniwmr_opt.report.comparison import _pct
-from omniwmr_opt.report.job_report import job_comparison_markdown, job_optimized_only_markdown, job_summary
-from omniwmr_opt.report.plots import job_plan_plots, plot_job_top_view
+from omniwmr_opt.report.comparison import comparison_markdown, optimized_only_markdown
+from omniwmr_opt.report.job_report import job_summary
+from omniwmr_opt.report.plots import plan_plots, plot_top_view
 from omniwmr_opt.report.summary import limit_violations, plan_summary
 from omniwmr_opt.report.timeline import plot_timeline
 from omniwmr_opt.trajectory import read_trajectory
@@ -308,7 +309,7 @@ def two_summaries(job, model, built):
 
 def test_comparison_markdown_numbers_match_the_summaries(two_summaries):
     b, o = two_summaries
-    md = job_comparison_markdown("three_seams", b, o)
+    md = comparison_markdown("three_seams", b, o)
     rows = table(md)
     assert rows["cycle time [s]"] == [f"{b['cycle_time_s']:.2f}", f"{o['cycle_time_s']:.2f}",
                                       _pct(o["cycle_time_s"], b["cycle_time_s"])]
@@ -324,7 +325,7 @@ def test_comparison_markdown_numbers_match_the_summaries(two_summaries):
     for key in ("joint", "wheel"):
         r = rows[f"largest {key} peak, of limit"]
         bv, ov = b[f"peak_{key}_torque_normalized"], o[f"peak_{key}_torque_normalized"]
-        assert r == [f"{100 * bv:.2f} %", f"{100 * ov:.2f} %", _pct(ov, bv)]
+        assert r == [f"{100 * bv:.2f} %", f"{100 * ov:.2f} % ({_pct(ov, bv)})"]
     for i, seam in enumerate(o["seams"]):
         r = rows[f"seam {i} ({seam['name']}) error, max [mm]"]
         assert r[:2] == [f"{1e3 * b['seams'][i]['seam_error_m']['max']:.4f}", f"{1e3 * seam['seam_error_m']['max']:.4f}"]
@@ -342,12 +343,13 @@ def test_optimized_only_markdown_and_starts(two_summaries):
               {"start": "elbow down", "static_joint_peak": None, "status": "failed", "objective": None,
                "reason": "out of reach"}]
     o = {**o, "starts": starts}
-    md = job_comparison_markdown("three_seams", {"feasible": False, "reason": "seam 2 out of reach"}, o)
-    assert md == job_optimized_only_markdown("three_seams", {"feasible": False, "reason": "seam 2 out of reach"}, o)
+    md = comparison_markdown("three_seams", {"feasible": False, "reason": "seam 2 out of reach"}, o)
+    assert md == optimized_only_markdown("three_seams", {"feasible": False, "reason": "seam 2 out of reach"}, o)
     assert "**Baseline infeasible**: seam 2 out of reach" in md
     rows = table(md)
     assert rows["cycle time [s]"] == ["14.00"]
-    assert rows["largest joint peak, of limit"] == [f"{100 * o['peak_joint_torque_normalized']:.2f} %"]
+    worst = max(o["joints"].values(), key=lambda j: j["peak_torque_normalized"])
+    assert f"{100 * worst['peak_torque_normalized']:.2f} % |" in md
     assert "## Starts (basins)" in md and "| elbow up | 20.00 % | Solve_Succeeded | 0.12340 |" in md
     assert "| elbow down | — | out of reach |" in md
 
@@ -434,7 +436,7 @@ def test_job_plots_are_written_with_nans_present(built, job, tmp_path):
     assert np.isnan(jp.plan.extras["seam_error"]).any()
     # a finite value in a transit must not matter either
     jp = with_extras(jp, seam_error=([first(owner, 2)], [0.5]))
-    paths = job_plan_plots(jp, job, tmp_path, "optimized")
+    paths = plan_plots(jp, job, tmp_path, "optimized")
     assert [p.name for p in paths] == ["timeline.png", "top_view.png", "joint_angles.png", "joint_torques.png",
                                        "wheels.png", "normal_loads.png", "seam_error.png"]
     assert all(is_png(p) for p in paths)
@@ -449,7 +451,7 @@ def test_timeline_of_two_planners_and_top_view(built, job, model, tmp_path):
     assert is_png(plot_timeline({"baseline": jp, "optimized": other}, tmp_path / "timeline.png", "two planners",
                                 limits=job.limits))
     assert is_png(plot_timeline({"baseline": jp}, tmp_path / "default_limits.png"))
-    assert is_png(plot_job_top_view(other, job, tmp_path / "top.png"))
+    assert is_png(plot_top_view(other, job, tmp_path / "top.png"))
 
 
 def test_samples_put_a_boundary_sample_in_the_later_phase(built):

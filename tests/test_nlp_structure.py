@@ -5,9 +5,11 @@ import casadi as ca
 import pytest
 
 from omniwmr_opt.planners import baseline_plan
-from omniwmr_opt.planners.nlp import N_PARAMETERS, build_nlp
-from omniwmr_opt.planners.optimizer import initial_guess, keepout_side, solve_nlp
-from omniwmr_opt.problem import load_problem, problem_from_dict
+from omniwmr_opt.planners.multistart import seams_first_start
+from omniwmr_opt.planners.nlp import build_nlp
+from omniwmr_opt.planners.optimizer import initial_guess, solve_nlp
+from omniwmr_opt.planners.solving import start_transit_scales
+from omniwmr_opt.problem import load_job, load_problem, problem_from_dict
 
 from .conftest import PROBLEMS, problem_data
 
@@ -19,22 +21,49 @@ def small():
     return problem, nlp
 
 
-def test_assembled_jacobian_and_hessian_equal_casadis_own(small, rng):
+@pytest.fixture(scope="module")
+def small_job(tmp_path_factory):
+    """A two-seam job on coarse grids, its NLP, a start and that start's transit scales."""
+    from .test_job_optimizer import SHORT_STIFFENER
+
+    path = tmp_path_factory.mktemp("job") / "short_stiffener.yaml"
+    path.write_text(SHORT_STIFFENER.replace("nodes: 20", "nodes: 10").replace("nodes: 12", "nodes: 8"))
+    job = load_job(path)
+    nlp = build_nlp(job, cache=False)
+    start, _ = seams_first_start(job, progress=False)
+    return job, nlp, start
+
+
+def _random_parameters(nlp, x0, rng, scales=()):
+    edges = nlp.keepout_edges(x0)
+    edges[:, len(edges[0]) // 2:] = np.array([[-1.0], [0.0], [-0.3]])  # a side switch half way: both edge rows live
+    return nlp.parameters((0.7, 1.3), edges, 0.02, smoothness=rng.uniform(0.5, 2.0, nlp.n_seams), time_weight=0.3,
+                          transit_scales=scales)
+
+
+@pytest.mark.parametrize("case", ["single seam", "job"])
+def test_assembled_jacobian_and_hessian_equal_casadis_own(case, small, small_job, rng):
     """The block-assembled Jacobian and Lagrangian Hessian are CasADi's AD of the same oracle, entry by
-    entry, at a random point with random multipliers (a scatter into the wrong row, a dropped shared
-    variable or a missed objective term would show)."""
-    problem, nlp = small
+    entry, at a random point with random multipliers and per-point parameters (a scatter into the wrong
+    row, a dropped shared variable, a per-point parameter read from the wrong point or a missed objective
+    term would show); for a single seam and for a job (transit defects, free durations)."""
+    if case == "single seam":
+        problem, nlp = small
+        x0 = initial_guess(nlp, baseline_plan(problem))
+        p = _random_parameters(nlp, x0, rng)
+    else:
+        _, nlp, start = small_job
+        scales = start_transit_scales(nlp, start)
+        x0 = initial_guess(nlp, start, on_seam=True)
+        p = _random_parameters(nlp, x0, rng, scales * 1.3)
     f = nlp.functions
-    x_sym, p_sym = ca.SX.sym("x", nlp.n_x), ca.SX.sym("p", N_PARAMETERS)
+    x_sym, p_sym = ca.SX.sym("x", nlp.n_x), ca.SX.sym("p", len(p))
     obj, g = f["nlp"].expand()(x_sym, p_sym)
     lam_f, lam_g = ca.SX.sym("lf"), ca.SX.sym("lg", g.shape[0])
     ref_jac = ca.Function("rj", [x_sym, p_sym], [ca.jacobian(g, x_sym)])
     ref_hess = ca.Function("rh", [x_sym, p_sym, lam_f, lam_g],
                            [ca.triu(ca.hessian(lam_f * obj + ca.dot(lam_g, g), x_sym)[0])])
-    x0 = initial_guess(nlp, baseline_plan(problem))
     x = x0 + 1e-2 * rng.normal(size=nlp.n_x) * np.maximum(np.abs(x0), 1e-2)
-    side = np.r_[keepout_side(problem, x0[:3])[0], 0.3]
-    p = nlp.parameters((0.7, 1.3), side, 0.02)
     lf, lg = 0.9, rng.normal(size=g.shape[0])
     jac = np.asarray(ca.densify(f["jac_g"](x, p)[1]))
     np.testing.assert_allclose(jac, np.asarray(ca.densify(ref_jac(x, p))), rtol=1e-9, atol=1e-9)
@@ -95,7 +124,7 @@ def test_problems_alike_in_shape_never_share_a_cache_entry(tmp_path, monkeypatch
     assert len({nlp.n_x for nlp in built.values()}) == 1 and len({len(nlp.lbg) for nlp in built.values()}) == 1
     assert len(list(tmp_path.iterdir())) == 3
     x = initial_guess(built["as given"], baseline_plan(variants["as given"]))
-    keepout = np.r_[keepout_side(variants["as given"], x[:3])[0], -0.325]
+    keepout = np.r_[built["as given"].keepout_edges(x)[:2, 0], -0.325]
     g = {name: nlp.constraints(x, keepout) for name, nlp in built.items()}
     for name, problem in variants.items():
         again = build_nlp(problem, n_intervals=8)  # from the cache now
@@ -166,3 +195,69 @@ def test_cache_command_reports_and_clears(tmp_path, monkeypatch, capsys):
     assert not (tmp_path / "nlp").exists()
     rebuilt = build_nlp(load_problem(PROBLEMS / "case2_zigzag_offset.yaml"), n_intervals=12)
     assert rebuilt.cache == "miss"
+
+
+def test_every_point_keeps_out_of_its_own_edge_and_the_next(small_job, rng):
+    """The keep-out rows of a job's NLP at a primal point, with a random workpiece edge per point (an NLP
+    parameter): at every point the footprint's four corners against that point's edge and, where the next
+    point's edge differs, against that one too (else a row that always holds), as computed directly from
+    the poses. A per-point parameter read from another point, or the next edge taken from the wrong
+    neighbour, would show."""
+    from omniwmr_opt.paths.keepout import platform_corners, workpiece_edges
+    from omniwmr_opt.planners.phases import NO_EDGE
+
+    job, nlp, start = small_job
+    scales = start_transit_scales(nlp, start)
+    x0 = initial_guess(nlp, start, on_seam=True)
+    sides = workpiece_edges(job.workpiece)
+    pick = rng.integers(0, len(sides), nlp.n_points)
+    pick[5:9] = pick[4]  # some neighbours alike, so both kinds of row are checked
+    edges = np.array([[sides[k].normal[0], sides[k].normal[1], sides[k].offset] for k in pick]).T
+    g = nlp.constraints(x0, edges, scales)
+    block = next(b for b in nlp.blocks if b.name == "platform keep-out")
+    rows = g[block.start:block.start + block.size].reshape(nlp.n_points, 8)
+    q = nlp.unpack(x0, scales)["q"]
+    corners = platform_corners(q[:3].T, job.model.platform.footprint)  # (P, 4, 2)
+    nxt = np.append(pick[1:], pick[-1])
+    for k in range(nlp.n_points):
+        own = corners[k] @ edges[:2, k] - edges[2, k]
+        np.testing.assert_allclose(rows[k, :4], own, rtol=1e-12, atol=1e-12)
+        other = edges[:, k + 1] if k + 1 < nlp.n_points and nxt[k] != pick[k] else np.array(NO_EDGE)
+        np.testing.assert_allclose(rows[k, 4:], corners[k] @ other[:2] - other[2], rtol=1e-12, atol=1e-12)
+
+
+def test_transit_scales_change_how_rates_are_stored_not_the_motion(small_job):
+    """T_ref of a transit (an NLP parameter) is only the scale its velocities and accelerations are stored
+    in: the same physical motion packed with other transit scales gives the same torques, wheel speeds,
+    loads and tip rows at every point, and the bounds scaled with it hold the same physical limits. A point
+    taking another point's scale would change its torques."""
+    _, nlp, start = small_job
+    scales = start_transit_scales(nlp, start)
+    x = initial_guess(nlp, start, on_seam=True)
+    physical = nlp.unpack(x, scales)
+    other = scales * np.array([1.7, 0.6])[:len(scales)]
+    y = nlp.pack(physical, other)
+    edges = nlp.keepout_edges(x)
+    g_x, g_y = nlp.constraints(x, edges, scales), nlp.constraints(y, edges, other)
+    for name in ("joint torque", "wheel torque", "wheel speed", "wheel normal load", "torch tip off its path"):
+        b = next(b for b in nlp.blocks if b.name == name)
+        np.testing.assert_allclose(g_y[b.start:b.start + b.size], g_x[b.start:b.start + b.size], rtol=1e-9, atol=1e-9,
+                                   err_msg=name)
+    lbx_x, ubx_x, _, _ = nlp.bounds(scales)
+    lbx_y, ubx_y, _, _ = nlp.bounds(other)
+    v = nlp.layout["v"][0]
+    assert not np.allclose(ubx_x[v], ubx_y[v])  # stored in another scale...
+    ok = np.isfinite(ubx_x[v]) & (ubx_x[v] != 0) & (x[v] != 0)
+    np.testing.assert_allclose(ubx_x[v][ok] / x[v][ok], ubx_y[v][ok] / y[v][ok], rtol=1e-9)
+
+
+def test_a_job_nlp_is_cached_once_per_structure(small_job, tmp_path, monkeypatch):
+    """A job's NLP, built once per structure: the second build loads it (``cache: hit``), and the starts'
+    choices (keep-out sides, transit durations) are parameters, so they need no rebuild."""
+    job, _, _ = small_job
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    first, second = build_nlp(job), build_nlp(job)
+    assert (first.cache, second.cache) == ("miss", "hit")
+    x = np.linspace(-1, 1, first.n_x)
+    p = first.parameters(transit_scales=np.ones(first.n_transits))
+    np.testing.assert_array_equal(np.asarray(first.functions["nlp"](x, p)[1]), np.asarray(second.functions["nlp"](x, p)[1]))

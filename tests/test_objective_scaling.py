@@ -90,7 +90,7 @@ def test_the_regularizer_keeps_its_share_of_the_objective(family):
     grow as the speed⁴: 10⁴ across this range)."""
     shares = []
     for _, _, _, sol in family:
-        terms = sol.nlp.objective_terms(sol.x, sol.weights, sol.smoothness)
+        terms = sol.nlp.objective_terms(sol.x, sol.parameters())
         assert sum(terms.values()) == pytest.approx(sol.objective, rel=1e-9)  # the parts are the objective
         shares.append(terms["smoothness"] / sum(terms.values()))
     assert max(shares) < 0.5, np.round(shares, 3)
@@ -187,6 +187,6 @@ def test_fixed_grid_nlp_takes_the_weight_it_reports():
     a = np.zeros((8, len(nlp.times)))
     a[0] = 0.3  # m/s², the platform's x at every point
     x = nlp.pack({"a": a})
-    terms = nlp.objective_terms(x, (1.0, 1.0))
+    terms = nlp.objective_terms(x, nlp.parameters((1.0, 1.0)))
     assert terms["smoothness"] == pytest.approx(smoothness_weight(problem) * 0.3**2, rel=1e-9)
     assert terms["joint torque peaks"] == 0.0

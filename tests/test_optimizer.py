@@ -168,7 +168,7 @@ def test_export_resamples_on_the_transcription_interpolant(zigzag_nlp, zigzag_co
     quadratic through each interval's ends and midpoint; its torques are the dynamics at those states."""
     problem, base, nlp = zigzag_nlp
     sol = zigzag_cold
-    out = resample(sol, 20.0)
+    out = resample(sol, 20.0).plan
     np.testing.assert_allclose(np.diff(out.t), 0.05, atol=1e-9)
     assert out.t[0] == nlp.nodes[0] and out.t[-1] == pytest.approx(nlp.nodes[-1], abs=0.05)
     values = nlp.unpack(sol.x)

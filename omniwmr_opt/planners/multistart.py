@@ -1,6 +1,7 @@
 """The multi-start on top of :mod:`.solving` and :mod:`.starts`: solve every screened start, keep the best
 verified solution, lighten the regularizer where the optimum ends above the user's own plan, and
-:func:`optimize` a problem (from a warm solution, or over the basins its ``solver.starts`` selects).
+:func:`optimize` a problem (from a warm solution, or over the basins its ``solver.starts`` selects); a
+weld job of several seams from each seam optimized so (:func:`seams_first_start`, :func:`optimize_job`).
 """
 
 from __future__ import annotations
@@ -9,13 +10,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..errors import InfeasibleError
-from ..plan import Plan
-from ..problem import Problem
+from ..errors import InfeasibleError, ReachError
+from ..plan import JobPlan, Plan
+from ..problem import Job, Problem
+from .baseline import baseline_plan
 from .evaluation import limit_violations
 from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
-from .solving import Solution, diagnose, initial_guess, solve_nlp
+from .solving import Solution, diagnose, initial_guess, solve_nlp, start_transit_scales
 from .starts import Start, candidate_starts, require_usable, start_plan
+from .transits import continued_heading, job_with_transits
 
 # factors on the regularizer's weight σ tried in turn when the chosen optimum's torques come out above the
 # user's own plan's by more than CONTINUATION_TOLERANCE (relative; the same optimum reached twice differs
@@ -73,7 +76,8 @@ def lighter_regularizer(nlp, sol, reference: float, progress: bool = True):
     solve."""
     lim, steps = nlp.problem.limits, []
     best, best_value = sol, torque_objective(sol.plan, lim, sol.weights)
-    sigma = smoothness_weight(nlp.problem) if sol.smoothness is None else sol.smoothness
+    sigma = (np.array([smoothness_weight(p) for p in nlp.job.seams]) if sol.smoothness is None
+             else np.asarray(sol.smoothness, float))
     current = sol
     for factor in CONTINUATION:
         if best_value <= reference * (1 + CONTINUATION_TOLERANCE):
@@ -106,11 +110,16 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True)
             chosen["continuation"] = steps
             chosen.update(objective=sol.objective, iterations=chosen["iterations"] + sum(st["iterations"] for st in steps))
     if not sol.success:
-        reasons = diagnose(nlp, sol.x, sol.keepout)
-        detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
-        raise InfeasibleError(f"{problem.source or problem.name}: optimizer stopped with {sol.status} after "
-                              f"{sol.iterations} iterations from every start: {detail}")
+        raise InfeasibleError(failure(problem, sol, " from every start"))
     return replace(sol, starts=tuple(reports))
+
+
+def failure(problem, sol: Solution, where: str = "") -> str:
+    """The message of a failed solve: status, iterations and the binding constraints (:func:`.solving.diagnose`)."""
+    reasons = diagnose(sol.nlp, sol.x, sol.keepout, sol.transit_scales)
+    detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
+    return (f"{problem.source or problem.name}: optimizer stopped with {sol.status} after {sol.iterations} "
+            f"iterations{where}: {detail}")
 
 
 def optimize(problem: Problem, initial: Plan | None, warm: Solution | None = None, nlp: CollocationNLP | None = None,
@@ -124,12 +133,46 @@ def optimize(problem: Problem, initial: Plan | None, warm: Solution | None = Non
         return multistart(problem, nlp, initial, progress)
     sol = solve_nlp(nlp, warm.x, warm=warm, progress=progress)
     if not sol.success:
-        reasons = diagnose(nlp, sol.x, sol.keepout)
-        detail = "; ".join(reasons) if reasons else "no constraint violated at the last iterate"
-        raise InfeasibleError(f"{problem.source or problem.name}: optimizer stopped with {sol.status} after "
-                              f"{sol.iterations} iterations: {detail}")
+        raise InfeasibleError(failure(problem, sol))
     return sol
 
 
-__all__ = ["CONTINUATION", "CONTINUATION_TOLERANCE", "lighter_regularizer", "multistart", "optimize", "solution_key",
-           "solve_starts"]
+def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[dict]]:
+    """The start of a job of several seams and, per seam, the report of its basins: every seam optimized on
+    its own over the basins its ``solver.starts`` selects (the given platform path and the automatic
+    placements of every side and heading, screened, as a single seam is), in the best of them, joined
+    by the baseline's ruckig transits between those plans. Each seam then starts at its own optimum
+    and the job optimizer only trades the seams against the transits. Optimize from it with
+    ``on_seam`` (the seams already hold the torch on the seam)."""
+    seams, reports = [], []
+    last_yaw = None
+    for problem in job.seams:
+        # every seam at the job's mount: the transits join them there (a free mount is the job NLP's choice)
+        problem = problem.with_mount(job.mount_offset, free=False)
+        try:
+            given = baseline_plan(problem) if problem.platform is not None else None
+        except ReachError:
+            given = None  # the given path does not reach: the placements still may
+        sol = optimize(problem, given, progress=progress)
+        plan = continued_heading(sol.plan, last_yaw)
+        last_yaw = plan.q[-1, 2]
+        seams.append((problem, plan))
+        reports.append({"seam": problem.name, "starts": list(sol.starts)})
+    return job_with_transits(job, seams), reports
+
+
+def optimize_job(job: Job, start: JobPlan, nlp: CollocationNLP | None = None, progress: bool = True,
+                 verbose: bool = False, weights=None, time_weight: float | None = None, on_seam: bool = False) -> Solution:
+    """Optimize ``job`` from ``start`` (e.g. :func:`seams_first_start` with ``on_seam``, or the baseline:
+    any job plan with the job's phases); the transits' reference durations are the start's. Raises
+    :class:`InfeasibleError` naming the binding constraint when IPOPT fails."""
+    nlp = nlp or build_nlp(job, verbose=verbose)
+    sol = solve_nlp(nlp, initial_guess(nlp, start, on_seam=on_seam), progress=progress, label=f"optimizing {job.name}",
+                    weights=weights, time_weight=time_weight, transit_scales=start_transit_scales(nlp, start))
+    if not sol.success:
+        raise InfeasibleError(failure(job, sol))
+    return sol
+
+
+__all__ = ["CONTINUATION", "CONTINUATION_TOLERANCE", "failure", "lighter_regularizer", "multistart", "optimize",
+           "optimize_job", "seams_first_start", "solution_key", "solve_starts"]

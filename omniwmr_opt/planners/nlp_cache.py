@@ -35,10 +35,10 @@ import numpy as np
 
 from ..errors import ConfigError
 
-FUNCTIONS = ("nlp", "grad_f", "jac_g", "hess_lag")
+FUNCTIONS = ("nlp", "grad_f", "jac_g", "hess_lag", "objective_terms")
 FILE = "functions.casadi"
 # the modules whose code shapes the symbolic functions: a change to any of them invalidates the cache
-SOURCES = ("planners/nlp.py", "planners/structured.py", "planners/transcription.py", "planners/baseline.py",
+SOURCES = ("planners/nlp.py", "planners/phases.py", "planners/structured.py", "planners/transcription.py", "planners/baseline.py",
            "dynamics/coupled.py", "dynamics/rigid_body.py", "dynamics/mecanum.py", "dynamics/kinematics.py",
            "model/robot.py", "paths/seam.py", "paths/timelaw.py")
 SIZE_ENV = "OMNIWMR_OPT_CACHE_SIZE"
@@ -214,7 +214,7 @@ def functions(key: str, build) -> tuple[dict, str]:
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
-        # one stream for all four: the per-point functions they share are stored (and loaded) once
+        # one stream for all of them: the per-point functions they share are stored (and loaded) once
         writer = ca.FileSerializer(str(tmp / FILE))
         writer.pack([built[name] for name in FUNCTIONS])
         del writer  # flushes and closes the file

@@ -25,22 +25,36 @@ class PointBlock:
     """One SX function ``fn(y, c, p)`` evaluated at n_k collocation points.
 
     ``index[i, k]`` is the position in x of local variable i at point k; the local order must follow
-    the global one (so the local upper triangle is the global one). ``constants`` (n_c, n_k) are the
-    per-point data, p the NLP parameters (shared). ``rows[r, k]`` is the g row that output row r
-    (outputs stacked in order) takes at point k; set by :func:`place`.
+    the global one (so the local upper triangle is the global one). ``c`` at point k is the column k of
+    ``constants`` (n_c, n_k), followed by the NLP parameters ``p[parameter_index[:, k]]`` (per-point
+    parameters: what a start chooses at each point); ``fn``'s own p is the leading part of the NLP's
+    parameters (shared by every point). ``rows[r, k]`` is the g row that output row r (outputs stacked in
+    order) takes at point k; set by :func:`place`.
     """
 
     fn: ca.Function
     index: np.ndarray
     constants: np.ndarray
+    parameter_index: np.ndarray | None = None
 
     @property
     def n_points(self) -> int:
         return self.index.shape[1]
 
+    def point_data(self, p: ca.MX):
+        """c at every point (n_c, n_k): the constants, then the per-point parameters."""
+        if self.parameter_index is None:
+            return ca.DM(self.constants)
+        pp = ca.reshape(p[self.parameter_index.ravel(order="F").tolist()], *self.parameter_index.shape)
+        return ca.vertcat(ca.DM(self.constants), pp)
+
+    def shared_parameters(self, p: ca.MX) -> ca.MX:
+        """The leading NLP parameters ``fn`` takes as its p."""
+        return p[:self.fn.size1_in(2)]
+
     def outputs(self, x: ca.MX, p: ca.MX) -> list[ca.MX]:
         """The block's outputs at every point, each (rows, n_k), as MX in x and p."""
-        return self.fn.map(self.n_points).call([_local(x, self), ca.DM(self.constants), p])
+        return self.fn.map(self.n_points).call([_local(x, self), self.point_data(p), self.shared_parameters(p)])
 
 
 @dataclass(frozen=True)
@@ -89,7 +103,7 @@ def nlp_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, affine_rows: np.ndar
     values = [ca.DM(np.asarray(j_aff.nonzeros()))] if n_aff else []
     for pb, jac_fn in jac_blocks:
         y = _local(x, pb.block)
-        values.append(ca.vec(jac_fn.map(pb.block.n_points)(y, ca.DM(pb.block.constants), p)))
+        values.append(ca.vec(jac_fn.map(pb.block.n_points)(y, pb.block.point_data(p), pb.block.shared_parameters(p))))
     # every Jacobian entry comes from exactly one source: a permutation, not a sum
     jac_g = ca.MX(jac_sp, ca.vertcat(*values)[jac_order.tolist()])
 
@@ -102,7 +116,8 @@ def nlp_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, affine_rows: np.ndar
     for pb, hess_fn in hess_blocks:
         y = _local(x, pb.block)
         lam = ca.reshape(lam_g[pb.rows.ravel(order="F").tolist()], pb.rows.shape[0], pb.block.n_points)
-        values.append(ca.vec(hess_fn.map(pb.block.n_points)(y, ca.DM(pb.block.constants), p, lam)))
+        values.append(ca.vec(hess_fn.map(pb.block.n_points)(y, pb.block.point_data(p), pb.block.shared_parameters(p),
+                                                            lam)))
     hess = ca.MX(hess_sp, ca.mtimes(hess_gather, ca.vertcat(*values)))
 
     return {

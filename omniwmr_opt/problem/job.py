@@ -97,6 +97,12 @@ class Job:
         """s, the seams' fixed time laws summed."""
         return float(sum(p.duration for p in self.seams))
 
+    def with_mount(self, offset, free: bool | None = None) -> Job:
+        """The same job with another mount offset (m) for every seam, e.g. for a design study."""
+        from dataclasses import replace
+
+        return replace(self, seams=tuple(p.with_mount(offset, free) for p in self.seams))
+
 
 def torch_axis_at(problem: Problem, s: float) -> np.ndarray:
     """The requested torch axis (3,), body to tip, at arclength ``s`` (m) of the problem's seam."""

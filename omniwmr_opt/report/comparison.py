@@ -1,4 +1,8 @@
-"""Baseline against optimized plan: ``comparison.md`` and ``comparison.png`` (reads summaries only)."""
+"""Baseline against optimized plan: ``comparison.md`` and ``comparison.png`` (reads summaries only).
+
+One report for a single seam and a weld job: a job's summary (its ``seams``) adds the cycle, transit and
+per-seam rows and each transit's torch clearance to what a single seam's report shows.
+"""
 
 from __future__ import annotations
 
@@ -59,11 +63,85 @@ def objective_markdown(optimized: dict) -> list[str]:
     return lines
 
 
+def _mm(v: float | None) -> str:
+    return "—" if v is None else f"{1e3 * v:.2f}"
+
+
+def job_rows(s: dict) -> list[tuple[str, str, float | None]]:
+    """(quantity, shown value, number for the change column) a job's summary adds, in table order: its
+    times, each transit's duration, each seam's error, each transit's torch clearance. None for a single seam."""
+    if "seams" not in s:
+        return []
+    rows = [
+        ("cycle time [s]", f"{s['cycle_time_s']:.2f}", s["cycle_time_s"]),
+        ("welding time [s]", f"{s['welding_time_s']:.2f}", s["welding_time_s"]),
+        ("transit time [s]", f"{s['transit_time_s']:.2f}", s["transit_time_s"]),
+    ]
+    for i, d in enumerate(s["transit_durations_s"]):
+        rows.append((f"transit {i} (seam {i} → {i + 1}) [s]", f"{d:.2f}", d))
+    for seam in s["seams"]:
+        e = seam["seam_error_m"]["max"]
+        rows.append((f"seam {seam['index']} ({seam['name']}) error, max [mm]", f"{1e3 * e:.4f}", e))
+    for c in s["transit_clearance"]:
+        m = c["min_move_height_m"]
+        rows.append((f"transit {c['index']} lowest torch in move vs lift [mm]",
+                     f"{_mm(m)} vs {_mm(c['lift_height_m'])}{'' if c['move_clear'] else ' (below)'}", m))
+    rows.append(("torch clearance", "ok" if s["torch_clearance_ok"] else "**violated**", None))
+    return rows
+
+
+def _job_table(baseline: dict | None, optimized: dict) -> list[str]:
+    """The job's rows beside the baseline's, with the change of each number (only the optimized plan's
+    without a baseline); rows only the baseline has (a transit more) at the end."""
+    o_rows = job_rows(optimized)
+    if not o_rows:
+        return []
+    if baseline is None:
+        return ["| job | optimized |", "|---|---|"] + [f"| {q} | {shown} |" for q, shown, _ in o_rows] + [""]
+    b_rows = job_rows(baseline)
+    b_by_name = {q: (shown, v) for q, shown, v in b_rows}
+    lines = ["| job | baseline | optimized | change |", "|---|---|---|---|"]
+    for q, shown, v in o_rows:
+        b_shown, b_v = b_by_name.get(q, ("—", None))
+        change = percent_change(v, b_v) if v is not None and b_v is not None else ""
+        lines.append(f"| {q} | {b_shown} | {shown} | {change} |")
+    o_names = {q for q, _, _ in o_rows}
+    lines += [f"| {q} | {shown} | — | |" for q, shown, _ in b_rows if q not in o_names]
+    return lines + [""]
+
+
+def violation_lines(titled: list[tuple[str, dict]]) -> list[str]:
+    """One line per limit violation of each titled summary and, for a job, per transit whose torch comes too
+    low (in the move, or over the workpiece's footprint)."""
+    lines = [f"- {title} violates: {v['text']}" for title, s in titled for v in s["limit_violations"]]
+    for title, s in titled:
+        for c in s.get("transit_clearance", ()):
+            if not c["move_clear"] and c["min_move_height_m"] is None:
+                lines.append(f"- {title}: transit {c['index']} has no move samples to check its lift height on")
+            elif not c["move_clear"]:
+                lines.append(f"- {title}: transit {c['index']}'s move dips to {_mm(c['min_move_height_m'])} mm at "
+                             f"t = {c['min_move_height_time_s']:.2f} s, below the {_mm(c['lift_height_m'])} mm "
+                             "lift height")
+            if not c["footprint_clear"]:
+                lines.append(f"- {title}: in transit {c['index']} the torch tip is {_mm(c['min_height_over_footprint_m'])} "
+                             f"mm from the workpiece top over its footprint at t = "
+                             f"{c['min_height_over_footprint_time_s']:.2f} s")
+    return lines + [""]
+
+
+def _what(optimized: dict) -> list[str]:
+    """A job's line saying what its numbers are over."""
+    if "seams" not in optimized:
+        return []
+    return [f"A job of {len(optimized['seams'])} seams; times from the phases, seam errors over each seam's welding "
+            "samples, torch heights above the workpiece top.", ""]
+
+
 def optimized_only_markdown(problem_name: str, baseline: dict, optimized: dict) -> str:
-    """When the baseline could not plan: why, and the optimized plan's peaks."""
+    """When the baseline could not plan: why, and the optimized plan's peaks (and a job's rows)."""
     lines = [f"# {problem_name}: baseline vs optimized", "",
              f"**Baseline infeasible**: {baseline.get('reason', 'no reason recorded')}. The optimizer moves the "
-             "platform, so it plans where the paper's method cannot.", "",
+             "platform, so it plans where the paper's method cannot.", ""] + _what(optimized) + [
              "| actuator | optimized peak [N·m] | optimized of limit |", "|---|---|---|"]
     for group, names in (("joints", JOINTS), ("wheels", WHEELS)):
         for n in names:
@@ -72,6 +150,7 @@ def optimized_only_markdown(problem_name: str, baseline: dict, optimized: dict) 
     lines += ["", f"Seam error max {1e3 * optimized['seam_error_m']['max']:.4f} mm; "
               f"{len(optimized['limit_violations'])} limit violation(s); mount offset "
               f"{[round(v, 4) for v in optimized['mount_offset_m']]} m.", ""]
+    lines += _job_table(None, optimized) + violation_lines([("Optimized", optimized)])
     return "\n".join(lines + objective_markdown(optimized) + starts_markdown(optimized))
 
 
@@ -82,7 +161,7 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
         return optimized_only_markdown(problem_name, baseline, optimized)
     lines = [f"# {problem_name}: baseline vs optimized", "",
              "Produced by `omniwmr-opt solve`; peaks are on the verification grid (10× finer than the "
-             "knots/nodes).", "",
+             "knots/nodes).", ""] + _what(optimized) + [
              "| actuator | baseline peak [N·m] | optimized peak [N·m] | change | baseline of limit | optimized of limit |",
              "|---|---|---|---|---|---|"]
     for group, names in (("joints", JOINTS), ("wheels", WHEELS)):
@@ -113,12 +192,12 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
         f"{solver.get('time_s', float('nan')):.1f} s, {solver.get('transcription', '?')} with "
         f"{solver.get('nodes', '?')} intervals.", "",
     ]
+    lines += _job_table(baseline, optimized)
     if baseline.get("platform_path"):
         lines += [f"Baseline platform path: {baseline['platform_path']}.", ""]
-    for title, s in (("Baseline", baseline), ("Optimized", optimized)):
-        for v in s["limit_violations"]:
-            lines.append(f"- {title} violates: {v['text']}")
-    lines.append("")
+    for i, path in enumerate(baseline.get("platform_paths", ())):
+        lines += [f"Baseline platform path of seam {i}: {path}."] + ([""] if i + 1 == len(baseline["platform_paths"]) else [])
+    lines += violation_lines([("Baseline", baseline), ("Optimized", optimized)])
     return "\n".join(lines + objective_markdown(optimized) + starts_markdown(optimized))
 
 

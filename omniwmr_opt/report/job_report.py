@@ -1,4 +1,4 @@
-"""Reports of weld jobs: a job plan's summary (``summary.json``) and baseline against optimized (``comparison.md``).
+"""The summary (``summary.json``) of a plan by phase — a single seam's or a weld job's (:func:`summarize`).
 
 A job's summary is a single plan's (:func:`~omniwmr_opt.report.summary.plan_summary` over the whole job:
 torque peaks, energy, loads, limit violations), with the seam metrics taken over the welding samples only
@@ -14,7 +14,6 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..plan import STAGES, JobPlan, Plan
-from .comparison import objective_markdown, percent_change, starts_markdown
 from .summary import plan_summary, time_integral, time_rms, worst_violations
 
 # extras defined only while welding (NaN elsewhere): measured per seam, not over the whole plan
@@ -186,100 +185,9 @@ def job_summary(job_plan: JobPlan, job, planner: str, info: dict | None = None) 
     return summary
 
 
-# --- comparison.md of a job ---
-
-
-def _mm(v: float | None) -> str:
-    return "—" if v is None else f"{1e3 * v:.2f}"
-
-
-def _rows(s: dict) -> list[tuple[str, str, float | None]]:
-    """(quantity, shown value, number for the change column) of a job summary, in table order."""
-    rows = [
-        ("cycle time [s]", f"{s['cycle_time_s']:.2f}", s["cycle_time_s"]),
-        ("welding time [s]", f"{s['welding_time_s']:.2f}", s["welding_time_s"]),
-        ("transit time [s]", f"{s['transit_time_s']:.2f}", s["transit_time_s"]),
-    ]
-    for i, d in enumerate(s["transit_durations_s"]):
-        rows.append((f"transit {i} (seam {i} → {i + 1}) [s]", f"{d:.2f}", d))
-    rows += [
-        ("largest joint peak, of limit", f"{100 * s['peak_joint_torque_normalized']:.2f} %", s["peak_joint_torque_normalized"]),
-        ("largest wheel peak, of limit", f"{100 * s['peak_wheel_torque_normalized']:.2f} %", s["peak_wheel_torque_normalized"]),
-    ]
-    for seam in s["seams"]:
-        e = seam["seam_error_m"]["max"]
-        rows.append((f"seam {seam['index']} ({seam['name']}) error, max [mm]", f"{1e3 * e:.4f}", e))
-    for c in s["transit_clearance"]:
-        m = c["min_move_height_m"]
-        rows.append((f"transit {c['index']} lowest torch in move vs lift [mm]",
-                     f"{_mm(m)} vs {_mm(c['lift_height_m'])}{'' if c['move_clear'] else ' (below)'}", m))
-    rows += [
-        ("torch clearance", "ok" if s["torch_clearance_ok"] else "**violated**", None),
-        ("energy, joints / wheels [J]", f"{s['energy_J']['joints']:.3f} / {s['energy_J']['wheels']:.3f}", None),
-        ("minimum normal load [N]", f"{s['min_normal_load']['N']:.1f} ({s['min_normal_load']['wheel']})",
-         s["min_normal_load"]["N"]),
-        ("limit violations", f"{len(s['limit_violations'])}", len(s["limit_violations"])),
-    ]
-    return rows
-
-
-def _solver_line(s: dict) -> list[str]:
-    solver = s.get("solver")
-    if not solver:
-        return []
-    return [f"Solver: {solver.get('status', '?')}, {solver.get('iterations', '?')} iterations, "
-            f"{solver.get('time_s', float('nan')):.1f} s.", ""]
-
-
-def _violations(titled: list[tuple[str, dict]]) -> list[str]:
-    lines = [f"- {title} violates: {v['text']}" for title, s in titled for v in s["limit_violations"]]
-    for title, s in titled:
-        for c in s["transit_clearance"]:
-            if not c["move_clear"] and c["min_move_height_m"] is None:
-                lines.append(f"- {title}: transit {c['index']} has no move samples to check its lift height on")
-            elif not c["move_clear"]:
-                lines.append(f"- {title}: transit {c['index']}'s move dips to {_mm(c['min_move_height_m'])} mm at "
-                             f"t = {c['min_move_height_time_s']:.2f} s, below the {_mm(c['lift_height_m'])} mm "
-                             "lift height")
-            if not c["footprint_clear"]:
-                lines.append(f"- {title}: in transit {c['index']} the torch tip is {_mm(c['min_height_over_footprint_m'])} "
-                             f"mm from the workpiece top over its footprint at t = "
-                             f"{c['min_height_over_footprint_time_s']:.2f} s")
-    return lines + ([""] if lines else [])
-
-
-def job_comparison_markdown(job_name: str, baseline: dict, optimized: dict) -> str:
-    """Baseline against optimized job summaries: times, peaks, seam errors, torch clearance, violations, with
-    the change of each number; then the solver and every start of the multi-start."""
-    if baseline.get("feasible") is False:
-        return job_optimized_only_markdown(job_name, baseline, optimized)
-    b_rows, o_rows = _rows(baseline), _rows(optimized)
-    lines = [f"# {job_name}: baseline vs optimized", "",
-             f"A job of {len(optimized['seams'])} seams; times from the phases, seam errors over each seam's welding "
-             "samples, torch heights above the workpiece top.", "",
-             "| quantity | baseline | optimized | change |", "|---|---|---|---|"]
-    b_by_name = {q: (shown, v) for q, shown, v in b_rows}
-    for q, shown, v in o_rows:
-        b_shown, b_v = b_by_name.get(q, ("—", None))
-        change = percent_change(v, b_v) if v is not None and b_v is not None else ""
-        lines.append(f"| {q} | {b_shown} | {shown} | {change} |")
-    o_names = {q for q, _, _ in o_rows}
-    for q, shown, _ in b_rows:  # rows only the baseline has (e.g. a transit more)
-        if q not in o_names:
-            lines.append(f"| {q} | {shown} | — | |")
-    lines.append("")
-    lines += _solver_line(optimized) + objective_markdown(optimized)
-    lines += _violations([("Baseline", baseline), ("Optimized", optimized)])
-    return "\n".join(lines + starts_markdown(optimized))
-
-
-def job_optimized_only_markdown(job_name: str, baseline: dict, optimized: dict) -> str:
-    """When the baseline could not plan the job: why, and the optimized plan's numbers."""
-    lines = [f"# {job_name}: baseline vs optimized", "",
-             f"**Baseline infeasible**: {baseline.get('reason', 'no reason recorded')}.", "",
-             "| quantity | optimized |", "|---|---|"]
-    lines += [f"| {q} | {shown} |" for q, shown, _ in _rows(optimized)]
-    lines.append("")
-    lines += _solver_line(optimized) + objective_markdown(optimized)
-    lines += _violations([("Optimized", optimized)])
-    return "\n".join(lines + starts_markdown(optimized))
+def summarize(job_plan: JobPlan, job, planner: str, info: dict | None = None) -> dict:
+    """The summary of a plan by phase: a single seam's (:func:`.summary.plan_summary` of its one phase) or a
+    job's of several seams (:func:`job_summary`); ``info`` (e.g. solver, starts) is added last."""
+    if len(job.seams) == 1:
+        return plan_summary(job_plan.plan, job.seams[0], planner, info)
+    return job_summary(job_plan, job, planner, info)

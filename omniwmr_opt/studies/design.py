@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OmniWMRError
-from ..problem import load_problem
+from ..problem import load_job
 from ..report.output import atomic_directory
 from .engine import (CRITERIA, Study, StudyKind, StudyPoint, StudyTable, Task, load_arrays, point_files, register_kind,
                      run_study, store_row, store_solution, stored_row, stored_solution, tried_seeds, worker_context)
@@ -42,8 +42,10 @@ def mount_study(problem_path: str | Path, x=(0.0, 0.0, 1), y=None, planner: str 
     """Mount-offset grid x × y (each (from, to, count), m, platform frame); default y: the problem's.
 
     Points are ordered serpentine (x forward on even rows, backward on odd) so that each warm-starts
-    from a neighbour."""
-    problem = load_problem(problem_path)
+    from a neighbour. A job of several seams: every chain begins from each seam optimized alone in the
+    best of its basins (``starts`` single: no basin propagation, which moves one seam's basins)."""
+    job = load_job(problem_path)
+    problem = job.seams[0]
     xs = np.linspace(*x[:2], int(x[2]))
     ys = np.linspace(*y[:2], int(y[2])) if y is not None else np.array([problem.mount_offset[1]])
     b = problem.mount_bounds
@@ -56,15 +58,16 @@ def mount_study(problem_path: str | Path, x=(0.0, 0.0, 1), y=None, planner: str 
             points.append(StudyPoint(k, (float(xv), float(yv)), None, "grid"))
             k += 1
     planners = ("baseline", "optimized") if planner == "both" else (planner,)
-    out = Path(out) if out is not None else Path("results") / problem.name / "study_mount"
+    out = Path(out) if out is not None else Path("results") / job.name / "study_mount"
     if starts not in ("auto", "single"):
         raise ValueError(f"--starts must be auto or single, got {starts!r}")
+    starts = starts if job.single else "single"
     return Study(str(problem_path), "mount", tuple(points), planners, out, (xs, ys), starts)
 
 
 def pareto_study(problem_path: str | Path, n_weights: int, out: str | Path | None = None) -> Study:
     """Joint weight w_J from 0.02 to 0.98 (wheels 1 − w_J) in ``n_weights`` steps, mount offset free."""
-    problem = load_problem(problem_path)
+    problem = load_job(problem_path)
     if n_weights < 2:
         raise ValueError("--weights needs at least 2 values")
     wj = np.linspace(0.02, 0.98, n_weights)
@@ -335,7 +338,7 @@ def _readme(study: Study, table: StudyTable, figures: list[str], facts: dict | N
                              + ("no neighbour improves any point now." if facts["settled"] else "NOT settled.")
                              if facts else ".")]
             if planner == "optimized":
-                lines += [""] + _invariance_lines(table, load_problem(study.problem_path).limits.joint_position[0])
+                lines += [""] + _invariance_lines(table, load_job(study.problem_path).limits.joint_position[0])
             grid = [r for r in rows if r.get("label") == "grid"]
             if len(grid) >= 2:
                 j = np.array([r["peak_joint_norm"] for r in grid])

@@ -34,7 +34,8 @@ from ..errors import OmniWMRError
 from ..planners import baseline_plan
 from ..planners.nlp import build_nlp
 from ..planners.solving import Solution
-from ..problem import load_problem, problem_from_dict, read_yaml_mapping
+from ..planners.transits import job_baseline
+from ..problem import Job, job_from_dict, load_job, read_yaml_mapping
 from ..report.output import atomic_file
 
 CHUNK = 4  # points per task; a chunk shares one warm-start chain
@@ -167,7 +168,7 @@ def store_solution(npz_path: Path, sol) -> None:
     """Write a solution's primal/dual values (what :func:`stored_solution` warm-starts from), atomically."""
     atomic_file(npz_path, lambda tmp: np.savez(str(tmp), x=sol.x, lam_x=sol.lam_x, lam_g=sol.lam_g,
                                                objective=sol.objective, mount=sol.mount_offset, weights=sol.weights,
-                                               keepout=sol.keepout))
+                                               keepout=sol.keepout, transit_scales=sol.transit_scales))
 
 
 def load_arrays(npz_path: Path) -> dict:
@@ -180,7 +181,8 @@ def stored_solution(arrays: dict, nlp) -> Solution:
     """A :class:`~omniwmr_opt.planners.solving.Solution` (for warm starts only: no plan) from stored
     primal/dual arrays."""
     return Solution(None, arrays["x"], arrays["lam_x"], arrays["lam_g"], float(arrays["objective"]), "stored", True, 0,
-                    0.0, arrays["mount"], nlp, arrays["weights"], arrays["keepout"])
+                    0.0, arrays["mount"], nlp, arrays["weights"], arrays["keepout"],
+                    transit_scales=arrays.get("transit_scales", np.zeros(0)))
 
 
 def tried_seeds(store: Path, index: int) -> list[list]:
@@ -193,26 +195,42 @@ def tried_seeds(store: Path, index: int) -> list[list]:
 # ---------------------------------------------------------------------------------------------- a worker
 
 
+def study_job(problem_path: str, nodes: int | None = None) -> Job:
+    """The problem file of a study as a job (a single seam: a job of one), with ``nodes`` collocation intervals
+    per seam (None: the file's)."""
+    if nodes is None:
+        return load_job(problem_path)
+    data = read_yaml_mapping(problem_path)
+    data.setdefault("solver", {})["nodes"] = int(nodes)
+    return job_from_dict(data, problem_path)
+
+
 @lru_cache(maxsize=8)
 def study_problem(problem_path: str, speed: float | None = None, nodes: int | None = None):
     """The problem of a study point: the file, with ``nodes`` collocation intervals (None: the file's),
-    compressed in time by ``speed`` (None: as given)."""
-    if nodes is None:
-        problem = load_problem(problem_path)
-    else:
-        data = read_yaml_mapping(problem_path)
-        data.setdefault("solver", {})["nodes"] = int(nodes)
-        problem = problem_from_dict(data, problem_path)
+    compressed in time by ``speed`` (None: as given): a single seam's :class:`Problem`, or the :class:`Job`
+    of several seams."""
+    job = study_job(problem_path, nodes)
+    if not job.single:
+        if speed is not None:
+            raise ValueError(f"{problem_path}: the speed study compresses a single seam's time law; this is a job of "
+                             f"{len(job.seams)} seams")
+        return job
+    problem = job.seams[0]
     return problem if speed is None else problem.scaled_in_time(speed)
 
 
 @lru_cache(maxsize=4)
 def worker_context(problem_path: str, speed: float | None = None, nodes: int | None = None):
-    """Per-process cache: the problem (compressed in time by ``speed``, on ``nodes`` collocation intervals;
-    None: as the file says), its baseline plan and its NLP (built once per worker)."""
+    """Per-process cache: the problem or job (compressed in time by ``speed``, on ``nodes`` collocation
+    intervals; None: as the file says), its baseline plan (a job's: the whole job plan) and its NLP with the
+    mount free (built once per worker)."""
     problem = study_problem(problem_path, speed, nodes)
     try:
-        base = baseline_plan(problem) if problem.platform is not None else None
+        if isinstance(problem, Job):
+            base = job_baseline(problem)[0]
+        else:
+            base = baseline_plan(problem) if problem.platform is not None else None
     except OmniWMRError:
         base = None  # the given path cannot reach: chains begin at automatic placements
     return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True))

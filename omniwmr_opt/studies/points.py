@@ -1,6 +1,7 @@
-"""One single-seam study point solved: the baseline at its mount, or the optimizer warm along its chain,
-cold from its best-screened basin, or from a neighbour's solution moved to it; and its row of metrics.
-The study kinds (:mod:`.design`, :mod:`.speed`) solve their points with these.
+"""One study point solved: the baseline at its mount, or the optimizer warm along its chain, cold from its
+best-screened basin (a job of several seams: from each seam optimized alone in the best of its basins), or
+from a neighbour's solution moved to it; and its row of metrics. The study kinds (:mod:`.design`,
+:mod:`.speed`) solve their points with these.
 """
 
 from __future__ import annotations
@@ -12,9 +13,12 @@ import numpy as np
 from ..errors import OmniWMRError
 from ..plan import WHEELS
 from ..planners import baseline_plan
-from ..planners.multistart import solution_key
-from ..planners.solving import initial_guess, solve_nlp
+from ..planners.multistart import seams_first_start, solution_key
+from ..planners.solving import initial_guess, solve_nlp, start_transit_scales
 from ..planners.starts import baseline_platform, candidate_starts, require_usable, rotation, start_plan
+from ..planners.transits import job_baseline
+from ..problem import Job
+from ..report.job_report import job_summary
 from ..report.summary import JOINTS, plan_summary
 from .engine import StudyPoint, stored_solution
 
@@ -48,11 +52,11 @@ def point_metrics(summary: dict) -> dict:
 def shifted_start(nlp, previous, mount) -> np.ndarray:
     """A neighbour's solution moved to another mount offset: the platform shifted by −R(yaw)·Δm, so the
     arm's base, and with it the whole arm motion and the torch path, stay where they were."""
-    values = nlp.unpack(previous.x)
+    values = nlp.unpack(previous.x, previous.transit_scales)
     delta = np.asarray(mount, float) - values["mount"]
     values["q"][:2] -= np.einsum("nij,j->in", rotation(values["q"][2]), delta)
     values["mount"] = np.asarray(mount, float)
-    return nlp.pack(values)
+    return nlp.pack(values, previous.transit_scales)
 
 
 def mirrored_start(nlp, solution) -> np.ndarray:
@@ -75,6 +79,27 @@ def cold_start(problem, base, mount, starts: str):
     fixed = problem if mount is None else problem.with_mount(mount, free=False)
     found = require_usable(fixed, candidate_starts(fixed, base, selection="single" if starts == "single" else "auto"))
     return next(s for s in found if s.feasible)
+
+
+def cold_solve(problem, base, nlp, mount, starts: str, weights=None):
+    """A chain's first solve at ``mount`` (None: the problem's, free) and the name of its start: from
+    :func:`cold_start`'s basin, or for a job of several seams from each seam optimized alone in the best of
+    its basins at that mount, joined by the baseline's transits."""
+    if isinstance(problem, Job):
+        start, _ = seams_first_start(problem if mount is None else problem.with_mount(mount, free=False), progress=False)
+        x0 = initial_guess(nlp, start, mount, on_seam=True)
+        return solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=weights,
+                         transit_scales=start_transit_scales(nlp, start)), "seams first"
+    start = cold_start(problem, base, mount, starts)
+    x0 = initial_guess(nlp, start_plan(problem, start), start.mount_offset)
+    return solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=weights), start.name
+
+
+def point_summary(problem, sol_or_plan, planner: str) -> dict:
+    """The summary of a point's plan (a job's: :func:`.report.job_report.job_summary`)."""
+    if isinstance(problem, Job):
+        return job_summary(getattr(sol_or_plan, "job_plan", sol_or_plan), problem, planner)
+    return plan_summary(getattr(sol_or_plan, "plan", sol_or_plan), problem, planner)
 
 
 def solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str | None, starts: str, seeds=()):
@@ -100,14 +125,13 @@ def solve_optimized(problem, base, nlp, point: StudyPoint, previous, basin: str 
         x0 = previous.x if mount is None else shifted_start(nlp, previous, mount)
         found.append((solve_nlp(nlp, x0, mount_offset=mount, warm=previous, progress=False, weights=point.weights),
                       basin, "warm from the previous point"))
-    if not seeds and (previous is None or starts == "auto"):
-        start = cold_start(problem, base, mount, starts)
-        if previous is None or start.name != basin:
-            x0 = initial_guess(nlp, start_plan(problem, start), start.mount_offset)
-            found.append((solve_nlp(nlp, x0, mount_offset=mount, progress=False, weights=point.weights),
-                          start.name, f"cold from {start.name}"))
+    if not seeds and (previous is None or (starts == "auto" and not isinstance(problem, Job))):
+        name = None if isinstance(problem, Job) else cold_start(problem, base, mount, starts).name
+        if previous is None or name != basin:
+            sol, name = cold_solve(problem, base, nlp, mount, starts, point.weights)
+            found.append((sol, name, f"cold from {name}"))
     sol, basin, how = min(found, key=lambda f: solution_key(f[0]))
-    summary = plan_summary(sol.plan, problem, "optimized")
+    summary = point_summary(problem, sol, "optimized")
     row = {"status": sol.status, "success": sol.success, "iterations": sol.iterations,
            "solve_time_s": time.perf_counter() - t0, "objective": sol.objective,
            "heading_deg": float(np.rad2deg(np.mean(sol.plan.q[:, 2]))), "basin": basin, "start": how,
@@ -125,15 +149,18 @@ def solve_baseline(problem, point: StudyPoint):
     start = time.perf_counter()
     mount = problem.mount_offset if point.mount is None else point.mount
     try:
-        plan = baseline_plan(baseline_platform(problem.with_mount(mount))[0])
+        if isinstance(problem, Job):
+            plan = job_baseline(problem.with_mount(mount))[0]
+        else:
+            plan = baseline_plan(baseline_platform(problem.with_mount(mount))[0])
     except OmniWMRError as exc:
         return {"status": "infeasible", "success": False, "iterations": 0, "solve_time_s": 0.0,
                 "objective": None, "message": str(exc).split(": ", 1)[-1][:200]}, None
     row = {"status": "baseline", "success": True, "iterations": 0, "solve_time_s": time.perf_counter() - start,
            "objective": None}
-    row.update(point_metrics(plan_summary(plan, problem, "baseline")))
+    row.update(point_metrics(point_summary(problem, plan, "baseline")))
     return row, plan
 
 
-__all__ = ["PROPAGATION_MAX_ITER", "cold_start", "mirrored_start", "point_metrics", "shifted_start", "solve_baseline",
+__all__ = ["PROPAGATION_MAX_ITER", "cold_solve", "cold_start", "mirrored_start", "point_summary", "point_metrics", "shifted_start", "solve_baseline",
            "solve_optimized"]

@@ -25,15 +25,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
-from ...dynamics import torch_pitch, world_ik
-from ...errors import ReachError
-from ...paths.keepout import keepout_clearance, platform_corners, workpiece_edges
-from ...plan import JobPlan, PhaseSpan, Plan
-from ...problem import Problem
-from ...problem.job import Job
-from ..baseline import baseline_plan, seam_targets
-from ..starts import baseline_platform
-from ..evaluation import evaluate_transit_motion, join_phases
+from ..dynamics import torch_pitch, world_ik
+from ..errors import ReachError
+from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
+from ..plan import JobPlan, PhaseSpan, Plan
+from ..problem import Problem
+from ..problem.job import Job
+from .baseline import baseline_plan, seam_targets
+from .starts import baseline_platform
+from .evaluation import evaluate_transit_motion, join_phases
 
 SAMPLE_RATE = 50.0  # Hz, samples of the baseline's transit moves (their profiles are exact between)
 ROUTE_MARGIN = 0.02  # m beyond the keep-out clearance that the drive-round route keeps the footprint's circle
