@@ -2,7 +2,7 @@
 beside another revision, measured in one run.
 
     python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2] [--no-record]
-    python benchmarks/solve.py --job [--repeat 2] [--no-record]
+    python benchmarks/solve.py --job [--against REV] [--repeat 2] [--no-record]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
@@ -39,35 +39,60 @@ PROBLEM = "problems/case2_zigzag_offset.yaml"
 JOB = "problems/bracket_four_fillets.yaml"
 
 
-def measure_job(repeat: int = 1) -> None:
-    """Worker: the four-seam job's build and solve beside the single seam at the same interval count."""
+def measure_job(repeat: int = 1, job_path: Path = ROOT / JOB, problem_path: Path = ROOT / PROBLEM) -> None:
+    """Worker: the four-seam job's build (uncached, and from the cache where the revision has one for jobs)
+    and solve beside the single seam at the same interval count, for whichever ``omniwmr_opt`` is imported
+    (the one-pipeline API, or the job NLP of the revisions before it)."""
     import numpy as np
 
     from omniwmr_opt.planners import baseline_plan
-    from omniwmr_opt.planners.jobs.nlp import build_job_nlp
-    from omniwmr_opt.planners.jobs.optimizer import job_guess, seams_first_start, solve_job_nlp
+    from omniwmr_opt.planners.nlp import torque_objective
     from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
     from omniwmr_opt.problem import load_job, load_problem
 
-    job = load_job(ROOT / JOB)
+    try:  # one pipeline: the job's NLP is the NLP of a phase list, built once per structure and cached
+        from omniwmr_opt.planners.multistart import seams_first_start
+        from omniwmr_opt.planners.solving import start_transit_scales
+        one_pipeline = True
+    except ImportError:
+        from omniwmr_opt.planners.jobs.nlp import build_job_nlp
+        from omniwmr_opt.planners.jobs.optimizer import job_guess, seams_first_start, solve_job_nlp
+        one_pipeline = False
+
+    job = load_job(job_path)
     t0 = time.perf_counter()
     start, _ = seams_first_start(job, progress=False)
     start_time = time.perf_counter() - t0
-    q_guess, values, scales = job_guess(job, start, on_seam=True)
-    builds, solves = [], []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        nlp = build_job_nlp(job, q_guess, scales)
-        builds.append(time.perf_counter() - t0)
-        sol = solve_job_nlp(nlp, nlp.pack(values), progress=False)
-        solves.append(sol.solve_time)
+    builds, cached, solves = [], [], []
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["OMNIWMR_OPT_CACHE"] = cache
+        for _ in range(repeat):
+            if one_pipeline:
+                t0 = time.perf_counter()
+                nlp = build_nlp(job, cache=False)
+                builds.append(time.perf_counter() - t0)
+                build_nlp(job)  # stores the entry
+                t0 = time.perf_counter()
+                nlp = build_nlp(job)
+                cached.append(time.perf_counter() - t0)
+                sol = solve_nlp(nlp, initial_guess(nlp, start, on_seam=True), progress=False,
+                                transit_scales=start_transit_scales(nlp, start))
+            else:
+                q_guess, values, scales = job_guess(job, start, on_seam=True)
+                t0 = time.perf_counter()
+                nlp = build_job_nlp(job, q_guess, scales)
+                builds.append(time.perf_counter() - t0)
+                sol = solve_job_nlp(nlp, nlp.pack(values), progress=False)
+            solves.append(sol.solve_time)
     n_job = sum(len(ph.nodes) - 1 for ph in nlp.phases)
     lim = job.limits
+    w = job.solver.weights
     emit({"case": f"job {job.name} ({len(job.seams)} seams, {len(nlp.phases)} phases)", "nodes": n_job,
-          "points": nlp.n_points, "start": start_time, "build": min(builds), "solve": min(solves),
-          "iterations": sol.iterations, "status": sol.status,
+          "points": nlp.n_points, "start": start_time, "build": min(builds), "cached": min(cached) if cached else None,
+          "solve": min(solves), "iterations": sol.iterations, "status": sol.status, "objective": sol.objective,
+          "torque_objective": torque_objective(sol.job_plan.plan, lim, (w.joints, w.wheels)),
           "peak_joint": float(np.max(np.abs(sol.job_plan.plan.tau_arm) / lim.joint_torque))})
-    problem = load_problem(ROOT / PROBLEM)
+    problem = load_problem(problem_path)
     base = baseline_plan(problem)
     builds, solves = [], []
     for _ in range(repeat):
@@ -76,9 +101,35 @@ def measure_job(repeat: int = 1) -> None:
         builds.append(time.perf_counter() - t0)
         sol = solve_nlp(single, initial_guess(single, base), progress=False)
         solves.append(sol.solve_time)
+    w = problem.solver.weights
     emit({"case": f"single seam {problem.name}", "nodes": n_job, "points": len(single.times), "start": None,
-          "build": min(builds), "solve": min(solves), "iterations": sol.iterations, "status": sol.status,
+          "build": min(builds), "cached": None, "solve": min(solves), "iterations": sol.iterations,
+          "status": sol.status, "objective": sol.objective,
+          "torque_objective": torque_objective(sol.plan, problem.limits, (w.joints, w.wheels)),
           "peak_joint": float(np.max(np.abs(sol.plan.tau_arm) / problem.limits.joint_torque))})
+
+
+def cell(value: float | None, width: int = 7, digits: int = 2) -> str:
+    """A table cell of a number that may be missing ("-")."""
+    return f"{'-':>{width}s}" if value is None else f"{value:{width}.{digits}f}"
+
+
+def job_table(title: str, rows: list[dict]) -> list[str]:
+    """Print the job rows; returns the derived line (job against single seam)."""
+    print(f"\n{title}")
+    print(f"{'case':48s} {'N':>5s} {'points':>6s} {'start':>7s} {'build':>7s} {'cached':>7s} {'solve':>7s} {'iter':>5s} "
+          f"{'objective':>10s} {'torque obj':>10s} {'joint':>7s}  status")
+    for r in rows:
+        print(f"{r['case']:48s} {r['nodes']:5d} {r['points']:6d} {cell(r['start'])} {r['build']:7.2f} "
+              f"{cell(r.get('cached'))} {r['solve']:7.2f} "
+              f"{r['iterations']:5d} {r['objective']:10.6f} {r['torque_objective']:10.6f} {r['peak_joint']:7.4f}  "
+              f"{r['status']}")
+    job, single = rows
+    line = (f"{title}: job / single seam: build {job['build'] / single['build']:.2f}, solve "
+            f"{job['solve'] / single['solve']:.2f}, per iteration "
+            f"{job['solve'] / job['iterations'] / (single['solve'] / single['iterations']):.2f}")
+    print(line)
+    return [line]
 
 
 def measure(problem_path: Path, nodes: list[int], repeat: int = 1) -> None:
@@ -142,9 +193,8 @@ def table(name: str, rows: list[dict]) -> list[str]:
     print(f"{'N':>5s} {'build':>7s} {'cached':>7s} {'solve':>7s} {'total':>7s} {'CPU':>7s} {'iter':>5s} {'objective':>10s} "
           f"{'torque obj':>10s} {'joint':>7s} {'wheel':>7s} {'seam mm':>8s}  status")
     for r in rows:
-        cached = f"{r['cached']:7.2f}" if r["cached"] is not None else f"{'-':>7s}"
-        cpu_cell = f"{r['cpu']:7.2f}" if r.get("cpu") is not None else f"{'-':>7s}"
-        print(f"{r['nodes']:5d} {r['build']:7.2f} {cached} {r['solve']:7.2f} {r['build'] + r['solve']:7.2f} {cpu_cell} "
+        print(f"{r['nodes']:5d} {r['build']:7.2f} {cell(r['cached'])} {r['solve']:7.2f} {r['build'] + r['solve']:7.2f} "
+              f"{cell(r.get('cpu'))} "
               f"{r['iterations']:5d} {r['objective']:10.5f} {r['torque_objective']:10.5f} {r['peak_joint']:7.4f} "
               f"{r['peak_wheel']:7.4f} {r['seam_mm']:8.4f}  {r['status']}")
     by_n = {r["nodes"]: r for r in rows}
@@ -179,47 +229,57 @@ def main() -> None:
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        (measure_job(args.repeat) if args.job else measure(args.problem, args.nodes, args.repeat))
+        if args.job:
+            measure_job(args.repeat, args.problem.parent / Path(JOB).name, args.problem)
+        else:
+            measure(args.problem, args.nodes, args.repeat)
         return
     if args.job:
-        rows = run_worker(Path(__file__), ["--job", "--repeat", str(args.repeat)], ROOT)
-        print(f"\n{'case':48s} {'N':>5s} {'points':>6s} {'start':>7s} {'build':>7s} {'solve':>7s} {'iter':>5s} "
-              f"{'joint':>7s}  status")
-        for r in rows:
-            start = f"{r['start']:7.2f}" if r["start"] is not None else f"{'-':>7s}"
-            print(f"{r['case']:48s} {r['nodes']:5d} {r['points']:6d} {start} {r['build']:7.2f} {r['solve']:7.2f} "
-                  f"{r['iterations']:5d} {r['peak_joint']:7.4f}  {r['status']}")
-        job, single = rows
-        line = (f"job / single seam: build {job['build'] / single['build']:.2f}, solve {job['solve'] / single['solve']:.2f}, "
-                f"per iteration {job['solve'] / job['iterations'] / (single['solve'] / single['iterations']):.2f}")
-        print(line)
-        if not args.no_record:
-            write_record("solve-job", [{"title": f"this checkout ({current_name()})", "rows": rows}], [line])
+        compare(["--job", "--repeat", str(args.repeat)], job_table, job_ratios, "solve-job", args.against,
+                not args.no_record)
         return
-    nodes = [str(n) for n in args.nodes]
-    common = ["--nodes", *nodes, "--repeat", str(args.repeat)]
-    here = run_worker(Path(__file__), common, ROOT)
-    name = f"this checkout ({current_name()})"
-    sections, derived = [{"title": name, "rows": here}], table(name, here)
-    if args.against:
-        with worktree(args.against) as tree:
-            there = run_worker(Path(__file__), [*common, "--problem", str(tree / PROBLEM)], tree)
-        rev = revision_name(args.against)
-        derived += table(f"revision {rev}", there)
-        ratios = [{"nodes": a["nodes"], "build": a["build"] / b["build"], "solve": a["solve"] / b["solve"],
-                   "total": (a["build"] + a["solve"]) / (b["build"] + b["solve"]),
-                   "iterations": a["iterations"] / b["iterations"],
-                   "torque_objective": a["torque_objective"] / b["torque_objective"]} for a, b in zip(there, here)]
-        print(f"\nratios {rev} / this checkout (above 1: this checkout is faster or lower)")
-        print(f"{'N':>5s} {'build':>7s} {'solve':>7s} {'total':>7s} {'iter':>6s} {'torque obj':>11s}")
-        for r in ratios:
-            print(f"{r['nodes']:5d} {r['build']:7.2f} {r['solve']:7.2f} {r['total']:7.2f} {r['iterations']:6.2f} "
-                  f"{r['torque_objective']:11.4f}")
-        sections += [{"title": f"revision {rev}", "rows": there},
-                     {"title": f"ratios {rev} / this checkout (above 1: this checkout is faster or lower)", "rows": ratios}]
-    if not args.no_record:
-        write_record("solve", sections, derived)
+    compare(["--nodes", *[str(n) for n in args.nodes], "--repeat", str(args.repeat)], table, size_ratios, "solve",
+            args.against, not args.no_record)
 
+
+def job_ratios(there: list[dict], here: list[dict], rev: str) -> list[dict]:
+    ratios = [{"case": a["case"], "build": a["build"] / b["build"], "solve": a["solve"] / b["solve"],
+               "iterations": a["iterations"] / b["iterations"], "objective": b["objective"] / a["objective"] - 1.0}
+              for a, b in zip(there, here)]
+    print(f"(objective: this / {rev} - 1)")
+    for r in ratios:
+        print(f"{r['case']:48s} build {r['build']:6.2f} solve {r['solve']:6.2f} iter {r['iterations']:6.2f} "
+              f"objective {r['objective']:+.2e}")
+    return ratios
+
+
+def size_ratios(there: list[dict], here: list[dict], rev: str) -> list[dict]:
+    ratios = [{"nodes": a["nodes"], "build": a["build"] / b["build"], "solve": a["solve"] / b["solve"],
+               "total": (a["build"] + a["solve"]) / (b["build"] + b["solve"]), "iterations": a["iterations"] / b["iterations"],
+               "torque_objective": a["torque_objective"] / b["torque_objective"]} for a, b in zip(there, here)]
+    print(f"{'N':>5s} {'build':>7s} {'solve':>7s} {'total':>7s} {'iter':>6s} {'torque obj':>11s}")
+    for r in ratios:
+        print(f"{r['nodes']:5d} {r['build']:7.2f} {r['solve']:7.2f} {r['total']:7.2f} {r['iterations']:6.2f} "
+              f"{r['torque_objective']:11.4f}")
+    return ratios
+
+
+def compare(worker_args: list[str], tabulate, ratios, record: str, against: str | None, write: bool) -> None:
+    """Measure this checkout (a worker with ``worker_args``) and, with ``against``, that revision in a worktree
+    in the same run; print each one's table (``tabulate``) and the ratios REV / this (``ratios``); record it."""
+    name = f"this checkout ({current_name()})"
+    here = run_worker(Path(__file__), worker_args, ROOT)
+    sections, derived = [{"title": name, "rows": here}], tabulate(name, here)
+    if against:
+        with worktree(against) as tree:
+            there = run_worker(Path(__file__), [*worker_args, "--problem", str(tree / PROBLEM)], tree)
+        rev = revision_name(against)
+        derived += tabulate(f"revision {rev}", there)
+        title = f"ratios {rev} / this checkout (above 1: this checkout is faster or lower)"
+        print(f"\n{title}")
+        sections += [{"title": f"revision {rev}", "rows": there}, {"title": title, "rows": ratios(there, here, rev)}]
+    if write:
+        write_record(record, sections, derived)
 
 if __name__ == "__main__":
     main()
