@@ -333,3 +333,29 @@ def test_job_results_folder(short_job_results, tmp_path):
     assert "transit time" in (root / "comparison.md").read_text()
     export = (root / "optimized" / "trajectory_5hz.csv").read_text().splitlines()
     assert len(export) - 1 == int(results["optimized"].job_plan.cycle_time * 5.0) + 1
+
+
+def test_mount_study_of_a_job_continues_each_point_from_the_last(tmp_path):
+    """A mount study runs on a job file: its first point begins from the seams optimized alone at that mount,
+    the next warm from it (the job's NLP, built once, takes the start's sides and transit durations as
+    parameters), every point solved with the mount where the grid puts it, and each point's row the job's
+    own summary numbers (its peaks over the whole cycle): the warm point's peak equals a cold solve's
+    there within 1 %."""
+    from omniwmr_opt.planners.multistart import optimize_job, seams_first_start
+    from omniwmr_opt.problem import load_job
+    from omniwmr_opt.studies.design import mount_study, run_study
+
+    path = tmp_path / "short_stiffener.yaml"
+    path.write_text(SHORT_STIFFENER)
+    study = mount_study(path, x=(0.10, 0.14, 2), out=tmp_path / "study")
+    assert study.starts == "single"  # no basin propagation on a job
+    rows = [r for r in run_study(study, workers=1, progress=False).rows if r["label"] == "grid"]
+    assert [r["success"] for r in rows] == [True, True]
+    assert [r["start"] for r in rows] == ["cold from seams first", "warm from the previous point"]
+    assert [r["mount_x"] for r in rows] == pytest.approx([0.10, 0.14], abs=1e-12)
+    assert (tmp_path / "study" / "points.csv").exists() and (tmp_path / "study" / "README.md").exists()
+    job = load_job(path).with_mount((0.14, 0.0), free=False)
+    start, _ = seams_first_start(job, progress=False)
+    cold = optimize_job(job, start, progress=False, on_seam=True)
+    peak = np.max(np.abs(cold.plan.tau_arm) / job.limits.joint_torque)
+    assert rows[1]["peak_joint_norm"] == pytest.approx(peak, rel=1e-2)
