@@ -2,8 +2,9 @@
 
 Tree: world -> ``x`` (prismatic, world X) -> ``y`` (prismatic, world Y) -> ``yaw`` (revolute, z) ->
 ``chassis`` (wheels lumped in as rigid masses) -> ``mount`` (fixed, at the mount offset) -> ``arm_base``
--> ``q1`` ... ``q5`` (revolute, positions exactly our q) -> ``link5`` (torch lumped in) -> ``flange``,
-``tcp`` (massless frames). The inertias are those of :mod:`omniwmr_opt.dynamics.chain`, the ones the
+-> ``q1`` ... ``qn`` (positions exactly our q; revolute, continuous or prismatic along their frame's z)
+-> ``link<n>`` (torch lumped in) -> ``flange`` (the DH arm's flange or a URDF arm's tip link), ``tcp``
+(massless frames). A URDF arm's own joint names are kept in a comment beside each joint. The inertias are those of :mod:`omniwmr_opt.dynamics.chain`, the ones the
 CasADi dynamics use, so Pinocchio or MuJoCo on this file should reproduce our torques.
 """
 
@@ -14,17 +15,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .dynamics.chain import (
-    Inertia,
-    arm_base_inertia,
-    arm_link_inertias,
-    chassis_inertia,
-    flange_placement,
-    joint_placements,
-    mount_translation,
-    tool_placement,
-)
-from .model import RobotModel
+from .dynamics.chain import Inertia, arm_chain, chassis_inertia, flange_placement, mount_translation
+from .model import Arm, RobotModel
 
 _PLATFORM_LIMIT = {"effort": 1.0e4, "velocity": 10.0}  # generous: the URDF has no traction model
 _WORKSPACE = 1.0e3  # m, bound of the x/y prismatic joints (URDF needs one)
@@ -82,6 +74,27 @@ def _joint(name, kind, parent, child, xyz=(0, 0, 0), rpy=(0, 0, 0), axis=None, l
     return out + "  </joint>\n"
 
 
+def _dh_visuals(model: RobotModel, i: int) -> str:
+    """The DH arm's link i drawn as a cylinder to the next joint (and the torch on link 5)."""
+    row = model.arm.dh[i - 1]
+    seg = np.hypot(row.a, row.d)
+    vis = ""
+    if seg > 1e-9:
+        # a cylinder from the joint origin to the next joint origin (DH frame i)
+        direction = np.array([row.a, 0.0, row.d]) / seg
+        pitch = float(np.arctan2(direction[0], direction[2]))
+        vis = _visual(f'<cylinder radius="0.03" length="{_f(seg)}"/>', xyz=(row.a / 2, 0, row.d / 2),
+                      rpy=(0, pitch, 0))
+    if i == 5:
+        # the torch; drawn on link5 because MuJoCo gives geometry on inertia-less links a mass
+        flange = flange_placement(model)
+        axis = flange.rotation[:, 2]
+        vis += _visual(f'<cylinder radius="0.012" length="{_f(model.torch.tcp_from_flange)}"/>',
+                       xyz=flange.translation + axis * model.torch.tcp_from_flange / 2,
+                       rpy=rpy_from_rotation(flange.rotation))
+    return vis
+
+
 def robot_urdf(model: RobotModel, mount_offset=None) -> str:
     """The model as a URDF string; ``mount_offset`` (m, platform frame) defaults to the model's."""
     mount = np.asarray(model.mount_offset if mount_offset is None else mount_offset, float)
@@ -104,44 +117,33 @@ def robot_urdf(model: RobotModel, mount_offset=None) -> str:
         vis += _visual(f'<cylinder radius="{_f(p.wheel_radius)}" length="{_f(p.wheel_width)}"/>',
                        xyz=(wx, wy, p.wheel_radius), rpy=(np.pi / 2, 0, 0))
     parts.append(_link("chassis", chassis_inertia(model), vis))
+    chain = arm_chain(model)
+    dh = isinstance(arm, Arm)
     parts.append(_joint("mount", "fixed", "chassis", "arm_base", xyz=mount_translation(model, mount)))
-    parts.append(_link("arm_base", arm_base_inertia(model),
-                       _visual('<cylinder radius="0.08" length="0.2"/>', xyz=(0, 0, 0.1))))
+    parts.append(_link("arm_base", chain.base,
+                       _visual('<cylinder radius="0.08" length="0.2"/>', xyz=(0, 0, 0.1)) if dh else ""))
 
     limits = arm.position_limits
+    n = chain.n_joints
     parent = "arm_base"
-    for i, (place, body) in enumerate(zip(joint_placements(model), arm_link_inertias(model)), start=1):
+    for i, (place, body, kind) in enumerate(zip(chain.placements, chain.links, chain.kinds), start=1):
         child = f"link{i}"
+        limit = {"lower": limits[i - 1, 0], "upper": limits[i - 1, 1]} if kind != "continuous" else {}
+        if not dh:
+            parts.append(f"  <!-- q{i}: the arm's joint {chain.names[i - 1]!r} -->\n")
         parts.append(_joint(
-            f"q{i}", "revolute", parent, child, xyz=place.translation, rpy=rpy_from_rotation(place.rotation),
+            f"q{i}", kind, parent, child, xyz=place.translation, rpy=rpy_from_rotation(place.rotation),
             axis=(0, 0, 1),
-            limit={"lower": limits[i - 1, 0], "upper": limits[i - 1, 1],
-                   "effort": arm.torque_limits[i - 1], "velocity": arm.speed_limits[i - 1]},
+            limit={**limit, "effort": arm.torque_limits[i - 1], "velocity": arm.speed_limits[i - 1]},
         ))
-        row = arm.dh[i - 1]
-        seg = np.hypot(row.a, row.d)
-        vis = ""
-        if seg > 1e-9:
-            # a cylinder from the joint origin to the next joint origin (DH frame i)
-            direction = np.array([row.a, 0.0, row.d]) / seg
-            pitch = float(np.arctan2(direction[0], direction[2]))
-            vis = _visual(f'<cylinder radius="0.03" length="{_f(seg)}"/>', xyz=(row.a / 2, 0, row.d / 2),
-                          rpy=(0, pitch, 0))
-        if i == 5:
-            # the torch; drawn on link5 because MuJoCo gives geometry on inertia-less links a mass
-            flange = flange_placement(model)
-            axis = flange.rotation[:, 2]
-            vis += _visual(f'<cylinder radius="0.012" length="{_f(model.torch.tcp_from_flange)}"/>',
-                           xyz=flange.translation + axis * model.torch.tcp_from_flange / 2,
-                           rpy=rpy_from_rotation(flange.rotation))
-        parts.append(_link(child, body, vis))
+        parts.append(_link(child, body, _dh_visuals(model, i) if dh else ""))
         parent = child
-    flange = flange_placement(model)
-    parts.append(_joint("flange_joint", "fixed", "link5", "flange", xyz=flange.translation,
+    flange = chain.tip_link
+    parts.append(_joint("flange_joint", "fixed", f"link{n}", "flange", xyz=flange.translation,
                         rpy=rpy_from_rotation(flange.rotation)))
     parts.append(_link("flange"))
-    tool = tool_placement(model)
-    parts.append(_joint("tcp_joint", "fixed", "link5", "tcp", xyz=tool.translation,
+    tool = chain.tool
+    parts.append(_joint("tcp_joint", "fixed", f"link{n}", "tcp", xyz=tool.translation,
                         rpy=rpy_from_rotation(tool.rotation)))
     parts.append(_link("tcp"))
     parts.append("</robot>\n")

@@ -1,9 +1,8 @@
 """The SCORBOT, now one arm of the generic chain, gives the numbers it gave before (DH path at 4283d52).
 
 ``tests/data/scorbot_reference.npz`` was written by ``tests/data/scorbot_reference.py`` on the revision
-before the change. The CasADi graph is meant to be the same, so the VM's numbers must be equal to the
-last bit; the tolerance only absorbs a reordering of floating-point sums (1e-14 relative), far below
-what any mis-converted DH number (a length off by 1e-6 m, an angle by 1e-9 rad) would change.
+before the change. The CasADi graph is the same, so every number must be equal to the last bit (any
+mis-converted DH number, a length off by 1e-12 m, changes some of them).
 """
 
 from pathlib import Path
@@ -39,7 +38,7 @@ def test_every_output_unchanged(stored, now):
     names = set(stored) - {"q", "qd", "qdd", "mount", "urdf"}
     assert names == set(now)
     for name in sorted(names):
-        np.testing.assert_allclose(now[name], stored[name], rtol=1e-14, atol=1e-14, err_msg=name)
+        np.testing.assert_array_equal(now[name], stored[name], err_msg=name)
 
 
 def test_exported_urdf_unchanged(stored):

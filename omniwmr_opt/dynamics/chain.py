@@ -1,13 +1,17 @@
 """The kinematic tree as numbers: joint placements and lumped link inertias.
 
-One description serves both the CasADi dynamics and the URDF export, so the two cannot drift apart.
-The tree is
+One description (:class:`ArmChain`, from :func:`arm_chain`) serves both the CasADi dynamics and the
+URDF export, so the two cannot drift apart. The tree is
 
-    world -> (x, y, yaw) -> chassis P -> mount M (fixed, at the mount offset) -> J_1 ... J_5 -> tool T
+    world -> (x, y, yaw) -> chassis P -> mount M (fixed, at the mount offset) -> J_1 ... J_n -> tool T
+
+Joint i turns about (revolute, continuous) or slides along (prismatic) the z axis of its frame J_i.
+The SCORBOT's DH rows give J_i directly; a URDF joint's frame is its link frame turned by a constant
+rotation A_i that takes z onto the joint's axis (J_i = L_i A_i), so one recursion serves every arm.
 
 All rigid bodies fixed to the same frame are lumped into one composite inertia here (wheels into the
-chassis, motors into their links, the torch into link 5), which is also what a URDF parser does with
-fixed joints.
+chassis, motors into their links, the torch into the last link), which is also what a URDF parser
+does with fixed joints.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..model import RobotModel
+from ..model import RobotModel, UrdfArm
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +147,101 @@ def chassis_inertia(model: RobotModel) -> Inertia:
     for wx, wy in p.wheel_positions:
         parts.append((p.wheel_mass, np.array([wx, wy, p.wheel_radius]), wheel_inertia(model)))
     return combine(parts)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmChain:
+    """The arm as the dynamics see it: n joints, each placed in its parent's joint frame (J_0 = M) and
+    moving along its own z; the link inertias in the joint frames (torch lumped into the last); the
+    fixed base in M; the tool frame T (z = torch axis) and the tip link's frame in J_n.
+
+    ``kinds`` are ``revolute`` / ``continuous`` / ``prismatic``; ``names`` the arm's own joint names.
+    """
+
+    placements: tuple[Placement, ...]
+    kinds: tuple[str, ...]
+    names: tuple[str, ...]
+    links: tuple[Inertia, ...]
+    base: Inertia
+    tool: Placement
+    tip_link: Placement
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.placements)
+
+    @property
+    def prismatic(self) -> tuple[bool, ...]:
+        return tuple(k == "prismatic" for k in self.kinds)
+
+
+def axis_alignment(axis) -> np.ndarray:
+    """A rotation A whose z column is the unit ``axis``: exact (entries 0, ±1) for ±x, ±y, ±z, else the
+    smallest rotation taking z onto it."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    z = np.array([0.0, 0.0, 1.0])
+    if np.allclose(a, z, rtol=0, atol=1e-15):
+        return np.eye(3)
+    if np.allclose(a, -z, rtol=0, atol=1e-15):
+        return np.diag([1.0, -1.0, -1.0])
+    v, c = np.cross(z, a), float(z @ a)
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1.0 + c)
+
+
+def _matrix(rows) -> np.ndarray:
+    return np.array(rows, dtype=float)
+
+
+def _body_inertia(body) -> Inertia:
+    return Inertia(body.mass, np.array(body.com, float), body.inertia_matrix)
+
+
+def _rotated(inertia: Inertia, r: np.ndarray) -> Inertia:
+    """The same body in axes turned by r^T (r: new axes in old coordinates)."""
+    return Inertia(inertia.mass, r.T @ inertia.com, r.T @ inertia.inertia @ r)
+
+
+def _urdf_chain(arm: UrdfArm) -> ArmChain:
+    """J_i = L_i A_i: placement_i = A_{i-1}^T origin_i A_i (A_0 = I, the base link frame is M)."""
+    align = [axis_alignment(j.axis) for j in arm.joints]
+    placements, links = [], []
+    prev = np.eye(3)
+    for joint, a in zip(arm.joints, align):
+        origin = _matrix(joint.origin)
+        placements.append(Placement(prev.T @ origin[:3, :3] @ a, prev.T @ origin[:3, 3]))
+        links.append(_rotated(_body_inertia(joint.link), a))
+        prev = a
+    last = align[-1]
+    tip = _matrix(arm.tip_from_last)
+    tip_link = Placement(last.T @ tip[:3, :3], last.T @ tip[:3, 3])
+    tool = arm.tool
+    tip_r = tip_link.rotation
+    tool_rotation = tip_r @ axis_alignment(tool.axis)
+    tool_frame = Placement(tool_rotation, tip_link.translation + tip_r @ np.array(tool.tip, float))
+    torch = (tool.mass, tip_link.translation + tip_r @ np.array(tool.com, float),
+             tip_r @ tool.body.inertia_matrix @ tip_r.T)
+    last_link = links[-1]
+    links[-1] = combine([(last_link.mass, last_link.com, last_link.inertia), torch])
+    return ArmChain(tuple(placements), arm.joint_kinds, arm.joint_names, tuple(links), _body_inertia(arm.base),
+                    tool_frame, tip_link)
+
+
+def _dh_chain(model: RobotModel) -> ArmChain:
+    n = model.arm.n_joints
+    return ArmChain(joint_placements(model), ("revolute",) * n, model.arm.joint_names, arm_link_inertias(model),
+                    arm_base_inertia(model), tool_placement(model), flange_placement(model))
+
+
+@lru_cache(maxsize=32)
+def arm_chain(model: RobotModel) -> ArmChain:
+    """The arm of ``model`` as an :class:`ArmChain`, whichever way it is described (DH rows or URDF)."""
+    return _urdf_chain(model.arm) if isinstance(model.arm, UrdfArm) else _dh_chain(model)
+
+
+def n_dof(model: RobotModel) -> int:
+    """Generalized coordinates of the robot: x, y, yaw and the arm's n joints."""
+    return 3 + model.arm.n_joints
 
 
 def mount_translation(model: RobotModel, mount_offset) -> list:

@@ -1,7 +1,8 @@
 """The coupled arm + platform dynamics as CasADi functions, built once per robot model.
 
-All functions take the 8 generalized coordinates ``q = (x, y, yaw, q1..q5)`` (m, rad), their rates and
-accelerations, and the arm's mount offset (m, platform frame) as an *input*, so the optimizer can make
+All functions take the 3 + n generalized coordinates ``q = (x, y, yaw, q1..qn)`` (m, rad; n =
+``model.arm.n_joints``, 5 for the SCORBOT), their rates and accelerations, and the arm's mount
+offset (m, platform frame) as an *input*, so the optimizer can make
 it a decision variable. They are SX functions: exact derivatives, and ``Function.map`` for batches.
 
 The paper's Eqs. (6)–(7) split the generalized forces as
@@ -29,12 +30,11 @@ from . import mecanum
 from .batch import batch_call
 from .rigid_body import (
     ARM,
-    N_ARM,
-    N_DOF,
     N_PLATFORM,
     PLATFORM,
-    SKELETON_POINTS,
     arm_skeleton,
+    n_dof,
+    skeleton_points,
     centre_of_mass,
     generalized_forces,
     kinetic_energy,
@@ -58,17 +58,17 @@ class DynamicsFunctions:
     Attributes
     ----------
     coupled : Function
-        (q, qd, qdd, mount) -> tau_arm (5, N·m), tau_wheel (4, N·m), omega_wheel (4, rad/s),
+        (q, qd, qdd, mount) -> tau_arm (n, N·m), tau_wheel (4, N·m), omega_wheel (4, rad/s),
         normal_loads (4, N), planar_wrench (Fx, Fy, Mz; platform frame; N, N·m), ground_wrench
         (force 3 + moment 3 on the robot from the ground, P frame, about the platform origin), ee (3, m).
     generalized_forces : Function
-        (q, qd, qdd, mount) -> the 8 rigid-body generalized forces (world force rows).
+        (q, qd, qdd, mount) -> the 3 + n rigid-body generalized forces (world force rows).
     tool_pose : Function
         (q, mount) -> tcp (3, m, world), axis (3, unit, world).
     tool_jacobian : Function
-        (q, mount) -> d tcp / d q (3x8), d axis / d q (3x8).
+        (q, mount) -> d tcp / d q (3 x (3+n)), d axis / d q (3 x (3+n)).
     mass_matrix : Function
-        (q, mount) -> M (8x8).
+        (q, mount) -> M ((3+n) x (3+n)).
     energy : Function
         (q, qd, mount) -> kinetic (J), potential (J) of the rigid robot.
     centre_of_mass : Function
@@ -80,7 +80,7 @@ class DynamicsFunctions:
     terms : dict[str, Function]
         The paper's terms (see module doc), each (q, qd, mount) -> matrix or vector.
     decomposition : Function
-        (q, qd, qdd, mount) -> gravity, inertia, coriolis, coupling (each 8; force rows in P frame).
+        (q, qd, qdd, mount) -> gravity, inertia, coriolis, coupling (each 3 + n; force rows in P frame).
     """
 
     model: RobotModel
@@ -118,14 +118,14 @@ def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool 
 
 
 def _paper_terms(model: RobotModel, q, qd, mount) -> dict:
-    zero = ca.SX.zeros(N_DOF)
-    qdd = ca.SX.sym("qdd_aux", N_DOF)
+    zero = ca.SX.zeros(n_dof(model))
+    qdd = ca.SX.sym("qdd_aux", n_dof(model))
     full = generalized_forces(model, q, zero, qdd, mount, gravity=0.0)
     mass = ca.jacobian(full, qdd)
     bare = generalized_forces(model, q, zero, qdd, mount, gravity=0.0, include_arm=False)
     mass_p = ca.jacobian(bare, qdd)[PLATFORM, PLATFORM]
     qd_arm_only = ca.vertcat(ca.SX.zeros(N_PLATFORM), qd[ARM])
-    qd_platform_only = ca.vertcat(qd[PLATFORM], ca.SX.zeros(N_ARM))
+    qd_platform_only = ca.vertcat(qd[PLATFORM], ca.SX.zeros(model.arm.n_joints))
     velocity_terms = generalized_forces(model, q, qd, zero, mount, gravity=0.0)
     arm_still_platform = generalized_forces(model, q, qd_arm_only, zero, mount, gravity=0.0)
     bare_velocity = generalized_forces(model, q, qd_platform_only, zero, mount, gravity=0.0, include_arm=False)
@@ -145,7 +145,7 @@ def _paper_terms(model: RobotModel, q, qd, mount) -> dict:
 
 
 def _to_platform_frame(yaw, generalized):
-    """Rotate the world force rows (0, 1) of an 8-vector into the platform frame."""
+    """Rotate the world force rows (0, 1) of a generalized vector into the platform frame."""
     f = ca.mtimes(rz(yaw)[:2, :2].T, generalized[0:2])
     return ca.vertcat(f, generalized[2:])
 
@@ -153,9 +153,9 @@ def _to_platform_frame(yaw, generalized):
 @lru_cache(maxsize=16)
 def dynamics_functions(model: RobotModel) -> DynamicsFunctions:
     """Build (once per model) the CasADi functions of the coupled dynamics."""
-    q = ca.SX.sym("q", N_DOF)
-    qd = ca.SX.sym("qd", N_DOF)
-    qdd = ca.SX.sym("qdd", N_DOF)
+    q = ca.SX.sym("q", n_dof(model))
+    qd = ca.SX.sym("qd", n_dof(model))
+    qdd = ca.SX.sym("qdd", n_dof(model))
     mount = ca.SX.sym("mount", 2)
 
     coupled = coupled_expressions(model, q, qd, qdd, mount)
@@ -206,16 +206,16 @@ def evaluate_coupled(model: RobotModel, q, qd, qdd, mount, compiled: bool = True
                      threads: int = 1) -> dict[str, np.ndarray]:
     """Numeric coupled evaluation of N states (rows); returns arrays (N, k) named as COUPLED_OUTPUTS.
 
-    ``q, qd, qdd`` are (N, 8), ``mount`` (2,) or (N, 2). ``compiled`` uses JIT-compiled code.
+    ``q, qd, qdd`` are (N, 3 + n), ``mount`` (2,) or (N, 2). ``compiled`` uses JIT-compiled code.
     """
     out = batch_call(dynamics_functions(model).coupled, q, qd, qdd, mount, compiled=compiled, threads=threads)
     return dict(zip(COUPLED_OUTPUTS, out))
 
 
 def torque_decomposition(model: RobotModel, q, qd, qdd, mount) -> dict[str, np.ndarray]:
-    """Split the 8 generalized forces of N states into gravity / inertia / coriolis / coupling (N, 8).
+    """Split the 3 + n generalized forces of N states into gravity / inertia / coriolis / coupling.
 
-    Columns are (Fx, Fy, Mz, tau1..tau5) with the forces in the platform frame; the parts add up to
+    Columns are (Fx, Fy, Mz, tau1..taun) with the forces in the platform frame; the parts add up to
     the rigid-body total (the plan table's ``Fx, Fy, Mz, tau1..tau5``).
     """
     out = batch_call(dynamics_functions(model).decomposition, q, qd, qdd, mount, compiled=False)
@@ -242,14 +242,14 @@ def tool_poses(model: RobotModel, q, mount) -> tuple[np.ndarray, np.ndarray]:
 
 @lru_cache(maxsize=8)
 def _skeleton_function(model: RobotModel) -> ca.Function:
-    q, mount = ca.SX.sym("q", N_DOF), ca.SX.sym("mount", 2)
+    q, mount = ca.SX.sym("q", n_dof(model)), ca.SX.sym("mount", 2)
     return ca.Function("arm_skeleton", [q, mount], [ca.vec(arm_skeleton(model, q, mount))], ["q", "mount"],
                        ["points"])
 
 
 def arm_skeletons(model: RobotModel, q, mount) -> np.ndarray:
-    """The arm's stick figure for N states, world frame, m: (N, 7, 3), the points of
-    :data:`.rigid_body.SKELETON_POINTS` (mount, joint frames J1..J5, torch tip) from the dynamics' own
+    """The arm's stick figure for N states, world frame, m: (N, n + 2, 3), the points of
+    :func:`.rigid_body.skeleton_points` (mount, joint frames J1..Jn, torch tip) from the dynamics' own
     forward kinematics."""
     (points,) = batch_call(_skeleton_function(model), q, mount, compiled=False)
-    return points.reshape(len(points), len(SKELETON_POINTS), 3)
+    return points.reshape(len(points), len(skeleton_points(model)), 3)

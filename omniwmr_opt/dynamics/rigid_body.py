@@ -1,7 +1,9 @@
 """Rigid-body kinematics and recursive Newton–Euler dynamics of the whole robot, as CasADi SX expressions.
 
-Generalized coordinates (8): ``q = (x, y, yaw, q1, ..., q5)``; x, y in the world frame (m), yaw about
-world z (rad), q1..q5 the arm joints (rad). Every function here takes and returns CasADi SX (or
+Generalized coordinates (3 + n): ``q = (x, y, yaw, q1, ..., qn)``; x, y in the world frame (m), yaw
+about world z (rad), q1..qn the arm joints in chain order (rad; m for a prismatic joint), n =
+``model.arm.n_joints`` (5 for the SCORBOT, for which :data:`N_ARM` and :data:`N_DOF` are kept).
+Every function here takes and returns CasADi SX (or
 anything CasADi accepts) and builds expressions only; :mod:`omniwmr_opt.dynamics.coupled` wraps them
 into ``casadi.Function`` objects.
 
@@ -17,21 +19,13 @@ from dataclasses import dataclass
 
 import casadi as ca
 from ..model import RobotModel
-from .chain import (
-    Inertia,
-    arm_base_inertia,
-    arm_link_inertias,
-    chassis_inertia,
-    joint_placements,
-    mount_translation,
-    tool_placement,
-)
+from .chain import Inertia, arm_chain, chassis_inertia, mount_translation, n_dof
 
 N_PLATFORM = 3
-N_ARM = 5
-N_DOF = N_PLATFORM + N_ARM
+N_ARM = 5  # the SCORBOT's; any model's is model.arm.n_joints
+N_DOF = N_PLATFORM + N_ARM  # the SCORBOT's; any model's is chain.n_dof(model)
 PLATFORM = slice(0, N_PLATFORM)
-ARM = slice(N_PLATFORM, N_DOF)
+ARM = slice(N_PLATFORM, None)  # the arm rows of a generalized vector, whatever n
 
 
 def rz(angle):
@@ -85,9 +79,31 @@ def _revolute(frame: FrameMotion, q, qd, qdd) -> FrameMotion:
     )
 
 
+def _prismatic(frame: FrameMotion, q, qd, qdd) -> FrameMotion:
+    """Slide ``frame`` by q along its own z axis (joint rate qd, acceleration qdd)."""
+    z = ca.DM([0, 0, 1])
+    d = z * q
+    w, al = frame.omega, frame.alpha
+    return FrameMotion(
+        rotation=frame.rotation,
+        origin=frame.origin + ca.mtimes(frame.rotation, d),
+        omega=w,
+        alpha=al,
+        vel=frame.vel + ca.cross(w, d) + z * qd,
+        acc=frame.acc + ca.cross(al, d) + ca.cross(w, ca.cross(w, d)) + 2 * ca.cross(w, z * qd) + z * qdd,
+    )
+
+
+def _joint_in_parent(placement, prismatic: bool, q):
+    """Rotation and origin of joint frame J_i (moved by q) in its parent frame."""
+    if prismatic:
+        return ca.DM(placement.rotation), ca.DM(placement.translation) + ca.DM(placement.rotation[:, 2]) * q
+    return ca.mtimes(ca.DM(placement.rotation), rz(q)), ca.DM(placement.translation)
+
+
 @dataclass(frozen=True)
 class RobotMotion:
-    """Frames of the platform P, the mount M and the arm joint frames J_1..J_5."""
+    """Frames of the platform P, the mount M and the arm joint frames J_1..J_n."""
 
     platform: FrameMotion
     mount: FrameMotion
@@ -113,10 +129,11 @@ def forward_pass(model: RobotModel, q, qd, qdd, mount_offset, gravity=None) -> R
     mount = _shift(platform, ca.DM.eye(3), ca.vertcat(*mount_translation(model, mount_offset)))
     links = []
     parent = mount
-    for i, place in enumerate(joint_placements(model)):
+    chain = arm_chain(model)
+    for i, (place, prismatic) in enumerate(zip(chain.placements, chain.prismatic)):
         placed = _shift(parent, ca.DM(place.rotation), ca.DM(place.translation))
         j = N_PLATFORM + i
-        parent = _revolute(placed, q[j], qd[j], qdd[j])
+        parent = (_prismatic if prismatic else _revolute)(placed, q[j], qd[j], qdd[j])
         links.append(parent)
     return RobotMotion(platform, mount, tuple(links))
 
@@ -136,8 +153,8 @@ def rnea(model: RobotModel, q, qd, qdd, mount_offset, gravity=None, include_arm:
 
     Returns
     -------
-    tau_arm : SX (5,)
-        Arm joint torques, N·m, link side.
+    tau_arm : SX (n,)
+        Arm joint torques, N·m, link side (a prismatic joint's force, N).
     ground_force : SX (3,)
         Force the ground applies to the robot, platform frame P (N); z includes the weight.
     ground_moment : SX (3,)
@@ -145,33 +162,32 @@ def rnea(model: RobotModel, q, qd, qdd, mount_offset, gravity=None, include_arm:
     """
     motion = forward_pass(model, q, qd, qdd, mount_offset, gravity)
     f_p, n_p = _body_wrench(motion.platform, chassis_inertia(model))
+    chain = arm_chain(model)
+    n_arm = chain.n_joints
     if not include_arm:
-        return ca.SX.zeros(N_ARM), f_p, n_p
+        return ca.SX.zeros(n_arm), f_p, n_p
 
-    tau = [None] * N_ARM
+    tau = [None] * n_arm
     f_child = ca.SX.zeros(3)
     n_child = ca.SX.zeros(3)
-    placements = joint_placements(model)
-    inertias = arm_link_inertias(model)
-    for i in reversed(range(N_ARM)):
-        f_i, n_i = _body_wrench(motion.links[i], inertias[i])
-        if i + 1 < N_ARM:
-            # child J_{i+1} sits at placement * Rz(q_{i+1}) in J_i
-            place = placements[i + 1]
-            r = ca.mtimes(ca.DM(place.rotation), rz(q[N_PLATFORM + i + 1]))
-            p = ca.DM(place.translation)
+    for i in reversed(range(n_arm)):
+        f_i, n_i = _body_wrench(motion.links[i], chain.links[i])
+        if i + 1 < n_arm:
+            # child J_{i+1} sits at placement * Rz(q_{i+1}) (revolute) or * Tz(q_{i+1}) (prismatic) in J_i
+            r, p = _joint_in_parent(chain.placements[i + 1], chain.prismatic[i + 1], q[N_PLATFORM + i + 1])
             f_c = ca.mtimes(r, f_child)
             f_i = f_i + f_c
             n_i = n_i + ca.mtimes(r, n_child) + ca.cross(p, f_c)
-        tau[i] = n_i[2]
+        # what the joint's drive transmits along (force) or about (moment) its z axis
+        tau[i] = f_i[2] if chain.prismatic[i] else n_i[2]
         f_child, n_child = f_i, n_i
 
-    # J_1 is placed in M at placement_1 * Rz(q1)
-    r1 = ca.mtimes(ca.DM(placements[0].rotation), rz(q[N_PLATFORM]))
-    f_m, n_m = _body_wrench(motion.mount, arm_base_inertia(model))
+    # J_1 sits in M at its placement moved by q1
+    r1, p1 = _joint_in_parent(chain.placements[0], chain.prismatic[0], q[N_PLATFORM])
+    f_m, n_m = _body_wrench(motion.mount, chain.base)
     f_c = ca.mtimes(r1, f_child)
     f_m = f_m + f_c
-    n_m = n_m + ca.mtimes(r1, n_child) + ca.cross(ca.DM(placements[0].translation), f_c)
+    n_m = n_m + ca.mtimes(r1, n_child) + ca.cross(p1, f_c)
 
     t_m = ca.vertcat(*mount_translation(model, mount_offset))
     f_p = f_p + f_m
@@ -180,7 +196,7 @@ def rnea(model: RobotModel, q, qd, qdd, mount_offset, gravity=None, include_arm:
 
 
 def generalized_forces(model: RobotModel, q, qd, qdd, mount_offset, gravity=None, include_arm=True):
-    """The 8 generalized forces ``(F_x^W, F_y^W, M_z, tau_1..tau_5)`` of the Lagrangian system.
+    """The 3 + n generalized forces ``(F_x^W, F_y^W, M_z, tau_1..tau_n)`` of the Lagrangian system.
 
     The first two are the traction force in *world* axes (the generalized force of the world x, y
     coordinates); rotate by -yaw for the platform frame.
@@ -193,13 +209,14 @@ def generalized_forces(model: RobotModel, q, qd, qdd, mount_offset, gravity=None
 def _bodies(model: RobotModel, motion: RobotMotion, include_arm=True):
     yield motion.platform, chassis_inertia(model)
     if include_arm:
-        yield motion.mount, arm_base_inertia(model)
-        yield from zip(motion.links, arm_link_inertias(model))
+        chain = arm_chain(model)
+        yield motion.mount, chain.base
+        yield from zip(motion.links, chain.links)
 
 
 def kinetic_energy(model: RobotModel, q, qd, mount_offset, include_arm=True):
     """Rigid-body kinetic energy (J), wheels counted as rigid masses without spin."""
-    zeros = ca.SX.zeros(N_DOF)
+    zeros = ca.SX.zeros(n_dof(model))
     motion = forward_pass(model, q, qd, zeros, mount_offset, gravity=0.0)
     total = 0
     for frame, body in _bodies(model, motion, include_arm):
@@ -211,7 +228,7 @@ def kinetic_energy(model: RobotModel, q, qd, mount_offset, include_arm=True):
 
 def potential_energy(model: RobotModel, q, mount_offset, include_arm=True):
     """Gravitational potential energy (J), zero at ground level."""
-    zeros = ca.SX.zeros(N_DOF)
+    zeros = ca.SX.zeros(n_dof(model))
     motion = forward_pass(model, q, zeros, zeros, mount_offset, gravity=0.0)
     total = 0
     for frame, body in _bodies(model, motion, include_arm):
@@ -222,7 +239,7 @@ def potential_energy(model: RobotModel, q, mount_offset, include_arm=True):
 
 def centre_of_mass(model: RobotModel, q, mount_offset, include_arm=True):
     """Whole-robot centre of mass in the world frame (m)."""
-    zeros = ca.SX.zeros(N_DOF)
+    zeros = ca.SX.zeros(n_dof(model))
     motion = forward_pass(model, q, zeros, zeros, mount_offset, gravity=0.0)
     num, mass = 0, 0.0
     for frame, body in _bodies(model, motion, include_arm):
@@ -233,23 +250,28 @@ def centre_of_mass(model: RobotModel, q, mount_offset, include_arm=True):
 
 def tool_pose(model: RobotModel, q, mount_offset):
     """Torch tip (TCP) position and torch axis (unit, pointing out of the torch), world frame."""
-    zeros = ca.SX.zeros(N_DOF)
-    j5 = forward_pass(model, q, zeros, zeros, mount_offset, gravity=0.0).links[-1]
-    tool = tool_placement(model)
-    tip = j5.origin + ca.mtimes(j5.rotation, ca.DM(tool.translation))
-    axis = ca.mtimes(j5.rotation, ca.DM(tool.rotation[:, 2]))
+    zeros = ca.SX.zeros(n_dof(model))
+    last = forward_pass(model, q, zeros, zeros, mount_offset, gravity=0.0).links[-1]
+    tool = arm_chain(model).tool
+    tip = last.origin + ca.mtimes(last.rotation, ca.DM(tool.translation))
+    axis = ca.mtimes(last.rotation, ca.DM(tool.rotation[:, 2]))
     return tip, axis
 
 
-SKELETON_POINTS = ("mount", "J1", "J2", "J3", "J4", "J5", "tcp")
+SKELETON_POINTS = ("mount", "J1", "J2", "J3", "J4", "J5", "tcp")  # the SCORBOT's; see skeleton_points
+
+
+def skeleton_points(model: RobotModel) -> tuple[str, ...]:
+    """Names of the points of :func:`arm_skeleton`: mount, J1..Jn, tcp."""
+    return ("mount", *(f"J{i}" for i in range(1, model.arm.n_joints + 1)), "tcp")
 
 
 def arm_skeleton(model: RobotModel, q, mount_offset):
-    """The arm as a chain of points, world frame (3, 7): the mount on the deck, the origins of the joint
-    frames J1..J5 from the dynamics' own forward pass (where each joint's axis sits: base (at the mount),
-    shoulder, elbow, wrist pitch, wrist roll) and the torch tip. Straight links between them draw the
-    arm's stick figure."""
-    zeros = ca.SX.zeros(N_DOF)
+    """The arm as a chain of points, world frame (3, n + 2): the mount on the deck, the origins of the
+    joint frames J1..Jn from the dynamics' own forward pass (where each joint's axis sits; for the
+    SCORBOT base (at the mount), shoulder, elbow, wrist pitch, wrist roll) and the torch tip. Straight
+    links between them draw the arm's stick figure."""
+    zeros = ca.SX.zeros(n_dof(model))
     motion = forward_pass(model, q, zeros, zeros, mount_offset, gravity=0.0)
     tip, _ = tool_pose(model, q, mount_offset)
     return ca.horzcat(motion.mount.origin, *[link.origin for link in motion.links], tip)
@@ -257,6 +279,6 @@ def arm_skeleton(model: RobotModel, q, mount_offset):
 
 __all__ = [
     "ARM", "N_ARM", "N_DOF", "N_PLATFORM", "PLATFORM", "SKELETON_POINTS", "FrameMotion", "RobotMotion",
-    "arm_skeleton", "centre_of_mass", "forward_pass", "generalized_forces", "kinetic_energy", "potential_energy",
+    "arm_skeleton", "n_dof", "skeleton_points", "centre_of_mass", "forward_pass", "generalized_forces", "kinetic_energy", "potential_energy",
     "rnea", "rz", "tool_pose",
 ]

@@ -20,18 +20,23 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import yaml
-from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 from pydantic.dataclasses import dataclass
 
 from ..errors import ModelError, format_validation_error
+from .urdf_arm import read_urdf_chain
 
 DEFAULT_MODEL_PATH = Path(__file__).with_name("scorbot_er4_mecanum.yaml")
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class _StrictModel(BaseModel):
+    model_config = _STRICT
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -153,6 +158,202 @@ class Arm:
         """Arm mass without the tool (kg): base, links and motors."""
         return self.base.mass + sum(link.mass for link in self.links) + sum(m.mass for m in self.motors)
 
+    @property
+    def n_joints(self) -> int:
+        """Moving joints of the arm (5)."""
+        return len(self.dh)
+
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        """``revolute`` for each joint (the DH rows turn about z)."""
+        return ("revolute",) * len(self.dh)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """``q1`` .. ``q5``."""
+        return tuple(f"q{i}" for i in range(1, len(self.dh) + 1))
+
+Matrix4 = tuple[tuple[float, float, float, float], tuple[float, float, float, float],
+                tuple[float, float, float, float], tuple[float, float, float, float]]
+
+
+def _unit(v: Vec3, what: str) -> Vec3:
+    n = float(np.linalg.norm(v))
+    if not n > 1e-12:
+        raise ValueError(f"{what} must be a non-zero vector")
+    return v
+
+
+@dataclass(config=_STRICT)
+class ArmJoint:
+    """One moving joint of a serial arm read from a URDF, with the body it moves.
+
+    ``origin`` (4x4 rows) places the joint's frame at q = 0 in the parent body's URDF frame (the base
+    link's for the first joint; fixed joints before it folded in); ``axis`` is its unit axis in its own
+    frame. ``position_limits`` in rad (m if prismatic), None for a continuous joint; ``speed_limit``
+    rad/s (m/s), ``torque_limit`` N·m (N). ``link``: the child link with the links fixed to it, in the
+    child's frame.
+    """
+
+    name: str
+    kind: Literal["revolute", "continuous", "prismatic"]
+    origin: Matrix4
+    axis: Vec3
+    position_limits: Interval | None
+    speed_limit: Positive
+    torque_limit: Positive
+    link: RigidBody
+
+    @field_validator("axis")
+    @classmethod
+    def _axis(cls, v):
+        return _unit(v, "axis")
+
+
+@dataclass(config=_STRICT)
+class Tool:
+    """The welding torch, rigidly fixed to the arm's tip link; vectors in the tip link's frame.
+
+    ``tip``: torch tip (TCP), m; ``axis``: torch axis, out of the torch toward the work; ``mass`` kg at
+    ``com`` (m); ``inertia`` about the CoM, tip link axes, ``[ixx, iyy, izz, ixy, ixz, iyz]`` kg·m²
+    (default 0: a point mass).
+    """
+
+    tip: Vec3
+    axis: Vec3
+    mass: Positive
+    com: Vec3
+    inertia: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @field_validator("axis")
+    @classmethod
+    def _axis(cls, v):
+        return _unit(v, "axis")
+
+    @property
+    def body(self) -> RigidBody:
+        return RigidBody(self.mass, self.com, self.inertia, "tool")
+
+
+@dataclass(config=_STRICT)
+class UrdfArm:
+    """A serial arm from its URDF: the moving joints from ``base_link`` (its frame = mount frame M) to
+    ``tip_link`` in chain order, the base body, and the torch (:class:`Tool`) on the tip link.
+
+    Built by :func:`urdf_arm` from the YAML keys ``urdf, base_link, tip_link, tool`` (and optionally
+    ``limits``, ``inertias``, ``reach_margin``); ``tip_from_last`` (4x4 rows) is the tip link's frame
+    in the last moving joint's child frame.
+    """
+
+    urdf: str
+    base_link: str
+    tip_link: str
+    tool: Tool
+    joints: tuple[ArmJoint, ...]
+    base: RigidBody
+    tip_from_last: Matrix4
+    reach_margin: NonNegative = 0.0
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    @property
+    def joint_kinds(self) -> tuple[str, ...]:
+        return tuple(j.kind for j in self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The URDF's joint names, chain order (the plan's q1..qn)."""
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def position_limits(self) -> np.ndarray:
+        """(n, 2) joint position limits, rad (m if prismatic); ±inf for continuous joints."""
+        return np.array([j.position_limits if j.position_limits is not None else (-np.inf, np.inf)
+                         for j in self.joints], dtype=float)
+
+    @property
+    def speed_limits(self) -> np.ndarray:
+        """(n,) joint speed limits, rad/s (m/s if prismatic)."""
+        return np.array([j.speed_limit for j in self.joints], dtype=float)
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """(n,) joint torque limits, N·m (N if prismatic), the URDF's ``<limit effort>``."""
+        return np.array([j.torque_limit for j in self.joints], dtype=float)
+
+    @property
+    def mass(self) -> float:
+        """Arm mass without the tool (kg): base and moving bodies."""
+        return self.base.mass + sum(j.link.mass for j in self.joints)
+
+
+class _ToolSpec(_StrictModel):
+    tip: Vec3
+    axis: Vec3
+    mass: Positive
+    com: Vec3
+    inertia: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class _LimitSpec(_StrictModel):
+    lower: float | None = None
+    upper: float | None = None
+    velocity: float | None = None
+    effort: float | None = None
+
+
+class _InertiaSpec(_StrictModel):
+    mass: Positive
+    com: Vec3
+    inertia: tuple[float, float, float, float, float, float]
+
+
+class UrdfArmSpec(_StrictModel):
+    """The YAML keys of an arm from its URDF (``arm:`` of a model file, ``robot.arm:`` of a problem)."""
+
+    urdf: str = Field(description="URDF file, relative to the file that names it")
+    base_link: str = Field(description="the link bolted to the deck: its frame is the mount frame M")
+    tip_link: str = Field(description="the last link of the chain; the torch is fixed to it")
+    tool: _ToolSpec = Field(description="the welding torch in the tip link's frame: tip, axis, mass, com (m, kg)")
+    limits: dict[str, _LimitSpec] = Field(default_factory=dict, description="per joint name: lower, upper (rad or m), "
+                                          "velocity (rad/s or m/s), effort (N·m or N), replacing the URDF's <limit>")
+    inertias: dict[str, _InertiaSpec] = Field(default_factory=dict, description="per link name: mass, com, inertia "
+                                              "replacing the URDF's <inertial> (link frame)")
+    reach_margin: NonNegative = Field(0.0, description="m, keep the arm this far from full stretch")
+
+
+def urdf_arm(spec: dict, base_dir: str | Path, source: str | Path | None = None) -> UrdfArm:
+    """The :class:`UrdfArm` of the YAML mapping ``spec`` (keys of :class:`UrdfArmSpec`), its ``urdf`` path
+    relative to ``base_dir``. Errors are one-line :class:`ModelError` naming ``source`` and the key."""
+    where = source if source is not None else "model"
+    try:
+        s = UrdfArmSpec(**spec)
+    except ValidationError as exc:
+        raise ModelError(format_validation_error(_Prefixed(exc, "arm"), where)) from None
+    path = (Path(base_dir) / s.urdf).resolve()
+    chain = read_urdf_chain(path, s.base_link, s.tip_link,
+                            {k: v.model_dump(exclude_none=True) for k, v in s.limits.items()},
+                            {k: v.model_dump() for k, v in s.inertias.items()})
+    try:
+        return UrdfArm(
+            urdf=str(path), base_link=s.base_link, tip_link=s.tip_link, tool=Tool(**s.tool.model_dump()),
+            joints=tuple(ArmJoint(**{**j, "link": RigidBody(**j["link"])}) for j in chain["joints"]),
+            base=RigidBody(**chain["base"]), tip_from_last=chain["tip_from_last"], reach_margin=s.reach_margin)
+    except ValidationError as exc:
+        raise ModelError(format_validation_error(_Prefixed(exc, f"arm ({path.name})"), where)) from None
+
+
+class _Prefixed:
+    """A pydantic error whose locations start with ``prefix``."""
+
+    def __init__(self, exc: ValidationError, prefix: str):
+        self._exc, self._prefix = exc, prefix
+
+    def errors(self):
+        return [{**e, "loc": (self._prefix, *e.get("loc", ()))} for e in self._exc.errors()]
+
 
 @dataclass(config=_STRICT)
 class Torch:
@@ -218,6 +419,11 @@ class Platform:
         return self.chassis_mass + 4 * self.wheel_mass
 
 
+def _arm_kind(value: Any) -> str:
+    """Which arm a model's ``arm`` is: a resolved :class:`UrdfArm` or DH rows (everything else)."""
+    return "urdf" if isinstance(value, UrdfArm) else "dh"
+
+
 @dataclass(config=_STRICT)
 class RobotModel:
     """The whole robot. ``mount_offset`` (m, platform frame) is a default only: every dynamics function
@@ -225,10 +431,18 @@ class RobotModel:
 
     name: str
     gravity: Positive
-    arm: Arm
-    torch: Torch
+    arm: Annotated[Union[Annotated[Arm, Tag("dh")], Annotated[UrdfArm, Tag("urdf")]], Discriminator(_arm_kind)]
     platform: Platform
     mount_offset: Vec2
+    torch: Torch | None = None  # the DH arm's torch; a URDF arm carries its own (``arm.tool``)
+
+    @model_validator(mode="after")
+    def _one_torch(self):
+        if isinstance(self.arm, Arm) and self.torch is None:
+            raise ValueError("torch: the DH arm needs a torch section")
+        if isinstance(self.arm, UrdfArm) and self.torch is not None:
+            raise ValueError("torch: a URDF arm's torch is its arm.tool; remove the torch section")
+        return self
 
     @model_validator(mode="after")
     def _mount_on_deck(self):
@@ -240,9 +454,14 @@ class RobotModel:
         return self
 
     @property
+    def tool_mass(self) -> float:
+        """The torch's mass (kg), whichever arm carries it."""
+        return self.torch.mass if self.torch is not None else self.arm.tool.mass
+
+    @property
     def total_mass(self) -> float:
         """Platform + arm + torch (kg)."""
-        return self.platform.mass + self.arm.mass + self.torch.mass
+        return self.platform.mass + self.arm.mass + self.tool_mass
 
 
 def merge_overrides(base: dict, overrides: dict | None) -> dict:
@@ -271,25 +490,61 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
-def robot_model_from_dict(data: dict, source: str | Path | None = None) -> RobotModel:
-    """Validate a plain mapping into a :class:`RobotModel`; errors name ``source`` and the field."""
+class _UntaggedArm:
+    """A pydantic error without the union tag in its location (``arm.dh.links`` -> ``arm.links``)."""
+
+    def __init__(self, exc: ValidationError):
+        self._exc = exc
+
+    def errors(self):
+        out = []
+        for err in self._exc.errors():
+            loc = tuple(err.get("loc", ()))
+            if len(loc) >= 2 and loc[0] == "arm" and loc[1] in ("dh", "urdf"):
+                loc = loc[:1] + loc[2:]
+            out.append({**err, "loc": loc})
+        return out
+
+
+def is_urdf_arm_spec(arm) -> bool:
+    """True if a model mapping's ``arm`` names a URDF (``urdf:`` key) rather than DH rows."""
+    return isinstance(arm, dict) and "urdf" in arm
+
+
+def robot_model_from_dict(data: dict, source: str | Path | None = None, base_dir: str | Path | None = None) -> RobotModel:
+    """Validate a plain mapping into a :class:`RobotModel`; errors name ``source`` and the field.
+
+    An ``arm`` with a ``urdf`` key is read from that file, relative to ``base_dir`` (default: the folder
+    of ``source``, else the working directory)."""
+    if is_urdf_arm_spec(data.get("arm")):
+        if base_dir is None:
+            base_dir = Path(source).parent if source is not None else Path.cwd()
+        data = {**data, "arm": urdf_arm(data["arm"], base_dir, source)}
     try:
         return RobotModel(**data)
     except ValidationError as exc:
-        raise ModelError(format_validation_error(exc, source)) from None
+        raise ModelError(format_validation_error(_UntaggedArm(exc), source)) from None
     except TypeError as exc:  # unknown top-level keyword
         raise ModelError(f"{source or 'model'}: {exc}") from None
 
 
-def load_robot_model(path: str | Path | None = None, overrides: dict | None = None) -> RobotModel:
+def load_robot_model(path: str | Path | None = None, overrides: dict | None = None, arm: dict | None = None,
+                     arm_base_dir: str | Path | None = None) -> RobotModel:
     """Load a robot model YAML (default: the shipped SCORBOT-on-Mecanum model) with optional overrides.
 
     ``overrides`` is a nested mapping with the same keys as the YAML, e.g.
-    ``{"torch": {"mass": 0.5}, "mount_offset": [0.0, 0.0]}``.
+    ``{"torch": {"mass": 0.5}, "mount_offset": [0.0, 0.0]}``. ``arm`` (the keys of
+    :class:`UrdfArmSpec`) replaces the file's arm by one from a URDF, its path relative to
+    ``arm_base_dir`` (default: the working directory); the file's ``torch`` goes with its arm.
     """
     path = Path(path) if path is not None else DEFAULT_MODEL_PATH
     data = merge_overrides(_read_yaml(path), overrides)
-    return robot_model_from_dict(data, source=path)
+    base_dir = path.parent
+    if arm is not None:
+        data = {k: v for k, v in data.items() if k != "torch"}
+        data["arm"] = dict(arm)
+        base_dir = Path(arm_base_dir) if arm_base_dir is not None else Path.cwd()
+    return robot_model_from_dict(data, source=path, base_dir=base_dir)
 
 
 def default_robot_model() -> RobotModel:
