@@ -27,9 +27,9 @@ from .schema import SEAM_KEYS, ProblemFile, SolverSection, angle_value
 class Limits:
     """Limits a plan must respect (SI): the robot model's, with the problem's overrides applied."""
 
-    joint_position: np.ndarray  # (5, 2) rad
-    joint_speed: np.ndarray  # (5,) rad/s
-    joint_torque: np.ndarray  # (5,) N·m
+    joint_position: np.ndarray  # (n, 2) rad (m if prismatic; ±inf for continuous joints); n = 5 for the SCORBOT
+    joint_speed: np.ndarray  # (n,) rad/s (m/s if prismatic)
+    joint_torque: np.ndarray  # (n,) N·m (N if prismatic)
     wheel_speed: float  # rad/s
     wheel_torque: float  # N·m
     reach_margin: float  # m
@@ -187,11 +187,19 @@ def read_yaml_mapping(path: str | Path) -> dict:
 
 
 def resolve_robot(spec, source: str | Path | None) -> RobotModel:
-    """The robot model a problem names: the default or a YAML path (relative to the problem file)."""
+    """The robot model a problem names: the default or a YAML path (relative to the problem file), its
+    arm replaced by ``robot.arm`` (a URDF, relative to the problem file) when that is given."""
     base = Path(source).parent if source is not None else Path.cwd()
     model_path = DEFAULT_MODEL_PATH if spec.model == "default" else base / spec.model
+    arm = None
+    if spec.arm is not None:
+        for key in ("arm", "torch"):
+            if key in spec.overrides:
+                raise ProblemError(f"{source}: robot.overrides.{key}: robot.arm replaces the model's arm and torch; "
+                                   "give the arm's limits, inertias and tool under robot.arm")
+        arm = spec.arm.model_dump(exclude_unset=True)
     try:
-        return load_robot_model(model_path, spec.overrides)
+        return load_robot_model(model_path, spec.overrides, arm=arm, arm_base_dir=base)
     except ModelError as exc:
         raise ProblemError(f"{source}: robot: {exc}") from None
 
@@ -262,7 +270,18 @@ def build_seam(spec, height: float, base_dir: str | Path | None = None) -> Seam:
     return Seam(tuple(seg for piece in pieces for seg in piece.segments))
 
 
+def _check_joint_count(spec, model: RobotModel) -> None:
+    """Per-joint overrides must give one value per arm joint (the schema allows the SCORBOT's 5)."""
+    n = model.arm.n_joints
+    for key in ("joint_position_deg", "joint_speed_deg_s", "joint_torque"):
+        value = getattr(spec, key)
+        if value is not None and len(value) != n:
+            raise ProblemError(f"limits.{key}: {len(value)} values for an arm of {n} joints "
+                               f"({', '.join(model.arm.joint_names)})")
+
+
 def build_limits(spec, model: RobotModel) -> Limits:
+    _check_joint_count(spec, model)
     arm, plat = model.arm, model.platform
     return Limits(
         joint_position=np.deg2rad(np.array(spec.joint_position_deg)) if spec.joint_position_deg else arm.position_limits,
@@ -274,6 +293,13 @@ def build_limits(spec, model: RobotModel) -> Limits:
         min_normal_load=spec.min_normal_load,
         keepout_clearance=spec.keepout_clearance,
     )
+
+
+def _limits_of(spec, model: RobotModel, where) -> Limits:
+    try:
+        return build_limits(spec, model)
+    except ProblemError as exc:
+        raise ProblemError(f"{where}: {exc}") from None
 
 
 def build_platform_motion(spec, duration: float) -> PlatformMotion | None:
@@ -389,7 +415,7 @@ def problem_from_dict(data: dict, source: str | Path | None = None) -> Problem:
         model=model, mount_offset=mount, mount_free=spec.mount.free, mount_bounds=bounds,
         workpiece=Workpiece(spec.workpiece.height, spec.workpiece.x, spec.workpiece.y, spec.workpiece.thickness),
         seam=seam, surface_normal=np.array([0.0, 0.0, 1.0]), torch=torch, seam_law=law, platform=platform,
-        limits=build_limits(spec.limits, model), baseline_knots=spec.baseline.knots, solver=spec.solver,
+        limits=_limits_of(spec.limits, model, where), baseline_knots=spec.baseline.knots, solver=spec.solver,
         output_directory=spec.output.directory, plots=spec.output.plots, export_rate=spec.output.export_rate,
         spec=spec,
     )

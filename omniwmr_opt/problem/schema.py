@@ -15,6 +15,8 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
 
+from ..model import UrdfArmSpec
+
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
 Vec2 = tuple[float, float]
@@ -63,10 +65,13 @@ def _ordered_xy(section):
 
 
 class RobotSection(_Section):
-    """Which robot: a model YAML (``default`` = the shipped SCORBOT-on-Mecanum) plus overrides."""
+    """Which robot: a model YAML (``default`` = the shipped SCORBOT-on-Mecanum) plus overrides, and
+    optionally another arm from its URDF on that model's platform."""
 
     model: str = Field("default", description="'default' or a model YAML path, relative to the problem file")
     overrides: dict = Field(default_factory=dict, description="nested keys of the model YAML to replace")
+    arm: UrdfArmSpec | None = Field(None, description="an arm from its URDF (path relative to the problem file) "
+                                                      "replacing the model's arm and torch")
 
 
 class BoundsSection(_Section):
