@@ -33,10 +33,11 @@ import numpy as np
 
 from ..errors import ReachError
 from ..model import RobotModel
+from .batch import batch_call
 from .rigid_body import tool_pose
 
-SEEDS = 12  # starts per target: the reference, then a fixed pseudo-random spread over the limits
-MAX_ITER = 200
+SEEDS = 16  # starts per target: the reference, then a fixed pseudo-random spread over the limits
+MAX_ITER = 100
 TOL = 1e-12  # m and unit-vector components: the task residual to stop at
 
 
@@ -61,6 +62,25 @@ def arm_kinematics(model: RobotModel) -> ca.Function:
                        ["q_arm"], ["tip", "axis", "J_tip", "J_axis"])
 
 
+@lru_cache(maxsize=16)
+def _task_function(model: RobotModel) -> ca.Function:
+    """(q_arm) -> tip, axis, vec(J_tip), vec(J_axis): column vectors, for a batched call."""
+    f = arm_kinematics(model)
+    q = ca.SX.sym("q_arm", model.arm.n_joints)
+    tip, axis, jt, ja = f(q)
+    # dense: the batched call reads whole columns (structural zeros included)
+    return ca.Function("arm_task", [q], [ca.densify(tip), ca.densify(axis), ca.densify(ca.vec(jt)), ca.densify(ca.vec(ja))])
+
+
+def _task(model: RobotModel, q: np.ndarray):
+    """Tip (S, 3), axis (S, 3) and the task Jacobian (S, 6, n) of postures (S, n)."""
+    n = q.shape[1]
+    tip, axis, jt, ja = batch_call(_task_function(model), q, compiled=False)
+    # vec() is column-major: entry (r, c) of a 3 x n matrix sits at c * 3 + r
+    jac = np.concatenate([jt.reshape(-1, n, 3), ja.reshape(-1, n, 3)], axis=2).transpose(0, 2, 1)
+    return tip, axis, jac
+
+
 def _bounds(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     lim = model.arm.position_limits
     return lim[:, 0], lim[:, 1]
@@ -74,6 +94,8 @@ def default_reference(model: RobotModel) -> np.ndarray:
 
 
 def _seeds(model: RobotModel, q_ref: np.ndarray, count: int) -> np.ndarray:
+    """(count, n): the reference, then a fixed pseudo-random spread over the limits (revolute ones
+    clipped to one turn)."""
     lo, hi = _bounds(model)
     lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
     rng = np.random.default_rng(24)  # fixed: the same targets give the same postures
@@ -88,37 +110,42 @@ def _wrap(model: RobotModel, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _solve_one(kin, lo, hi, q0, tip_t, axis_t, q_ref, null_gain=0.2):
-    """Projected Levenberg–Marquardt from q0; returns q and the final tip / axis residual norms."""
-    q, lam = q0.copy(), 1e-3
-    n = len(q)
+def _levenberg_marquardt(model, q0, tip_t, axis_t, q_ref, null_gain=0.2):
+    """Projected LM for S rows at once (each row a start and its target); returns q (S, n) and the
+    residual norms of the tip (S,) and of the axis (S,)."""
+    lo, hi = _bounds(model)
+    n = q0.shape[1]
+    eye = np.eye(n)
 
-    def residual(qq):
-        tip, axis, jt, ja = (np.asarray(v) for v in kin(qq))
-        r = np.concatenate([tip.ravel() - tip_t, axis.ravel() - axis_t])
-        return r, np.vstack([jt, ja])
+    def residual(q, rows=slice(None)):
+        tip, axis, jac = _task(model, q)
+        return np.hstack([tip - tip_t[rows], axis - axis_t[rows]]), jac
 
+    q = q0.copy()
+    lam = np.full(len(q), 1e-3)
     r, jac = residual(q)
     for _ in range(MAX_ITER):
-        if np.linalg.norm(r[:3]) < TOL and np.linalg.norm(r[3:]) < TOL:
+        # rows still working: not converged, damping not blown up (a start stuck at a limit or a local minimum)
+        active = np.flatnonzero(((np.linalg.norm(r[:, :3], axis=1) >= TOL) | (np.linalg.norm(r[:, 3:], axis=1) >= TOL))
+                                & (lam <= 1e8))
+        if active.size == 0:
             break
-        jtj = jac.T @ jac
-        step = -np.linalg.solve(jtj + lam * np.eye(n), jac.T @ r)
-        # a step toward the reference inside the task's null space (numerically rank-aware)
-        u, s, vt = np.linalg.svd(jac)
-        rank = int(np.sum(s > 1e-9 * max(s[0], 1e-300)))
-        null = np.eye(n) - vt[:rank].T @ vt[:rank]
-        step += null_gain * null @ (q_ref - q)
-        trial = np.clip(q + step, lo, hi)
-        r_trial, jac_trial = residual(trial)
-        if r_trial @ r_trial <= r @ r or np.linalg.norm(r_trial) < TOL:
-            q, r, jac = trial, r_trial, jac_trial
-            lam = max(lam * 0.3, 1e-12)
-        else:
-            lam *= 10.0
-            if lam > 1e8:
-                break
-    return q, float(np.linalg.norm(r[:3])), float(np.linalg.norm(r[3:]))
+        qa, ra, ja, la = q[active], r[active], jac[active], lam[active]
+        jt = ja.transpose(0, 2, 1)
+        step = -np.linalg.solve(jt @ ja + la[:, None, None] * eye, jt @ ra[:, :, None])[:, :, 0]
+        # a step toward the reference inside the task's null space (rank from the singular values)
+        _, sv, vt = np.linalg.svd(ja)
+        rank_rows = sv > 1e-9 * np.maximum(sv[:, :1], 1e-300)
+        v_range = vt[:, : sv.shape[1], :] * rank_rows[:, :, None]
+        null = eye - v_range.transpose(0, 2, 1) @ v_range
+        step += null_gain * (null @ (q_ref[active] - qa)[:, :, None])[:, :, 0]
+        trial = np.clip(qa + step, lo, hi)
+        r_trial, jac_trial = residual(trial, active)
+        better = np.einsum("ij,ij->i", r_trial, r_trial) <= np.einsum("ij,ij->i", ra, ra)
+        take = active[better]
+        q[take], r[take], jac[take] = trial[better], r_trial[better], jac_trial[better]
+        lam[active] = np.where(better, np.maximum(la * 0.3, 1e-12), la * 10.0)
+    return q, np.linalg.norm(r[:, :3], axis=1), np.linalg.norm(r[:, 3:], axis=1)
 
 
 def torch_ik(model: RobotModel, tip_m, axis_m, q_ref=None, seeds: int = SEEDS, tol: float = 1e-9) -> IKSolution:
@@ -127,35 +154,31 @@ def torch_ik(model: RobotModel, tip_m, axis_m, q_ref=None, seeds: int = SEEDS, t
 
     ``q_ref`` ((n,) or (N, n)) is the reference posture of the redundancy rule (module doc); default the
     middle of the limits. Raises :class:`ReachError` naming the first target no seed reaches within
-    ``tol`` (m; unit-vector components for the axis).
+    ``tol`` (m; unit-vector components for the axis). All targets and seeds are solved in one batch.
     """
     tip_m = np.atleast_2d(np.asarray(tip_m, float))
-    axis_m = np.atleast_2d(np.asarray(axis_m, float))
+    n_targets, n = len(tip_m), model.arm.n_joints
+    axis_m = np.broadcast_to(np.atleast_2d(np.asarray(axis_m, float)), (n_targets, 3))
     axis_m = axis_m / np.linalg.norm(axis_m, axis=1, keepdims=True)
-    n_targets = len(tip_m)
-    axis_m = np.broadcast_to(axis_m, (n_targets, 3))
     q_ref = default_reference(model) if q_ref is None else np.asarray(q_ref, float)
-    q_refs = np.broadcast_to(q_ref, (n_targets, model.arm.n_joints))
-    kin = arm_kinematics(model)
-    lo, hi = _bounds(model)
-    out = np.empty((n_targets, model.arm.n_joints))
-    tip_err, axis_err = np.empty(n_targets), np.empty(n_targets)
-    for i in range(n_targets):
-        best = None
-        for q0 in _seeds(model, q_refs[i], seeds):
-            q, et, ea = _solve_one(kin, lo, hi, q0, tip_m[i], axis_m[i], q_refs[i])
-            if et <= tol and ea <= tol:
-                dist = np.linalg.norm(_wrap(model, q) - q_refs[i])
-                if best is None or dist < best[0]:
-                    best = (dist, q, et, ea)
-            elif best is None or (best[0] == np.inf and et + ea < best[2] + best[3]):
-                best = (np.inf, q, et, ea)
-        _, q, et, ea = best
-        if not (et <= tol and ea <= tol):
-            raise ReachError(f"target {i} at {np.round(tip_m[i], 4).tolist()} m (mount frame): no posture within the "
-                             f"joint limits reaches it (closest: tip {et * 1000:.1f} mm, axis {ea:.2g} off)", i, et)
-        out[i], tip_err[i], axis_err[i] = _wrap(model, q), et, ea
-    return IKSolution(out, tip_err, axis_err)
+    q_refs = np.broadcast_to(q_ref, (n_targets, n))
+    starts = np.concatenate([_seeds(model, q_refs[i], seeds) for i in range(n_targets)])
+    rep = lambda a: np.repeat(a, seeds, axis=0)  # noqa: E731
+    q, e_tip, e_axis = _levenberg_marquardt(model, starts, rep(tip_m), rep(axis_m), rep(q_refs))
+    q = _wrap(model, q).reshape(n_targets, seeds, n)
+    e_tip, e_axis = e_tip.reshape(n_targets, seeds), e_axis.reshape(n_targets, seeds)
+    ok = (e_tip <= tol) & (e_axis <= tol)
+    dist = np.where(ok, np.linalg.norm(q - q_refs[:, None, :], axis=2), np.inf)
+    missed = np.flatnonzero(~ok.any(axis=1))
+    if missed.size:
+        i = int(missed[0])
+        k = int(np.argmin(e_tip[i] + e_axis[i]))
+        raise ReachError(f"target {i} at {np.round(tip_m[i], 4).tolist()} m (mount frame): no posture within the "
+                         f"joint limits reaches it (closest: tip {e_tip[i, k] * 1000:.1f} mm off, axis "
+                         f"{e_axis[i, k]:.2g}); {missed.size} of {n_targets} targets out of reach", i, float(e_tip[i, k]))
+    best = np.argmin(dist, axis=1)
+    pick = np.arange(n_targets)
+    return IKSolution(q[pick, best], e_tip[pick, best], e_axis[pick, best])
 
 
 def reach_margin(model: RobotModel, q_arm) -> np.ndarray:
