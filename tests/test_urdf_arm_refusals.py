@@ -112,3 +112,27 @@ def test_five_joint_limits_for_a_six_joint_arm_are_refused(tmp_path):
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(ProblemError, match=r"limits.joint_torque: 5 values for an arm of 6 joints"):
         load_problem(path)
+
+
+def test_model_yaml_names_its_urdf_relative_to_itself(tmp_path):
+    """A model file whose arm is a URDF: the path is the model file's, the platform its own."""
+    from omniwmr_opt.model import DEFAULT_MODEL_PATH
+
+    data = yaml.safe_load(DEFAULT_MODEL_PATH.read_text())
+    del data["torch"]
+    data["name"] = "ur5_on_my_platform"
+    data["arm"] = {"urdf": "arms/ur5.urdf", "base_link": "base_link", "tip_link": "tool0", "tool": TOOL,
+                   "limits": {"wrist_3_joint": {"lower": -3.0, "upper": 3.0}}}
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / "ur5.urdf").write_text(UR5)
+    path = tmp_path / "model.yaml"
+    path.write_text(yaml.safe_dump(data))
+    model = load_robot_model(path)
+    assert model.name == "ur5_on_my_platform" and model.torch is None
+    assert model.arm.position_limits[-1].tolist() == [-3.0, 3.0]
+    assert model.total_mass == pytest.approx(model.platform.mass + model.arm.mass + TOOL["mass"])
+    data["torch"] = {"mass": 0.8, "com_from_flange": 0.06, "inertia": [0.001, 0.001, 0.0001],
+                     "tcp_from_flange": 0.13, "rated_payload": 1.0}
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ModelError, match="torch: .*URDF arm's torch is its arm.tool"):
+        load_robot_model(path)

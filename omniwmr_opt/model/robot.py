@@ -1,4 +1,5 @@
-"""Robot model description: the SCORBOT ER-IV arm, its welding torch and the Mecanum platform.
+"""Robot model description: the arm (the SCORBOT ER-IV by DH rows, or any serial arm from its URDF), its
+welding torch and the Mecanum platform.
 
 Plain, frozen dataclasses (validated by pydantic) that hold numbers only; the CasADi kinematics and
 dynamics are built from them in :mod:`omniwmr_opt.dynamics`. SI units, radians inside; YAML keys that
@@ -14,6 +15,9 @@ Frames
 * joint frames J_i = DH frame (i-1) * Rz(q_i + theta_offset_i): link i's frame (as in the URDF).
 * tool T: DH frame 5 translated ``tcp_from_flange`` along its z (the torch axis, pointing out of the
   torch toward the work).
+
+A URDF arm (:class:`UrdfArm`) keeps the URDF's own frames: ``base_link``'s frame is M, each joint's
+``origin`` is in its parent link's frame, the :class:`Tool` is given in ``tip_link``'s frame.
 """
 
 from __future__ import annotations
@@ -543,6 +547,8 @@ def load_robot_model(path: str | Path | None = None, overrides: dict | None = No
     if arm is not None:
         data = {k: v for k, v in data.items() if k != "torch"}
         data["arm"] = dict(arm)
+        # the file's name describes its own arm; a replaced arm names the robot after its URDF
+        data["name"] = f"{Path(str(arm.get('urdf', 'arm'))).stem}_on_mecanum"
         base_dir = Path(arm_base_dir) if arm_base_dir is not None else Path.cwd()
     return robot_model_from_dict(data, source=path, base_dir=base_dir)
 
