@@ -63,3 +63,26 @@ def test_reach_margin_vanishes_at_full_stretch_like_the_elbow_bound():
     assert annulus[0] == pytest.approx(0.0, abs=1e-12)
     assert np.all(np.diff(annulus) > 0)
     assert ArmGeometry.of(model).max_reach > 0
+
+
+def test_world_targets_from_a_moved_platform(arm):
+    """World tip and axis of a posture with the platform turned and moved: IK from the world finds a posture
+    whose world tool pose is the target."""
+    from omniwmr_opt.dynamics import tool_poses, world_torch_ik
+
+    rng = np.random.default_rng(3)
+    lim = np.clip(arm.arm.position_limits, -np.pi, np.pi)
+    q = np.column_stack([rng.uniform(-2, 2, (4, 2)), rng.uniform(-np.pi, np.pi, 4),
+                         rng.uniform(lim[:, 0], lim[:, 1], (4, arm.arm.n_joints))])
+    mount = (0.1, -0.05)
+    tip, axis = tool_poses(arm, q, mount)
+    sol = world_torch_ik(arm, q[:, :3], mount, tip, axis)
+    tip2, axis2 = tool_poses(arm, np.column_stack([q[:, :3], sol.q]), mount)
+    assert np.max(np.abs(tip2 - tip)) < 1e-9 and np.max(np.abs(axis2 - axis)) < 1e-9
+
+
+def test_closed_form_geometry_is_the_dh_arms_only(arm):
+    from omniwmr_opt.errors import ModelError
+
+    with pytest.raises(ModelError, match="torch_ik"):
+        ArmGeometry.of(arm)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ReachError
-from ..model import RobotModel
+from ..errors import ModelError, ReachError
+from ..model import Arm, RobotModel
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,9 @@ class ArmGeometry:
 
     @classmethod
     def of(cls, model: RobotModel) -> ArmGeometry:
+        if not isinstance(model.arm, Arm):
+            raise ModelError(f"{model.name}: the closed-form IK and the annulus reach are the 5-axis DH arm's; "
+                             "an arm from a URDF uses dynamics.torch_ik and dynamics.reach_margin")
         dh = model.arm.dh
         return cls(dh[0].d, dh[0].a, dh[1].a, dh[2].a, dh[4].d + model.torch.tcp_from_flange)
 
@@ -52,6 +55,14 @@ def world_to_mount(model: RobotModel, pose, mount_offset, points_w) -> np.ndarra
     dx, dy = pts[:, 0] - pose[:, 0], pts[:, 1] - pose[:, 1]
     xp, yp = c * dx + s * dy, -s * dx + c * dy
     return np.stack([xp - mount_offset[0], yp - mount_offset[1], pts[:, 2] - model.platform.deck_height], axis=1)
+
+
+def world_to_mount_directions(pose, directions_w) -> np.ndarray:
+    """Express world directions (N, 3) in the mount frame M (axes of P: turned by -yaw), for poses (N, 3)."""
+    pose = np.atleast_2d(pose)
+    d = np.atleast_2d(directions_w)
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
 
 
 def torch_pitch(axis_w) -> np.ndarray:

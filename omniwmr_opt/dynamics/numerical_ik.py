@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ReachError
 from ..model import RobotModel
 from .batch import batch_call
+from .kinematics import world_to_mount, world_to_mount_directions
 from .rigid_body import tool_pose
 
 SEEDS = 16  # starts per target: the reference, then a fixed pseudo-random spread over the limits
@@ -179,6 +180,17 @@ def torch_ik(model: RobotModel, tip_m, axis_m, q_ref=None, seeds: int = SEEDS, t
     best = np.argmin(dist, axis=1)
     pick = np.arange(n_targets)
     return IKSolution(q[pick, best], e_tip[pick, best], e_axis[pick, best])
+
+
+def world_torch_ik(model: RobotModel, pose, mount_offset, tip_w, axis_w, q_ref=None, **kw) -> IKSolution:
+    """:func:`torch_ik` for world targets: tips (N, 3, m) and torch axes (N, 3) with the platform at
+    ``pose`` (N, 3) = (x, y, yaw) and the arm at ``mount_offset`` (m, platform frame)."""
+    pose = np.atleast_2d(np.asarray(pose, float))
+    tip_w = np.atleast_2d(np.asarray(tip_w, float))
+    pose = np.broadcast_to(pose, (len(tip_w), 3))
+    axis_w = np.broadcast_to(np.atleast_2d(np.asarray(axis_w, float)), tip_w.shape)
+    return torch_ik(model, world_to_mount(model, pose, mount_offset, tip_w), world_to_mount_directions(pose, axis_w),
+                    q_ref, **kw)
 
 
 def reach_margin(model: RobotModel, q_arm) -> np.ndarray:
