@@ -177,6 +177,7 @@ class Arm:
         """``q1`` .. ``q5``."""
         return tuple(f"q{i}" for i in range(1, len(self.dh) + 1))
 
+
 Matrix4 = tuple[tuple[float, float, float, float], tuple[float, float, float, float],
                 tuple[float, float, float, float], tuple[float, float, float, float]]
 
@@ -246,7 +247,8 @@ class UrdfArm:
 
     Built by :func:`urdf_arm` from the YAML keys ``urdf, base_link, tip_link, tool`` (and optionally
     ``limits``, ``inertias``, ``reach_margin``); ``tip_from_last`` (4x4 rows) is the tip link's frame
-    in the last moving joint's child frame.
+    in the last moving joint's child frame. ``reach_margin`` (m/rad) bounds the reach measure of
+    :func:`omniwmr_opt.dynamics.reach_margin` from below (the DH arm's is a distance, m).
     """
 
     urdf: str
@@ -325,7 +327,8 @@ class UrdfArmSpec(_StrictModel):
                                           "velocity (rad/s or m/s), effort (N·m or N), replacing the URDF's <limit>")
     inertias: dict[str, _InertiaSpec] = Field(default_factory=dict, description="per link name: mass, com, inertia "
                                               "replacing the URDF's <inertial> (link frame)")
-    reach_margin: NonNegative = Field(0.0, description="m, keep the arm this far from full stretch")
+    reach_margin: NonNegative = Field(0.0, description="m/rad, smallest allowed reach measure (the smallest "
+                                      "singular value of the tip Jacobian, 0 at full stretch; dynamics.reach_margin)")
 
 
 def urdf_arm(spec: dict, base_dir: str | Path, source: str | Path | None = None) -> UrdfArm:
