@@ -29,11 +29,13 @@ BROKEN = {
     "missing_effort": (ELBOW_LIMIT, '<limit lower="-3.14159265359" upper="3.14159265359" velocity="3.15"/>'),
     "zero_velocity": (ELBOW_LIMIT, '<limit effort="150.0" lower="-3.14159265359" upper="3.14159265359" velocity="0"/>'),
     "no_inertia": (FOREARM_INERTIAL, ""),
+    "negative_mass": ('<mass value="2.275"/>', '<mass value="-2.275"/>'),
 }
 EXPECTED = {
     "missing_effort": ("joint 'elbow_joint'", "effort", "arm.limits.elbow_joint.effort"),
     "zero_velocity": ("joint 'elbow_joint'", "velocity", "arm.limits.elbow_joint.velocity"),
     "no_inertia": ("link 'forearm_link'", "no mass", "arm.inertias.forearm_link"),
+    "negative_mass": ("link 'forearm_link'", "negative mass", "arm.inertias.forearm_link"),
 }
 SUPPLIES = {
     "missing_effort": {"limits": {"elbow_joint": {"effort": 150.0}}},
@@ -41,6 +43,7 @@ SUPPLIES = {
     "no_inertia": {"inertias": {"forearm_link": {"mass": 2.275, "com": [0, 0, 0.25],
                                                  "inertia": [0.0494, 0.0494, 0.0041, 0, 0, 0]}}},
 }
+SUPPLIES["negative_mass"] = SUPPLIES["no_inertia"]
 
 
 def broken_ur5(tmp_path, kind) -> Path:

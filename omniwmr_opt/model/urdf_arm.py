@@ -70,7 +70,7 @@ def _origin(joint) -> np.ndarray:
     return np.eye(4) if joint.origin is None else np.asarray(joint.origin, float)
 
 
-def _link_part(link, override: dict | None):
+def _link_part(link, override: dict | None, where: str = "URDF"):
     """(mass, com, inertia about com) of a link in its own frame, or None if it has no ``<inertial>``."""
     if override is not None:
         com = np.asarray(override["com"], float)
@@ -78,6 +78,9 @@ def _link_part(link, override: dict | None):
     inertial = link.inertial
     if inertial is None or inertial.mass is None:
         return None
+    if inertial.mass < 0:
+        raise ModelError(f"{where}: link {link.name!r} has a negative mass ({inertial.mass:g} kg); "
+                         f"give its inertia as arm.inertias.{link.name}")
     frame = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, float)
     rot = frame[:3, :3]
     inertia = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
@@ -122,7 +125,7 @@ def _fixed_subtree(robot, link: str, on_chain: set, inertias: dict, where: str):
                 f"arm.base_link -> arm.tip_link; only fixed joints may branch off it (remove the branch from the "
                 "URDF or choose a tip_link beyond it)")
         child = _link(robot, joint.child)
-        own = _link_part(child, inertias.get(child.name))
+        own = _link_part(child, inertias.get(child.name), where)
         sub = [own] if own is not None else []
         sub += _fixed_subtree(robot, child.name, on_chain, inertias, where)
         parts += [_moved(p, _origin(joint)) for p in sub]
@@ -198,7 +201,7 @@ def read_urdf_chain(path: str | Path, base_link: str, tip_link: str, limits: dic
             raise ModelError(f"{where}: joint {joint.name!r} mimics {joint.mimic.joint!r}; mimic joints are not supported")
 
     def own_parts(link_name):
-        own = _link_part(_link(robot, link_name), inertias.get(link_name))
+        own = _link_part(_link(robot, link_name), inertias.get(link_name), where)
         return ([own] if own is not None else []) + _fixed_subtree(robot, link_name, on_chain, inertias, where)
 
     body_name, parts, offset = base_link, own_parts(base_link), np.eye(4)
