@@ -39,8 +39,8 @@ FUNCTIONS = ("nlp", "grad_f", "jac_g", "hess_lag", "objective_terms")
 FILE = "functions.casadi"
 # the modules whose code shapes the symbolic functions: a change to any of them invalidates the cache
 SOURCES = ("planners/nlp.py", "planners/phases.py", "planners/structured.py", "planners/transcription.py", "planners/baseline.py",
-           "dynamics/coupled.py", "dynamics/rigid_body.py", "dynamics/mecanum.py", "dynamics/kinematics.py",
-           "model/robot.py", "paths/seam.py", "paths/timelaw.py")
+           "dynamics/chain.py", "dynamics/coupled.py", "dynamics/rigid_body.py", "dynamics/mecanum.py",
+           "dynamics/kinematics.py", "model/robot.py", "model/urdf_arm.py", "paths/seam.py", "paths/timelaw.py")
 SIZE_ENV = "OMNIWMR_OPT_CACHE_SIZE"
 DEFAULT_BOUND = 1_000_000_000  # 1 GB: ~100 structures of 5-15 MB (an afternoon of solves and studies left 34, 385 MB)
 STALE_TMP_S = 3600.0  # a hidden (half-written or being-deleted) folder older than this is a crashed process's leftover
