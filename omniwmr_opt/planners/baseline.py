@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..dynamics import torch_pitch, world_ik
+from ..dynamics import reach_margin, torch_pitch, world_ik, world_torch_ik
 from ..errors import ReachError
+from ..model import UrdfArm
 from ..paths import torch_axis
 from ..plan import Plan
 from ..problem import Problem
@@ -42,20 +43,57 @@ def seam_targets(problem: Problem, t: np.ndarray):
     return tip, axis, s
 
 
+def torch_postures(problem: Problem, pose, tip, axis, mount=None, q_ref=None, margin: float | None = None,
+                   check_limits: bool = False, continuous: bool = False) -> np.ndarray:
+    """Arm joints (N, n) putting the torch tip on ``tip`` (N, 3, world, m) with its axis on ``axis`` (N, 3) from
+    platform poses ``pose`` (N, 3), the arm at ``mount`` (m; default the problem's). The SCORBOT: its closed
+    form (the axis's pitch, the problem's roll and elbow; ``margin`` its annulus reach margin, m;
+    ``check_limits`` its joint limits). Any other arm: the numerical torch IK within its joint limits, the
+    posture nearest ``q_ref`` ((n,) or (N, n); with ``continuous``, each target's nearest the one before,
+    the first's nearest ``q_ref``: a seam's postures in time order), ``margin`` its reach measure (m/rad).
+    A :class:`ReachError` names the first target out of reach (its ``index``)."""
+    model = problem.model
+    mount = problem.mount_offset if mount is None else np.asarray(mount, float)
+    if not isinstance(model.arm, UrdfArm):
+        return world_ik(model, pose, mount, tip, torch_pitch(axis), problem.torch.roll, problem.torch.elbow,
+                        margin=margin, check_limits=check_limits)
+    pose, tip = np.atleast_2d(pose), np.atleast_2d(tip)
+    pose, axis = np.broadcast_to(pose, (len(tip), 3)), np.broadcast_to(np.atleast_2d(axis), (len(tip), 3))
+    if continuous:
+        q, previous = [], q_ref
+        for k in range(len(tip)):
+            try:
+                previous = world_torch_ik(model, pose[k], mount, tip[k], axis[k], previous).q[0]
+            except ReachError as exc:
+                raise ReachError(str(exc).replace("target 0", f"target {k}"), k, exc.distance) from None
+            q.append(previous)
+        q = np.array(q)
+    else:
+        q = world_torch_ik(model, pose, mount, tip, axis, q_ref).q
+    if margin:
+        reach = reach_margin(model, q)
+        short = np.flatnonzero(reach < margin)
+        if short.size:
+            i = int(short[0])
+            raise ReachError(f"target {i}: the posture that reaches it has a reach measure {reach[i]:.4g} m/rad, below "
+                             f"the reach margin {margin:g} m/rad (too near full stretch)", i, 0.0)
+    return q
+
+
 def knot_ik(problem: Problem, t: np.ndarray) -> np.ndarray:
-    """Arm joints (N, 5) at the knot times; a :class:`ReachError` names the seam point and distance."""
+    """Arm joints (N, n) at the knot times; a :class:`ReachError` names the seam point and distance."""
     tip, axis, s = seam_targets(problem, t)
     pose, _, _ = problem.platform.pose(t)
     try:
-        q_arm = world_ik(problem.model, pose, problem.mount_offset, tip, torch_pitch(axis), problem.torch.roll,
-                         problem.torch.elbow, margin=problem.limits.reach_margin, check_limits=False)
+        q_arm = torch_postures(problem, pose, tip, axis, margin=problem.limits.reach_margin, continuous=True)
     except ReachError as exc:
         i = exc.index
         raise ReachError(f"{problem.source or problem.name}: seam point at s = {s[i]:.3f} m "
                          f"(t = {t[i]:.2f} s, world {np.round(tip[i], 3).tolist()} m) with the platform at "
                          f"{np.round(pose[i], 3).tolist()}: {str(exc).split(': ', 1)[1]}", i, exc.distance) from None
     # keep the base angle continuous in time (atan2 wraps at ±π)
-    q_arm[:, 0] = np.unwrap(q_arm[:, 0])
+    if not isinstance(problem.model.arm, UrdfArm):
+        q_arm[:, 0] = np.unwrap(q_arm[:, 0])
     return q_arm
 
 

@@ -10,13 +10,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dynamics import tool_poses, world_to_mount, wrist_reach
+from ..dynamics import reach_margin
 from ..dynamics.kinematics import torch_pitch
+from ..model import UrdfArm
 from ..paths import seam_distance, torch_angles
 from ..paths.keepout import keepout_clearance
 from ..plan import SAMPLED, STAGES, WHEELS, JobPlan, PhaseSpan, Plan, plan_from_motion
 from ..problem import Limits, Problem
 
 JOINTS = ("q1", "q2", "q3", "q4", "q5")
+
+
+def arm_reach(model, q, tip_m, axis) -> np.ndarray:
+    """(N,) the arm's reach measure along motion ``q`` (N, 3 + n): the SCORBOT's wrist centre inside its
+    annulus (m; from the tip in the mount frame ``tip_m`` and the torch ``axis``), any other arm's
+    :func:`~omniwmr_opt.dynamics.reach_margin` (m/rad)."""
+    if isinstance(model.arm, UrdfArm):
+        return reach_margin(model, q[:, 3:])
+    return wrist_reach(model, tip_m, torch_pitch(axis))
 
 
 def evaluate_motion(problem: Problem, t, q, qd, qdd, mount_offset, extras: dict | None = None) -> Plan:
@@ -39,7 +50,7 @@ def evaluate_motion(problem: Problem, t, q, qd, qdd, mount_offset, extras: dict 
         "tracking_error": np.linalg.norm(tip - problem.seam.point(s), axis=1),
         "work_angle_deg": np.rad2deg(work),
         "travel_angle_deg": np.rad2deg(travel),
-        "reach_margin": wrist_reach(model, tip_m, torch_pitch(axis)),
+        "reach_margin": arm_reach(model, q, tip_m, axis),
         "keepout_clearance": keepout_clearance(q[:, :3], model.platform.footprint, wp.x, wp.y),
     }
     columns.update(extras or {})
@@ -56,7 +67,7 @@ def evaluate_transit_motion(problem: Problem, t, q, qd, qdd, mount_offset) -> Pl
     off = np.full(len(np.atleast_1d(t)), np.nan)
     columns = {
         "seam_error": off, "tracking_error": off.copy(), "work_angle_deg": off.copy(), "travel_angle_deg": off.copy(),
-        "reach_margin": wrist_reach(model, world_to_mount(model, q[:, :3], mount, tip), torch_pitch(axis)),
+        "reach_margin": arm_reach(model, q, world_to_mount(model, q[:, :3], mount, tip), axis),
         "keepout_clearance": keepout_clearance(q[:, :3], model.platform.footprint, wp.x, wp.y),
     }
     return plan_from_motion(model, t, q, qd, qdd, mount, extras=columns)

@@ -1,13 +1,14 @@
 """The collocation NLP of a problem — one seam, or a weld job of several with transits — over its phase
 list (:mod:`.phases`): variables, constraints, objective, bounds (CasADi + IPOPT).
 
-At every collocation point the decision variables are q, q̇, q̈ of all 8 coordinates (stored per phase in
+At every collocation point the decision variables are q, q̇, q̈ of all 3 + n coordinates (x, y, yaw and the
+arm's n joints; stored per phase in
 its scaled time, :mod:`.phases`); shared by all points are the mount offset m (fixed by equal bounds when
 the problem does not free it) and epigraph variables p_j ≥ |τ_j(t)|/τ_j,max for each joint and wheel, with
 P_J ≥ p_j over joints and P_W ≥ p_w over wheels; every transit phase adds its duration factor r. Minimize
 
     w_J (P_J + ρ·mean_j p_j) + w_W (P_W + ρ·mean_w p_w) + w_T Σ transit durations
-      + Σ_welds (T/T_w) σ (1/T)∫|q̈|²dt + σ_T Σ_transits ∫|T_ref² q̈|² dτ + ε (q5 − q5_ref)²,
+      + Σ_welds (T/T_w) σ (1/T)∫|q̈|²dt + σ_T Σ_transits ∫|T_ref² q̈|² dτ + ε Σ_j (q_j − q_j,ref)²,
 
 ρ = 0.1, ε = 1e-6, σ_T = TRANSIT_SMOOTHNESS; σ of each seam is ``solver.smoothness`` / ((1/T)∫|p̈|²dt), the
 share over the scheduled torch tip's own mean square acceleration (:func:`smoothness_weight`), so that the
@@ -43,9 +44,11 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..dynamics import arm_kinematics, default_reference
 from ..dynamics.coupled import coupled_expressions
 from ..dynamics.kinematics import ArmGeometry
 from ..dynamics.rigid_body import tool_pose
+from ..model import UrdfArm
 from ..paths import mean_square_tip_acceleration
 from ..problem import Problem
 from ..problem.job import Job, check_job_transcription
@@ -283,7 +286,7 @@ class CollocationNLP:
         return x
 
     def phase_motion(self, x, k: int, transit_scales=()) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Phase k's physical node times (s, from its own start) and q, q̇, q̈ at its points (n, 8)."""
+        """Phase k's physical node times (s, from its own start) and q, q̇, q̈ at its points (points, 3 + n)."""
         ph, vals = self.phases[k], self.unpack(x, transit_scales)
         nodes = ph.nodes - ph.nodes[0] if ph.weld else ph.nodes * self.durations(x, transit_scales)[k]
         cols = ph.points
@@ -336,12 +339,13 @@ def mount_bounds(problem: Problem, layout: dict, lbx, ubx, mount_offset=None) ->
     return lbx, ubx
 
 
-def variable_layout(n_pts: int, n_r: int) -> tuple[dict, int]:
-    """Variable name -> (slice of x, shape) and the size of x: the collocation points' q, v, a, then the
-    shared ones, then the transit phases' duration factors r."""
+def variable_layout(n_pts: int, n_r: int, n_arm: int = 5) -> tuple[dict, int]:
+    """Variable name -> (slice of x, shape) and the size of x: the collocation points' q, v, a (3 + ``n_arm``
+    coordinates each), then the shared ones, then the transit phases' duration factors r."""
     layout, offset = {}, 0
-    for name, shape in (("q", (8, n_pts)), ("v", (8, n_pts)), ("a", (8, n_pts)), ("mount", (2,)),
-                        ("p_joint", (5,)), ("p_wheel", (4,)), ("P", (2,)), ("r", (n_r,))):
+    n_q = 3 + n_arm
+    for name, shape in (("q", (n_q, n_pts)), ("v", (n_q, n_pts)), ("a", (n_q, n_pts)), ("mount", (2,)),
+                        ("p_joint", (n_arm,)), ("p_wheel", (4,)), ("P", (2,)), ("r", (n_r,))):
         size = int(np.prod(shape))
         layout[name] = (slice(offset, offset + size), shape)
         offset += size
@@ -361,7 +365,7 @@ def n_parameters(n_seams: int, n_transits: int, n_pts: int) -> int:
 def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Function]:
     """The SX functions evaluated at every collocation point (see :class:`.structured.PointBlock`).
 
-    main(y, c, p): y = (q, s q̇, s² q̈ (8 each), mount (2), p_joint (5), p_wheel (4)) at one point, c = the tip
+    main(y, c, p): y = (q, s q̇, s² q̈ (3 + n each), mount (2), p_joint (n), p_wheel (4)) at one point, c = the tip
     reference p0 (3) and matrix F (3x3, row-major), then the point's parameters (keep-out edge (3), 1/s,
     next edge (3)) -> MAIN_OUTPUTS (keepout: the footprint's four corners against the point's edge, then
     against the next point's). angle(y, c, p): y = (q, mount), c = two unit directions perpendicular to the
@@ -371,10 +375,12 @@ def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Fun
     welds from one side) the keep-out has the point's own edge's rows only."""
     model, lim, opts = job.model, job.limits, job.solver
     n_c = N_TIP_CONSTANTS + N_POINT_PARAMETERS
-    y, c, p = ca.SX.sym("y", 35), ca.SX.sym("c", n_c), ca.SX.sym("p", n_global)
+    n = model.arm.n_joints
+    n_q = 3 + n
+    y, c, p = ca.SX.sym("y", 3 * n_q + 2 + n + 4), ca.SX.sym("c", n_c), ca.SX.sym("p", n_global)
     inv = c[15]
-    q, v, a = y[0:8], y[8:16] * inv, y[16:24] * inv**2
-    mount, p_joint, p_wheel = y[24:26], y[26:31], y[31:35]
+    q, v, a = y[0:n_q], y[n_q:2 * n_q] * inv, y[2 * n_q:3 * n_q] * inv**2
+    mount, p_joint, p_wheel = y[3 * n_q:3 * n_q + 2], y[3 * n_q + 2:3 * n_q + 2 + n], y[3 * n_q + 2 + n:]
     dyn = coupled_expressions(model, q, v, a, mount, sign_speed=p[3])
     tau = dyn["tau_arm"] / ca.DM(lim.joint_torque)
     tau_w = dyn["tau_wheel"] / lim.wheel_torque
@@ -387,12 +393,14 @@ def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Fun
     outputs = {"tip": ca.mtimes(frame, dyn["ee"] - c[0:3]), "joint": ca.vertcat(tau - p_joint, -tau - p_joint),
                "wheel": ca.vertcat(tau_w - p_wheel, -tau_w - p_wheel), "omega": dyn["omega_wheel"],
                "loads": dyn["normal_loads"], "keepout": ca.vertcat(*gaps)}
-    main = ca.Function("main", [y, c, p], ca.cse([outputs[k] for k in MAIN_OUTPUTS]), ["y", "c", "p"],
-                       list(MAIN_OUTPUTS))
+    names = main_outputs(job)
+    if "reach" in names:
+        outputs["reach"] = reach_rows(job, dyn["ee"], q)
+    main = ca.Function("main", [y, c, p], ca.cse([outputs[k] for k in names]), ["y", "c", "p"], list(names))
     fns = {"main": main, "angle": torch_angle_function(model, opts, n_global)}
-    yd, dt = ca.SX.sym("y", 73), ca.SX.sym("c", 1)
-    qq, vv, aa = (ca.reshape(yd[24 * k:24 * k + 24], 8, 3) for k in range(3))
-    h = yd[72] * dt[0]
+    yd, dt = ca.SX.sym("y", 9 * n_q + 1), ca.SX.sym("c", 1)
+    qq, vv, aa = (ca.reshape(yd[3 * n_q * k:3 * n_q * (k + 1)], n_q, 3) for k in range(3))
+    h = yd[9 * n_q] * dt[0]
     defects = [qq[:, 2] - qq[:, 0] - h / 6 * (vv[:, 0] + 4 * vv[:, 1] + vv[:, 2]),
                vv[:, 2] - vv[:, 0] - h / 6 * (aa[:, 0] + 4 * aa[:, 1] + aa[:, 2]),
                qq[:, 1] - (qq[:, 0] + qq[:, 2]) / 2 - h / 8 * (vv[:, 0] - vv[:, 2]),
@@ -405,13 +413,40 @@ def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Fun
     return fns
 
 
+def main_outputs(job: Job) -> tuple[str, ...]:
+    """The main point function's outputs: MAIN_OUTPUTS, and ``reach`` for an arm from its URDF with a reach
+    margin (the SCORBOT's margin is a bound on its elbow angle, a variable bound)."""
+    return MAIN_OUTPUTS + (("reach",) if isinstance(job.model.arm, UrdfArm) and job.limits.reach_margin > 0 else ())
+
+
+def reach_scale(model) -> float:
+    """(m/rad)²: the mean eigenvalue of J Jᵀ (J the tip-position Jacobian in the arm's joints) at the arm's
+    reference posture, the unit the reach rows are measured in."""
+    jac = np.asarray(arm_kinematics(model)(default_reference(model))[2])
+    return float(np.trace(jac @ jac.T) / 3.0)
+
+
+def reach_rows(job: Job, tip, q) -> ca.SX:
+    """The reach margin m (m/rad, ``limits.reach_margin``) as rows ≥ 0: the leading principal minors of
+    J Jᵀ − m² I (J = ∂tip/∂q_arm, 3 × n), in units of :func:`reach_scale` to their powers 1, 2, 3. All three
+    positive is J Jᵀ − m² I positive definite (Sylvester), i.e. every singular value of J, the smallest
+    :func:`.dynamics.reach_margin` among them, above m: the plan keeps that far from full stretch and every
+    other position singularity."""
+    jac = ca.jacobian(tip, q[3:])
+    s = reach_scale(job.model)
+    m = (jac @ jac.T - job.limits.reach_margin**2 * ca.SX.eye(3)) / s
+    d2 = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    return ca.vertcat(m[0, 0], d2, ca.det(m))
+
+
 def torch_angle_function(model, opts, n_parameters: int) -> ca.Function:
-    """angle(y, c, p): y = (q (8), mount (2)), c = two unit directions perpendicular to the requested torch
+    """angle(y, c, p): y = (q (3 + n), mount (2)), c = two unit directions perpendicular to the requested torch
     axis (3 + 3) -> the achieved axis's components along them in units of sin(``angle_tolerance_deg``)
     (travel and work angle errors); p, the NLP's parameters (unused). A dot product with the requested
     axis would have no gradient where it is best, and IPOPT would stall on it."""
-    ya, c, p = ca.SX.sym("y", 10), ca.SX.sym("c", 6), ca.SX.sym("p", n_parameters)
-    _, axis = tool_pose(model, ya[0:8], ya[8:10])
+    n_q = 3 + model.arm.n_joints
+    ya, c, p = ca.SX.sym("y", n_q + 2), ca.SX.sym("c", 6), ca.SX.sym("p", n_parameters)
+    _, axis = tool_pose(model, ya[0:n_q], ya[n_q:n_q + 2])
     sin_tol = np.sin(np.deg2rad(opts.angle_tolerance_deg))
     angle = ca.vertcat(ca.dot(axis, c[0:3]), ca.dot(axis, c[3:6])) / sin_tol
     return ca.Function("angle", [ya, c, p], [angle], ["y", "c", "p"], ["angle"])
@@ -447,6 +482,8 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
     T_ref where ``transit``/``power`` say so), labels and unit."""
     job, phases, method = lay.job, lay.phases, lay.method
     opts, lim = job.solver, job.limits
+    n_arm = job.model.arm.n_joints
+    n_q = 3 + n_arm
     every = np.arange(lay.n_points)
     tol = opts.seam_tolerance
     is_weld = np.array([phases[o].weld for o in lay.owner])
@@ -459,10 +496,10 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
     for ph in phases:
         if not ph.weld:
             continue
-        n_defects = len(method.defects(ca.DM.ones(1, len(ph.nodes) - 1), *(ca.DM.zeros(8, len(ph.points)),) * 3))
+        n_defects = len(method.defects(ca.DM.ones(1, len(ph.nodes) - 1), *(ca.DM.zeros(n_q, len(ph.points)),) * 3))
         seam = "" if len(job.seams) == 1 else f" (seam {ph.index})"
         starts = ph.points[method.node_index(len(ph.nodes))[:-1]]
-        blocks += [dict(name=f"collocation defect {i}{seam}", source=("affine", "defect", ph, i), per_point=8,
+        blocks += [dict(name=f"collocation defect {i}{seam}", source=("affine", "defect", ph, i), per_point=n_q,
                         points=starts, lo=0.0, hi=0.0) for i in range(n_defects)]
     tip_name = "torch tip off the seam" if len(job.seams) == 1 else "torch tip off its path"
     blocks += [
@@ -473,11 +510,11 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
         blocks.append(dict(name="torch angle", source=("angle", "angle"), per_point=2, points=lay.data.angle_points,
                            lo=-1.0, hi=1.0, labels=("travel", "work"), unit=f"x sin({opts.angle_tolerance_deg:g} deg)"))
     blocks += [
-        dict(name="joint torque", source=("main", "joint"), per_point=10, points=every, lo=-np.inf, hi=0.0,
-             labels=tuple(f"q{i} {sgn}" for sgn in "+-" for i in range(1, 6)), unit="of limit"),
+        dict(name="joint torque", source=("main", "joint"), per_point=2 * n_arm, points=every, lo=-np.inf, hi=0.0,
+             labels=tuple(f"q{i} {sgn}" for sgn in "+-" for i in range(1, n_arm + 1)), unit="of limit"),
         dict(name="wheel torque", source=("main", "wheel"), per_point=8, points=every, lo=-np.inf, hi=0.0,
              labels=tuple(f"{w} {sgn}" for sgn in "+-" for w in wheels), unit="of limit"),
-        dict(name="worst joint peak", source=("affine", "peak", 0), per_point=5, points=np.zeros(1, int), lo=0.0,
+        dict(name="worst joint peak", source=("affine", "peak", 0), per_point=n_arm, points=np.zeros(1, int), lo=0.0,
              hi=np.inf),
         dict(name="worst wheel peak", source=("affine", "peak", 1), per_point=4, points=np.zeros(1, int), lo=0.0,
              hi=np.inf),
@@ -490,6 +527,10 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
              labels=tuple(f"corner {c}{nxt}" for nxt in ("", " (next edge)")[:2 if lay.corners else 1]
                           for c in ("FL", "RL", "RR", "FR")), unit="m"),
     ]
+    if "reach" in main_outputs(job):
+        blocks.append(dict(name="reach margin", source=("main", "reach"), per_point=3, points=every, lo=0.0,
+                           hi=np.inf, labels=("minor 1", "minor 2", "minor 3"),
+                           unit=f"of J Jᵀ − m² I (units of {reach_scale(job.model):.3g} (m/rad)², its powers)"))
     if lay.intervals:
         tl = job.transit.limits
         starts = np.array([k for k, _, _ in lay.intervals])
@@ -498,7 +539,7 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
         blocks += [
             dict(name="transit collocation defect", source=("defect", "defect"), per_point=32, points=starts,
                  lo=0.0, hi=0.0),
-            dict(name="transit speed between points", source=("defect", "speed"), per_point=16, points=starts,
+            dict(name="transit speed between points", source=("defect", "speed"), per_point=2 * n_q, points=starts,
                  lo=-speed[:, None], hi=speed[:, None], transit=which, power=1),
         ]
         acc = np.concatenate([[tl.platform_acceleration] * 2, [tl.yaw_acceleration], tl.joint_acceleration])
@@ -510,7 +551,7 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
             if ph.weld or ph.free:
                 continue
             blocks.append(dict(name=f"transit acceleration between points ({ph.stage} {ph.index})",
-                               source=("affine", "bezier", ph), per_point=8, points=ph.points[0:-2:2], lo=-cap, hi=cap,
+                               source=("affine", "bezier", ph), per_point=n_q, points=ph.points[0:-2:2], lo=-cap, hi=cap,
                                transit=np.full(len(ph.points[0:-2:2]), ph.index), power=2))
         transits = np.arange(transit_count(phases))
         # Σ r of the transit's phases within [min, max] / T_ref: the rows stay affine in x whatever T_ref is
@@ -547,9 +588,10 @@ def _variable_bounds(lay: _Layout) -> tuple[np.ndarray, ...]:
     for ph in phases:
         pts = ph.points
         qlim = lim.joint_position.copy()
-        e_lo, e_hi = elbow_range(ph.problem)
-        qlim[2] = ([max(qlim[2, 0], -e_hi), min(qlim[2, 1], -e_lo)] if ph.problem.torch.elbow == "up"
-                   else [max(qlim[2, 0], e_lo), min(qlim[2, 1], e_hi)])
+        if not isinstance(job.model.arm, UrdfArm):  # the SCORBOT's reach margin: a bound on its elbow angle
+            e_lo, e_hi = elbow_range(ph.problem)
+            qlim[2] = ([max(qlim[2, 0], -e_hi), min(qlim[2, 1], -e_lo)] if ph.problem.torch.elbow == "up"
+                       else [max(qlim[2, 0], e_lo), min(qlim[2, 1], e_hi)])
         q_lo[3:, pts] = (qlim[:, 0] + POSITION_MARGIN)[:, None]
         q_hi[3:, pts] = (qlim[:, 1] - POSITION_MARGIN)[:, None]
         if ph.weld:
@@ -589,6 +631,7 @@ def _symbolic_functions(lay: _Layout, spec: list[dict]) -> dict[str, ca.Function
     job, phases, layout, method = lay.job, lay.phases, lay.layout, lay.method
     n_pts, n_seams, n_transits = lay.n_points, len(job.seams), transit_count(phases)
     n_global = N_WEIGHTS + n_seams + n_transits
+    n_q = 3 + job.model.arm.n_joints
     x = ca.MX.sym("x", lay.n_x)
     p = ca.MX.sym("p", n_parameters(n_seams, n_transits, n_pts))
     fns = _point_functions(job, n_global, lay.corners)
@@ -598,7 +641,7 @@ def _symbolic_functions(lay: _Layout, spec: list[dict]) -> dict[str, ca.Function
         return ca.reshape(x[s], *shape) if len(shape) == 2 else x[s]
 
     def column(name, rows, points):
-        return layout[name][0].start + 8 * np.asarray(points)[None, :] + np.arange(rows)[:, None]
+        return layout[name][0].start + n_q * np.asarray(points)[None, :] + np.arange(rows)[:, None]
 
     def shared(name, n):
         s, _ = layout[name]
@@ -606,17 +649,17 @@ def _symbolic_functions(lay: _Layout, spec: list[dict]) -> dict[str, ca.Function
 
     every = np.arange(n_pts)
     point_params = n_global + N_POINT_PARAMETERS * every[None, :] + np.arange(N_POINT_PARAMETERS)[:, None]
-    blocks = {"main": PointBlock(fns["main"], np.vstack([column("q", 8, every), column("v", 8, every),
-                                                         column("a", 8, every), shared("mount", n_pts),
+    blocks = {"main": PointBlock(fns["main"], np.vstack([column("q", n_q, every), column("v", n_q, every),
+                                                         column("a", n_q, every), shared("mount", n_pts),
                                                          shared("p_joint", n_pts), shared("p_wheel", n_pts)]),
                                  lay.data.tip, point_params)}
     angle_pts = lay.data.angle_points
     if len(angle_pts):
-        blocks["angle"] = PointBlock(fns["angle"], np.vstack([column("q", 8, angle_pts),
+        blocks["angle"] = PointBlock(fns["angle"], np.vstack([column("q", n_q, angle_pts),
                                                               shared("mount", len(angle_pts))]), lay.data.angle_directions)
     r_start = layout["r"][0].start
     if lay.intervals:
-        index = np.array([np.concatenate([column(name, 8, [k, k + 1, k + 2]).ravel(order="F")
+        index = np.array([np.concatenate([column(name, n_q, [k, k + 1, k + 2]).ravel(order="F")
                                           for name in ("q", "v", "a")] + [[r_start + ph.duration_var]])
                           for k, ph, _ in lay.intervals]).T
         blocks["defect"] = PointBlock(fns["defect"], index, np.array([[dt for _, _, dt in lay.intervals]], float))
@@ -672,10 +715,11 @@ def objective_terms(lay: _Layout, q, a, r, p_joint, p_wheel, peak, p) -> dict:
     n_seams = len(job.seams)
     sigma, t_ref = p[N_WEIGHTS:N_WEIGHTS + n_seams], p[N_WEIGHTS + n_seams:N_WEIGHTS + n_seams + transit_count(phases)]
     welding_time = sum(ph.scale for ph in phases if ph.weld)  # s
-    terms = {"joint torque peaks": p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / 5),
+    terms = {"joint torque peaks": p[0] * (peak[0] + PEAK_SPREAD * ca.sum1(p_joint) / p_joint.shape[0]),
              "wheel torque peaks": p[1] * (peak[1] + PEAK_SPREAD * ca.sum1(p_wheel) / 4),
              "cycle time": ca.MX(0), "smoothness": ca.MX(0), "transit smoothness": ca.MX(0),
-             "roll regularization": ROLL_REGULARIZATION * ca.sumsqr(q[7, :] - ca.DM(lay.data.roll).T) / lay.n_points}
+             "roll regularization": ROLL_REGULARIZATION * ca.sumsqr(q[(3 + lay.data.regularized).tolist(), :]
+                                                                    - ca.DM(lay.data.posture)) / lay.n_points}
     for ph in phases:
         acc = a[:, ph.points]
         method = lay.method if ph.weld else HermiteSimpson()
@@ -716,7 +760,7 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
         check_job_transcription(method_obj.name, job.source or job.name)  # jobs built in code skip the loader
     phases = tuple(job_phases(job, method_obj, n_intervals) if phases is None else phases)
     n_pts = n_points(phases)
-    layout, n_x = variable_layout(n_pts, sum(1 for ph in phases if not ph.weld))
+    layout, n_x = variable_layout(n_pts, sum(1 for ph in phases if not ph.weld), job.model.arm.n_joints)
     intervals = tuple((ph.points[2 * j], ph, ph.nodes[j + 1] - ph.nodes[j]) for ph in phases if not ph.weld
                       for j in range(len(ph.nodes) - 1))
     lay = _Layout(job, phases, method_obj, layout, n_x, point_data(job, list(phases), method_obj), owners(list(phases)),
@@ -762,8 +806,9 @@ def _structure_key(lay: _Layout) -> str:
     phases = tuple((ph.stage, ph.index, ph.nodes, ph.points, ph.free) for ph in lay.phases)
     return nlp_cache.structure_key(
         repr(job.model), lay.method.name, phases, lay.data.tip, lay.data.angle_points, lay.data.angle_directions,
-        lay.data.roll, lay.owner, opts.angle_tolerance_deg, lim.joint_torque, lim.wheel_torque, PEAK_SPREAD,
-        ROLL_REGULARIZATION, TRANSIT_SMOOTHNESS)
+        lay.data.posture, lay.data.regularized, lay.owner, opts.angle_tolerance_deg, lim.joint_torque,
+        lim.wheel_torque, PEAK_SPREAD, ROLL_REGULARIZATION, TRANSIT_SMOOTHNESS,
+        lim.reach_margin if "reach" in main_outputs(job) else None)
 
 
 def smoothness_weight(problem: Problem) -> float:

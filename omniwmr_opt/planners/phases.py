@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dynamics import default_reference
+from ..model import UrdfArm
 from ..paths.keepout import platform_corners, workpiece_edges
 from ..problem import Problem
 from ..problem.job import Job
@@ -169,14 +171,18 @@ def transit_ends(job: Job, i: int) -> dict:
 class PointData:
     """The per-point constants of the NLP: the tip rows' reference and matrix (N_TIP_CONSTANTS, P) and
     bounds (3, P) each, the points where the torch angle is constrained and its two error directions
-    (6, n), each point's roll reference (rad)."""
+    (6, n), the arm joints the objective pins lightly (indices into the arm's joints) and their reference at
+    every point (rad, (len(regularized), P)): the SCORBOT's roll q5, which the tip does not see, at the
+    seam's ``torch.roll``; an arm from its URDF, every joint at its reference posture (its redundancy and
+    the free roll about the torch axis)."""
 
     tip: np.ndarray
     tip_lo: np.ndarray
     tip_hi: np.ndarray
     angle_points: np.ndarray
     angle_directions: np.ndarray
-    roll: np.ndarray
+    regularized: np.ndarray
+    posture: np.ndarray
 
 
 def point_data(job: Job, phases: list[Phase], method) -> PointData:
@@ -232,10 +238,15 @@ def point_data(job: Job, phases: list[Phase], method) -> PointData:
         lo[0, far], hi[0, far] = 1.0, 1.0 + box * tol / d
         angle_points.append(pts)
         angle_dirs.append(np.repeat(np.concatenate([e1, e2])[:, None], len(pts), axis=1))
-    roll = np.array([phases[o].problem.torch.roll for o in owner])  # each seam's own q5 (a transit: the one before)
+    if isinstance(job.model.arm, UrdfArm):
+        regularized = np.arange(job.model.arm.n_joints)
+        posture = np.repeat(default_reference(job.model)[:, None], n_pts, axis=1)
+    else:  # each seam's own q5 (a transit: the one before)
+        regularized = np.array([4])
+        posture = np.array([[phases[o].problem.torch.roll for o in owner]])
     if not angle_points:
-        return PointData(tip, lo, hi, np.zeros(0, int), np.zeros((6, 0)), roll)
-    return PointData(tip, lo, hi, np.concatenate(angle_points), np.hstack(angle_dirs), roll)
+        return PointData(tip, lo, hi, np.zeros(0, int), np.zeros((6, 0)), regularized, posture)
+    return PointData(tip, lo, hi, np.concatenate(angle_points), np.hstack(angle_dirs), regularized, posture)
 
 
 def keepout_edges(job: Job, poses: np.ndarray, per_point: bool = True) -> np.ndarray:

@@ -21,11 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from ..dynamics import evaluate_coupled, torch_pitch, world_to_mount, wrist_reach
+from ..dynamics import evaluate_coupled, reach_margin, torch_pitch, world_to_mount, wrist_reach
+from ..errors import ReachError
+from ..model import UrdfArm
 from ..dynamics.kinematics import arm_ik, joint_limit_excess
 from ..paths.keepout import WorkpieceEdge, keepout_clearance, platform_corners, workpiece_edges
 from ..problem import Problem
-from .baseline import knot_times, output_grid, seam_targets
+from .baseline import knot_times, output_grid, seam_targets, torch_postures
 
 # heading -> platform yaw relative to the direction from the platform to the work (rad)
 HEADINGS = {"front": 0.0, "left": -np.pi / 2, "right": np.pi / 2, "rear": np.pi}
@@ -113,9 +115,13 @@ def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tu
     """For platform poses (N, 3) and torch targets (tip (N, 3), pitch (N,) rad): the wrist's reach
     margin (N,) m and the static cost (N,): the largest gravity joint torque as a share of its limit,
     plus ``JOINT_LIMIT_COST`` per rad outside the joints' travel; inf where the wrist is out of reach
-    or, given the requested ``axis`` (N, 3), where the arm cannot hold it within the angle tolerance."""
+    or, given the requested ``axis`` (N, 3), where the arm cannot hold it within the angle tolerance.
+    An arm from its URDF (``axis`` required): its numerical IK, continuous along the targets, and its reach
+    measure (m/rad); inf from the first target it cannot reach."""
     model, lim = problem.model, problem.limits
     mount = np.asarray(mount, float)
+    if isinstance(model.arm, UrdfArm):
+        return _urdf_static_postures(problem, poses, mount, tip, axis)
     tcp_m = world_to_mount(model, poses, mount, tip)
     reach = wrist_reach(model, tcp_m, pitch)
     cost = np.full(len(poses), np.inf)
@@ -130,6 +136,23 @@ def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tu
         tau = evaluate_coupled(model, q, zero, zero, mount)["tau_arm"]
         excess = np.maximum(joint_limit_excess(model, q_arm), 0.0).sum(1)
         cost[ok] = np.max(np.abs(tau) / lim.joint_torque, axis=1) + JOINT_LIMIT_COST * excess
+    return reach, cost
+
+
+def _urdf_static_postures(problem: Problem, poses, mount, tip, axis) -> tuple[np.ndarray, np.ndarray]:
+    model, lim = problem.model, problem.limits
+    reach, cost = np.zeros(len(poses)), np.full(len(poses), np.inf)
+    try:
+        q_arm = torch_postures(problem, poses, tip, axis, mount, continuous=True)
+    except ReachError as exc:
+        reach[exc.index:] = -abs(exc.distance) if np.isfinite(exc.distance) else -np.inf
+        return reach, cost
+    reach[:] = reach_margin(model, q_arm)
+    q = np.column_stack([poses, q_arm])
+    zero = np.zeros_like(q)
+    tau = evaluate_coupled(model, q, zero, zero, mount)["tau_arm"]
+    ok = reach >= lim.reach_margin
+    cost[ok] = np.max(np.abs(tau[ok]) / lim.joint_torque, axis=1)
     return reach, cost
 
 

@@ -12,12 +12,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..dynamics import evaluate_coupled, torch_pitch, world_ik
+from ..dynamics import evaluate_coupled
 from ..errors import ReachError
+from ..model import UrdfArm
 from ..plan import SAMPLED, JobPlan, PhaseSpan, Plan
 from ..problem import Problem
-from .baseline import output_grid, seam_targets
-from .evaluation import JOINTS, evaluate_motion, evaluate_transit_motion, join_phases
+from .baseline import output_grid, seam_targets, torch_postures
+from .evaluation import evaluate_motion, evaluate_transit_motion, join_phases
 from .nlp import (LIMIT_MARGIN, MIN_PHASE_DURATION, CollocationNLP, peak_terms, smoothness_weight,
                   torque_objective)
 from .transcription import HermiteSimpson
@@ -74,23 +75,24 @@ class Solution:
 
 
 def sampled_motion(plan: Plan, t: np.ndarray) -> dict[str, np.ndarray]:
-    """q, q̇, q̈ (8, len(t)) of ``plan`` at times t (s), linear between its samples."""
-    return {name: np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(8)])
+    """q, q̇, q̈ (3 + n, len(t)) of ``plan`` at times t (s), linear between its samples."""
+    return {name: np.stack([np.interp(t, plan.t, arr[:, j]) for j in range(arr.shape[1])])
             for name, arr in (("q", plan.q), ("v", plan.qd), ("a", plan.qdd))}
 
 
 def seam_start(problem: Problem, t: np.ndarray, plan: Plan, mount) -> dict[str, np.ndarray]:
-    """q, q̇, q̈ (8, len(t)) of a start on the seam at times t (s, the seam's own): the plan's platform
+    """q, q̇, q̈ (3 + n, len(t)) of a start on the seam at times t (s, the seam's own): the plan's platform
     motion, and the arm joints re-solved by IK at every t so that the start lies on the seam (a spline
-    through the plan's joints would not); their rates from a clamped cubic spline through those IK
-    values. Falls back to the plan's own joints where the IK fails."""
+    through the plan's joints would not; an arm from its URDF takes the posture nearest the plan's own
+    there); their rates from a clamped cubic spline through those IK values. Falls back to the plan's own
+    joints where the IK fails."""
     cols = sampled_motion(plan, t)
     tip, axis, _ = seam_targets(problem, t)
     try:
-        q_arm = world_ik(problem.model, cols["q"][:3].T, mount, tip, torch_pitch(axis),
-                         problem.torch.roll, problem.torch.elbow, margin=0.0, check_limits=False)
-        q_arm[:, 0] = np.unwrap(q_arm[:, 0])
-        q_arm[:, 0] += 2 * np.pi * np.round((cols["q"][3, 0] - q_arm[0, 0]) / (2 * np.pi))
+        q_arm = torch_postures(problem, cols["q"][:3].T, tip, axis, mount, q_ref=cols["q"][3:].T, margin=0.0)
+        if not isinstance(problem.model.arm, UrdfArm):
+            q_arm[:, 0] = np.unwrap(q_arm[:, 0])
+            q_arm[:, 0] += 2 * np.pi * np.round((cols["q"][3, 0] - q_arm[0, 0]) / (2 * np.pi))
         spline = CubicSpline(t, q_arm, axis=0, bc_type="clamped")
         cols["q"][3:], cols["v"][3:], cols["a"][3:] = q_arm.T, spline(t, 1).T, spline(t, 2).T
     except ReachError:
@@ -131,7 +133,7 @@ def initial_guess(nlp: CollocationNLP, start: Plan | JobPlan, mount_offset=None,
     plan = job_plan.plan
     mount = np.asarray(plan.mount_offset if mount_offset is None else mount_offset, float)
     scales = start_transit_scales(nlp, job_plan)
-    q, v, a = (np.zeros((8, nlp.n_points)) for _ in range(3))
+    q, v, a = (np.zeros((nlp.layout["q"][1][0], nlp.n_points)) for _ in range(3))
     r = np.zeros(nlp.layout["r"][1][0])
     transit_method = HermiteSimpson()
     for ph, span in zip(nlp.phases, job_plan.phases):
@@ -322,7 +324,8 @@ def diagnose(nlp: CollocationNLP, x: np.ndarray, keepout, transit_scales=(), top
     vals = nlp.unpack(x, transit_scales)
     lim = nlp.problem.limits
     dyn = evaluate_coupled(nlp.problem.model, vals["q"].T, vals["v"].T, vals["a"].T, vals["mount"])
-    for name, key, labels, limit in (("p_joint", "tau_arm", JOINTS, lim.joint_torque),
+    joints = tuple(f"q{j + 1}" for j in range(len(lim.joint_torque)))
+    for name, key, labels, limit in (("p_joint", "tau_arm", joints, lim.joint_torque),
                                      ("p_wheel", "tau_wheel", WHEEL_LABELS, np.full(4, lim.wheel_torque))):
         for j in np.flatnonzero(vals[name] >= 1 - LIMIT_MARGIN - 1e-6):
             k = int(np.argmax(np.abs(dyn[key][:, j])))

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..dynamics import torch_pitch
 from ..errors import ReachError
+from ..model import UrdfArm
 from ..paths.keepout import keepout_clearance
 from ..plan import Plan
 from ..problem import Problem
@@ -81,12 +82,13 @@ def given_start(problem: Problem, given: Plan, mount=None) -> Start:
     t = knot_times(problem)
     tip, axis, _ = seam_targets(problem, t)
     poses = np.column_stack([np.interp(t, plan.t, q[:, j]) for j in range(3)])
-    reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis))
+    reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis), axis)
     if not np.isfinite(cost).all():
         i = int(np.argmin(reach))
+        short = (f"by {(lim.reach_margin - reach[i]) * 1e3:.1f} mm" if not isinstance(problem.model.arm, UrdfArm)
+                 else f"(reach measure {reach[i]:.3g} m/rad, margin {lim.reach_margin:g} m/rad)")
         return Start("given", mount, np.inf, plan, False,
-                     f"from the given platform path the seam point at t = {t[i]:.2f} s is out of reach by "
-                     f"{(lim.reach_margin - reach[i]) * 1e3:.1f} mm")
+                     f"from the given platform path the seam point at t = {t[i]:.2f} s is out of reach {short}")
     return Start("given", mount, float(cost.max()), plan)
 
 
@@ -123,6 +125,9 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
     (solvable ones first, lowest static peak first)."""
     mount = problem.mount_offset if mount is None else np.asarray(mount, float)
     names = ("given",) + tuple(HEADINGS) if selection in SELECTIONS else tuple(selection)
+    if isinstance(problem.model.arm, UrdfArm):  # no automatic placement for it yet: the given path is the start
+        require_platform_path(problem)
+        names = tuple(n for n in names if n == "given")
     unknown = [n for n in names if n != "given" and n not in HEADINGS]
     if unknown:
         raise ValueError(f"solver.starts: unknown start(s) {unknown}; choose from auto, single, given, "
@@ -158,9 +163,19 @@ def require_usable(problem: Problem, starts: list[Start]) -> list[Start]:
     return starts
 
 
+def require_platform_path(problem: Problem) -> None:
+    """A :class:`ReachError` unless the problem gives its platform path: automatic placement (and with it the
+    basins' starts) is the SCORBOT's only, for now (its closed-form IK makes the search's many postures cheap)."""
+    if problem.platform is None:
+        raise ReachError(f"{problem.source or problem.name}: automatic platform placement is available for the SCORBOT "
+                         f"only; give this arm's problem a platform path (the platform: section)")
+
+
 def automatic_platform(problem: Problem) -> Placement:
     """The best feasible placement (lowest static peak, any side and heading) for the problem's own mount;
     a :class:`ReachError` naming the closest miss when there is none."""
+    if isinstance(problem.model.arm, UrdfArm):
+        require_platform_path(problem)
     found = placements(problem, problem.mount_offset)
     if not found[0].feasible:
         raise ReachError(f"{problem.source or problem.name}: {closest_miss(found)}")

@@ -25,13 +25,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
-from ..dynamics import torch_pitch, world_ik
 from ..errors import ReachError
 from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
 from ..plan import JobPlan, PhaseSpan, Plan
 from ..problem import Problem
 from ..problem.job import Job
-from .baseline import baseline_plan, seam_targets
+from .baseline import baseline_plan, seam_targets, torch_postures
 from .starts import baseline_platform
 from .evaluation import evaluate_transit_motion, join_phases
 
@@ -85,11 +84,12 @@ BACK_OFF_STEP = 0.01  # m, platform back-off tried per step when a transit postu
 BACK_OFF_MAX = 0.40  # m
 
 
-def posture_at(problem: Problem, pose, tip, axis, mount) -> np.ndarray:
-    """Arm joints (5,) putting the tip at ``tip`` with torch axis ``axis`` from platform ``pose``, within
-    the joint limits and the reach margin; a :class:`ReachError` when there is none."""
-    return world_ik(problem.model, np.atleast_2d(pose), mount, np.atleast_2d(tip), torch_pitch(np.atleast_2d(axis)),
-                    problem.torch.roll, problem.torch.elbow, margin=problem.limits.reach_margin, check_limits=True)[0]
+def posture_at(problem: Problem, pose, tip, axis, mount, q_ref=None) -> np.ndarray:
+    """Arm joints (n,) putting the tip at ``tip`` with torch axis ``axis`` from platform ``pose``, within
+    the joint limits and the reach margin (an arm from its URDF: the posture nearest ``q_ref``); a
+    :class:`ReachError` when there is none."""
+    return torch_postures(problem, np.atleast_2d(pose), np.atleast_2d(tip), np.atleast_2d(axis), mount, q_ref=q_ref,
+                          margin=problem.limits.reach_margin, check_limits=True)[0]
 
 
 def reachable_pose(problem: Problem, pose, tip, axis, mount) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,50 @@
+# yaml-language-server: $schema=problem.schema.json
+# The zig-zag weldment of case 2b welded by a Franka Panda (7 axes, from its URDF) on the same Mecanum platform,
+# mounted where the SCORBOT is in case 2b, on the same platform path.
+# Chosen here [E]: the arm, the torch (0.15 m from the flange along its axis, 0.8 kg), the reach margin;
+# the rest as in case2_zigzag_offset.
+name: panda_zigzag
+description: "Case 2b's zig-zag seam welded by a Franka Panda on the Mecanum platform"
+robot:
+  arm:
+    urdf: arms/panda.urdf      # example-robot-data's Panda (Apache-2.0; problems/arms/README.md)
+    base_link: panda_link0
+    tip_link: panda_link8
+    tool:
+      tip: [0.0, 0.0, 0.15]    # m, torch tip in panda_link8's frame [E]
+      axis: [0.0, 0.0, 1.0]    # out of the torch toward the work, panda_link8 frame [E]
+      mass: 0.8                # kg [E]
+      com: [0.0, 0.0, 0.07]    # m [E]
+    reach_margin: 0.05         # m/rad: smallest singular value of the tip Jacobian kept [E]
+mount:
+  offset: [0.125, 0.0]
+workpiece:
+  height: 0.32
+  thickness: 0.008
+  x: [0.325, 0.50]
+  y: [-0.30, 0.30]
+seam:
+  type: polyline
+  points:                  # A, B, C, D, E
+    - [0.34, -0.253772]
+    - [0.42, -0.126886]
+    - [0.34, 0.0]
+    - [0.42, 0.126886]
+    - [0.34, 0.253772]
+torch:
+  work_angle_deg: 90
+  travel_angle_deg: 0
+timing:
+  duration: 50.0           # s, as case 2 (12 mm/s average)
+  max_acceleration: 0.02   # m/s^2 [E]
+  max_jerk: 0.2            # m/s^3 [E]
+platform:
+  motion: line
+  path: [[-0.125, -0.1], [-0.125, 0.1]]
+  yaw_deg: 0
+  max_acceleration: 0.02   # m/s^2 [E]
+  max_jerk: 0.2            # m/s^3 [E]
+limits:
+  keepout_clearance: 0.02
+baseline:
+  knots: 41
