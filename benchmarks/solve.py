@@ -36,6 +36,7 @@ from record import write_record  # noqa: E402
 from revision import ROOT, current_name, emit, revision_name, run_worker, worktree  # noqa: E402
 
 PROBLEM = "problems/case2_zigzag_offset.yaml"
+ARMS = ("problems/ur5_zigzag.yaml", "problems/panda_zigzag.yaml")  # the same seam by a 6- and a 7-axis arm
 JOB = "problems/bracket_four_fillets.yaml"
 
 
@@ -219,11 +220,13 @@ def table(name: str, rows: list[dict]) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--nodes", type=int, nargs="+", default=[50, 100, 200, 400])
+    ap.add_argument("--nodes", type=int, nargs="+", default=DEFAULT_NODES)
     ap.add_argument("--against", metavar="REV", help="git revision to measure beside this checkout")
     ap.add_argument("--repeat", type=int, default=2,
                     help="runs per N; the fastest build and solve are kept (the machine is shared and noisy)")
     ap.add_argument("--job", action="store_true", help="the four-seam job beside a single seam of as many intervals")
+    ap.add_argument("--arms", action="store_true",
+                    help="the SCORBOT's case 2b beside the same seam by a UR5 and a Panda (time per IPOPT iteration)")
     ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
@@ -233,6 +236,9 @@ def main() -> None:
             measure_job(args.repeat, args.problem.parent / Path(JOB).name, args.problem)
         else:
             measure(args.problem, args.nodes, args.repeat)
+        return
+    if args.arms:
+        arms(args.nodes if args.nodes != DEFAULT_NODES else [60], args.repeat, not args.no_record)
         return
     if args.job:
         compare(["--job", "--repeat", str(args.repeat)], job_table, job_ratios, "solve-job", args.against,
@@ -262,6 +268,30 @@ def size_ratios(there: list[dict], here: list[dict], rev: str) -> list[dict]:
         print(f"{r['nodes']:5d} {r['build']:7.2f} {r['solve']:7.2f} {r['total']:7.2f} {r['iterations']:6.2f} "
               f"{r['torque_objective']:11.4f}")
     return ratios
+
+
+DEFAULT_NODES = [50, 100, 200, 400]
+
+
+def arms(nodes: list[int], repeat: int, write: bool) -> None:
+    """This checkout: case 2b's seam welded by the SCORBOT, a UR5 and a Panda at each N; per arm, the solve
+    time per IPOPT iteration against the SCORBOT's (issue 24: within 2x for a 6-axis arm at N = 60)."""
+    common = ["--nodes", *[str(n) for n in nodes], "--repeat", str(repeat)]
+    sections, derived, runs = [], [], {}
+    for path in (PROBLEM, *ARMS):
+        name = Path(path).stem
+        runs[name] = run_worker(Path(__file__), [*common, "--problem", str(ROOT / path)], ROOT)
+        derived += table(name, runs[name])
+        sections.append({"title": name, "rows": runs[name]})
+    scorbot = runs[Path(PROBLEM).stem]
+    for name, rows in runs.items():
+        for a, b in zip(rows, scorbot):
+            per = (a["solve"] / a["iterations"]) / (b["solve"] / b["iterations"])
+            line = f"N = {a['nodes']}: {name} / SCORBOT solve time per iteration {per:.2f} ({a['points']} points)"
+            print(line)
+            derived.append(line)
+    if write:
+        write_record("solve-arms", sections, derived)
 
 
 def compare(worker_args: list[str], tabulate, ratios, record: str, against: str | None, write: bool) -> None:
