@@ -72,6 +72,7 @@ nav:
       - decisions/0021-smoothness-share.md
       - decisions/0022-urdf-arms.md
       - decisions/0024-one-pipeline.md
+      - decisions/0025-wheel-peak-either-sign.md
   - API reference:
       - reference/index.md
       - reference/model.md

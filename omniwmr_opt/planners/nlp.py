@@ -383,7 +383,6 @@ def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Fun
     mount, p_joint, p_wheel = y[3 * n_q:3 * n_q + 2], y[3 * n_q + 2:3 * n_q + 2 + n], y[3 * n_q + 2 + n:]
     dyn = coupled_expressions(model, q, v, a, mount, sign_speed=p[3])
     tau = dyn["tau_arm"] / ca.DM(lim.joint_torque)
-    tau_w = dyn["tau_wheel"] / lim.wheel_torque
     frame = ca.reshape(c[3:12], 3, 3).T  # row-major in c
     half = np.asarray(model.platform.footprint) / 2
     cy, sy = ca.cos(q[2]), ca.sin(q[2])
@@ -391,7 +390,7 @@ def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Fun
             for k in ((12, 16) if corners else (12,)) for px, py in ((half[0], half[1]), (-half[0], half[1]), (-half[0], -half[1]),
                                             (half[0], -half[1]))]
     outputs = {"tip": ca.mtimes(frame, dyn["ee"] - c[0:3]), "joint": ca.vertcat(tau - p_joint, -tau - p_joint),
-               "wheel": ca.vertcat(tau_w - p_wheel, -tau_w - p_wheel), "omega": dyn["omega_wheel"],
+               "wheel": wheel_peak_rows(model, lim, dyn, p_wheel), "omega": dyn["omega_wheel"],
                "loads": dyn["normal_loads"], "keepout": ca.vertcat(*gaps)}
     names = main_outputs(job)
     if "reach" in names:
@@ -730,6 +729,20 @@ def objective_terms(lay: _Layout, q, a, r, p_joint, p_wheel, peak, p) -> dict:
             terms["transit smoothness"] += TRANSIT_SMOOTHNESS * ca.sum2(ca.sum1(acc**2) * quad)
             terms["cycle time"] += p[2] * r[ph.duration_var] * t_ref[ph.index]
     return terms
+
+
+def wheel_peak_rows(model, limits, dyn, p_wheel):
+    """The wheel epigraph rows (≤ 0) at one point: ±τ'/τ_max + f − p_w, τ' the wheel torque less its rolling
+    resistance f·tanh(ω/ω_s), f = C_rr·N·r/τ_max. So |τ'| + f ≤ p_w: the torque at either sign of the wheel's
+    speed. With ω_s = 0.01 rad/s the sign flips far inside an interval, and a bound on |τ_w| itself let a
+    wheel reverse between two points with its traction on top of the full resistance, unseen (the
+    stiffener job: verified wheel peak 1.39x the points'). Where the traction drives the wheel |τ'| + f = |τ_w|;
+    where it brakes it, or the wheel is at rest, the bound is up to 2f above: conservative
+    (why: docs/decisions/0025-wheel-peak-either-sign.md)."""
+    plat = model.platform
+    rest = (dyn["tau_wheel"] - dyn["wheel_parts"]["rolling_resistance"]) / limits.wheel_torque
+    f = plat.rolling_resistance * dyn["normal_loads"] * plat.wheel_radius / limits.wheel_torque
+    return ca.vertcat(rest + f - p_wheel, -rest + f - p_wheel)
 
 
 def peak_terms(p_joint, p_wheel) -> np.ndarray:
