@@ -132,8 +132,10 @@ def cmd_solve(args) -> int:
                          f"{len(job.seams)} seams")
     problem = job.seams[0] if job.single else job
     warm = plan_from_csv(args.warm_start) if args.warm_start else None
+    from .pool import worker_count
+
     results = solve(problem, args.planner, out=args.out, warm_start=warm, export_rate=args.export_rate,
-                    progress=not args.quiet, verbose=args.verbose)
+                    progress=not args.quiet, verbose=args.verbose, workers=worker_count(args.workers))
     for name, res in results.items():
         s = res.summary
         if res.plan is None:
@@ -259,7 +261,8 @@ def cmd_simulate(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="omniwmr-opt",
-        description="Trajectory optimization for a SCORBOT ER-IV welding arm on a Mecanum platform.")
+        description="Trajectory optimization for a welding arm (the SCORBOT ER-IV, or any from its URDF) on a "
+                    "Mecanum platform.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("solve", help="plan a weld problem and write results/<name>/<planner>/")
@@ -273,6 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the optimized trajectory resampled at HZ for a controller")
     p.add_argument("--verbose", action="store_true", help="the full IPOPT log")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--workers", type=int, help="processes the optimizer's starts are solved in at once (default: all "
+                                               "cores; the same plan whatever their number)")
     p.set_defaults(run=cmd_solve)
 
     p = sub.add_parser("check", help="validate a problem file and describe it without solving")

@@ -73,20 +73,21 @@ def run_baseline(problem: Problem | Job) -> PlannerResult:
 
 
 def run_optimizer(problem: Problem | Job, initial: Plan | None, progress: bool = True, verbose: bool = False,
-                  given_failure: str | None = None, time_weight: float | None = None) -> PlannerResult:
+                  given_failure: str | None = None, time_weight: float | None = None, workers: int = 1) -> PlannerResult:
     """Optimize. A single seam: over the basins, ``initial`` (the baseline on the given path, or any plan:
     a warm start) being one of the starts; ``given_failure`` says why the given path is no start (listed as
     skipped). A job of several seams: from each seam optimized alone in the best of its basins, joined by
-    the baseline's transits (``time_weight``, 1/s, overrides ``solver.weights.time``). Raises InfeasibleError."""
+    the baseline's transits (``time_weight``, 1/s, overrides ``solver.weights.time``). The starts are solved in
+    up to ``workers`` processes (the same plan whatever their number). Raises InfeasibleError."""
     job = as_job(problem)
     if job.single:
-        sol = optimize(job.seams[0], initial, progress=progress, verbose=verbose)
+        sol = optimize(job.seams[0], initial, progress=progress, verbose=verbose, workers=workers)
         info = sol.info()
         if given_failure is not None:
             info["starts"] = [{"start": "given", "static_joint_peak": None, "status": "skipped", "reason": given_failure,
                                "chosen": False}] + info.get("starts", [])
     else:
-        start, seam_starts = seams_first_start(job, progress)
+        start, seam_starts = seams_first_start(job, progress, workers)
         sol = optimize_job(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
         info = sol.info()
         info["start"] = {"from": "each seam optimized alone in the best of its basins (solver.starts), joined by the "
@@ -95,11 +96,11 @@ def run_optimizer(problem: Problem | Job, initial: Plan | None, progress: bool =
 
 
 def plan_problem(problem: Problem | Job, planner: str = "both", warm_start: Plan | None = None, progress: bool = True,
-                 verbose: bool = False, time_weight: float | None = None) -> dict[str, PlannerResult]:
+                 verbose: bool = False, time_weight: float | None = None, workers: int = 1) -> dict[str, PlannerResult]:
     """Run the planners (no files written). A single seam's optimizer starts from every basin
     ``solver.starts`` selects, among them ``warm_start`` or the baseline on the given path; a job's from
     each seam optimized so. When the baseline cannot reach the seam the optimizer still plans, and the
-    baseline's result records why it could not."""
+    baseline's result records why it could not. ``workers``: processes the optimizer's starts are solved in."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
     job = as_job(problem)
@@ -124,7 +125,7 @@ def plan_problem(problem: Problem | Job, planner: str = "both", warm_start: Plan
         given = base.plan if base is not None and given_path else None
         failure = base.summary.get("reason") if base is not None and base.plan is None else None
         opt = run_optimizer(job, warm_start if warm_start is not None else given, progress, verbose,
-                            failure if warm_start is None and job.single else None, time_weight)
+                            failure if warm_start is None and job.single else None, time_weight, workers)
         results["optimized"] = against_baseline(job, base, opt, baseline_started=warm_start is None)
     return results
 
@@ -247,10 +248,10 @@ def write_3d_views(results: dict[str, PlannerResult], problem: Problem | Job, ro
 
 def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None = None, write: bool = True,
           warm_start: Plan | None = None, export_rate: float | None = None, progress: bool = True,
-          verbose: bool = False) -> dict[str, PlannerResult]:
+          verbose: bool = False, workers: int = 1) -> dict[str, PlannerResult]:
     """Plan ``problem`` (a single seam or a job) and (with ``write``) store the results under
-    ``results/<name>/``."""
-    results = plan_problem(problem, planner, warm_start, progress, verbose)
+    ``results/<name>/``; the optimizer's starts in up to ``workers`` processes."""
+    results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
     if write:
         rate = export_rate or as_job(problem).seams[0].export_rate
         write_results(results, problem, results_directory(problem, out), rate, progress)

@@ -11,12 +11,13 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import InfeasibleError, ReachError
+from ..pool import map_in_processes
 from ..plan import JobPlan, Plan
 from ..problem import Job, Problem
 from .baseline import baseline_plan
 from .evaluation import limit_violations
 from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
-from .solving import Solution, diagnose, initial_guess, solve_nlp, start_transit_scales
+from .solving import Solution, diagnose, initial_guess, solve_nlp, start_transit_scales, verify
 from .starts import Start, candidate_starts, require_usable, start_plan
 from .transits import continued_heading, job_with_transits
 
@@ -33,32 +34,78 @@ def solution_key(sol) -> tuple:
     return (not sol.success, len(limit_violations(sol.plan, sol.nlp.problem.limits)) > 0, sol.objective)
 
 
-def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = True, weights=None):
-    """Solve every feasible start on ``nlp``; returns (best Solution or None, one report per start).
-    ``mount_offset`` fixes the mount (None: the NLP's problem decides). With the mount free, each start is
-    solved with its mount fixed first and then freed, warm (from a free start IPOPT can move a side-mounted
-    arm back to the front and end worse: docs/decisions/0009-multi-start-screen.md)."""
+def solve_start(nlp, st: Start, mount_offset=None, progress: bool = True, weights=None) -> tuple[Solution, dict]:
+    """One feasible start solved on ``nlp`` and its report row. ``mount_offset`` fixes the mount (None: the
+    NLP's problem decides). With the mount free, the start is solved with its mount fixed first and then
+    freed, warm (from a free start IPOPT can move a side-mounted arm back to the front and end worse:
+    docs/decisions/0009-multi-start-screen.md)."""
     polish = mount_offset is None and nlp.problem.mount_free
     lim = nlp.problem.limits
+    row = st.report()
+    x0 = initial_guess(nlp, start_plan(nlp.problem, st), st.mount_offset)
+    fixed = st.mount_offset if polish else mount_offset
+    sol = solve_nlp(nlp, x0, fixed, progress=progress, label=f"start {st.name}", weights=weights)
+    iterations = sol.iterations
+    if polish and sol.success:
+        row["objective_at_start_mount"] = sol.objective
+        sol = solve_nlp(nlp, sol.x, None, warm=sol, progress=progress, label=f"start {st.name}, mount free",
+                        weights=weights)
+        iterations += sol.iterations
+    row.update(status=sol.status, success=sol.success, objective=sol.objective, iterations=iterations,
+               time_s=sol.solve_time, peak_joint=float(np.max(np.abs(sol.plan.tau_arm) / lim.joint_torque)),
+               peak_wheel=float(np.max(np.abs(sol.plan.tau_wheel)) / lim.wheel_torque),
+               mount_offset=[float(v) for v in sol.mount_offset])
+    return sol, row
+
+
+# what a solution holds besides its NLP and its verified plan: sent back from a worker process
+SOLUTION_FIELDS = ("x", "lam_x", "lam_g", "objective", "status", "success", "iterations", "solve_time", "mount_offset",
+                   "weights", "keepout", "starts", "smoothness", "time_weight", "transit_scales")
+
+
+def nlp_source(nlp) -> tuple:
+    """What rebuilds ``nlp`` in another process (from the on-disk cache where it is stored): the problem, a
+    single seam's number of intervals and its transcription."""
+    if nlp.single:
+        return nlp.problem, len(nlp.nodes) - 1, nlp.method.name
+    return nlp.job, None, nlp.method.name
+
+
+def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
+    """A worker's :func:`solve_start`: the NLP rebuilt from its source, the start solved; the report row and
+    the solution's fields (:data:`SOLUTION_FIELDS`)."""
+    source, st, mount_offset, weights = task
+    problem, n_intervals, method = source
+    nlp = build_nlp(problem, n_intervals, method)
+    sol, row = solve_start(nlp, st, mount_offset, False, weights)
+    return row, {k: getattr(sol, k) for k in SOLUTION_FIELDS}
+
+
+def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers: int) -> list[tuple[Solution, dict]]:
+    """:func:`solve_start` of every start in ``workers`` processes at once (the NLP loaded there from the disk
+    cache); each solution verified here on ``nlp``, so it is the one a serial solve gives."""
+    source = nlp_source(nlp)
+    done = map_in_processes(_solve_start_remotely, [(source, st, mount_offset, weights) for st in starts], workers)
+    return [(Solution(verify(nlp, fields["x"], fields["transit_scales"]), nlp=nlp, **fields), row)
+            for row, fields in done]
+
+
+def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = True, weights=None, workers: int = 1):
+    """Solve every feasible start on ``nlp`` (:func:`solve_start`; with ``workers`` > 1 in up to that many
+    processes at once: the same solutions); returns (best Solution or None, one report per start)."""
+    feasible = [st for st in starts if st.feasible]
+    if workers > 1 and len(feasible) > 1:
+        solved = iter(solve_in_processes(nlp, feasible, mount_offset, weights, workers))
+    else:
+        solved = (solve_start(nlp, st, mount_offset, progress, weights) for st in feasible)
     best, reports = None, []
     for st in starts:
-        row = st.report()
-        if st.feasible:
-            x0 = initial_guess(nlp, start_plan(nlp.problem, st), st.mount_offset)
-            fixed = st.mount_offset if polish else mount_offset
-            sol = solve_nlp(nlp, x0, fixed, progress=progress, label=f"start {st.name}", weights=weights)
-            iterations = sol.iterations
-            if polish and sol.success:
-                row["objective_at_start_mount"] = sol.objective
-                sol = solve_nlp(nlp, sol.x, None, warm=sol, progress=progress, label=f"start {st.name}, mount free",
-                                weights=weights)
-                iterations += sol.iterations
-            row.update(status=sol.status, success=sol.success, objective=sol.objective, iterations=iterations,
-                       time_s=sol.solve_time, peak_joint=float(np.max(np.abs(sol.plan.tau_arm) / lim.joint_torque)),
-                       peak_wheel=float(np.max(np.abs(sol.plan.tau_wheel)) / lim.wheel_torque),
-                       mount_offset=[float(v) for v in sol.mount_offset])
-            if best is None or solution_key(sol) < solution_key(best[0]):
-                best = (sol, len(reports))
+        if not st.feasible:
+            reports.append(st.report())
+            continue
+        sol, row = next(solved)
+        if best is None or solution_key(sol) < solution_key(best[0]):
+            best = (sol, len(reports))
         reports.append(row)
     if best is None:
         return None, reports
@@ -96,12 +143,12 @@ def lighter_regularizer(nlp, sol, reference: float, progress: bool = True):
     return best, steps
 
 
-def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True):
+def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True, workers: int = 1):
     """The optimizer over the basins ``problem.solver.starts`` selects; returns the best Solution, with
     every start's report in its ``starts``. Raises InfeasibleError when none converges (with the
     diagnosis of the one that came closest) or when no start can reach the seam."""
     starts = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
-    sol, reports = solve_starts(nlp, starts, progress=progress)
+    sol, reports = solve_starts(nlp, starts, progress=progress, workers=workers)
     own = next((s for s in starts if s.name == "given" and s.feasible), None)
     if sol.success and own is not None and not limit_violations(own.plan, problem.limits):
         sol, steps = lighter_regularizer(nlp, sol, torque_objective(own.plan, problem.limits, sol.weights), progress)
@@ -123,24 +170,26 @@ def failure(problem, sol: Solution, where: str = "") -> str:
 
 
 def optimize(problem: Problem, initial: Plan | None, warm: Solution | None = None, nlp: CollocationNLP | None = None,
-             progress: bool = True, verbose: bool = False) -> Solution:
+             progress: bool = True, verbose: bool = False, workers: int = 1) -> Solution:
     """Optimize ``problem``: from ``warm`` (a previous solution) if given, else over the basins
     ``solver.starts`` selects (:func:`multistart`), ``initial`` being the user's own plan (the
-    baseline on the given platform path; None when there is none). Raises :class:`InfeasibleError` with
+    baseline on the given platform path; None when there is none), the starts solved in up to ``workers``
+    processes at once (the same solution whatever their number). Raises :class:`InfeasibleError` with
     a diagnosis naming the binding constraint when IPOPT fails."""
     nlp = nlp or build_nlp(problem, verbose=verbose)
     if warm is None:
-        return multistart(problem, nlp, initial, progress)
+        return multistart(problem, nlp, initial, progress, workers)
     sol = solve_nlp(nlp, warm.x, warm=warm, progress=progress)
     if not sol.success:
         raise InfeasibleError(failure(problem, sol))
     return sol
 
 
-def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[dict]]:
+def seams_first_start(job: Job, progress: bool = True, workers: int = 1) -> tuple[JobPlan, list[dict]]:
     """The start of a job of several seams and, per seam, the report of its basins: every seam optimized on
     its own over the basins its ``solver.starts`` selects (the given platform path and the automatic
-    placements of every side and heading, screened, as a single seam is), in the best of them, joined
+    placements of every side and heading, screened, as a single seam is; in up to ``workers`` processes),
+    in the best of them, joined
     by the baseline's ruckig transits between those plans. Each seam then starts at its own optimum
     and the job optimizer only trades the seams against the transits. Optimize from it with
     ``on_seam`` (the seams already hold the torch on the seam)."""
@@ -153,7 +202,7 @@ def seams_first_start(job: Job, progress: bool = True) -> tuple[JobPlan, list[di
             given = baseline_plan(problem) if problem.platform is not None else None
         except ReachError:
             given = None  # the given path does not reach: the placements still may
-        sol = optimize(problem, given, progress=progress)
+        sol = optimize(problem, given, progress=progress, workers=workers)
         plan = continued_heading(sol.plan, last_yaw)
         last_yaw = plan.q[-1, 2]
         seams.append((problem, plan))

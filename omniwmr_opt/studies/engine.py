@@ -36,6 +36,7 @@ from ..planners.nlp import build_nlp
 from ..planners.solving import Solution
 from ..planners.transits import job_baseline
 from ..problem import Job, job_from_dict, load_job, read_yaml_mapping
+from ..pool import process_pool
 from ..report.output import atomic_file
 
 CHUNK = 4  # points per task; a chunk shares one warm-start chain
@@ -324,8 +325,7 @@ def executor(workers: int | None = None, scheduler: str | None = None):
         def submit(tasks):
             return as_completed(client.map(run_task, tasks, pure=False))
     elif n > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed as done
+        from concurrent.futures import as_completed as done
 
         pool = []
 
@@ -333,9 +333,7 @@ def executor(workers: int | None = None, scheduler: str | None = None):
             if not pool:
                 if len(tasks) == 1:  # nothing to share: not worth spawning a process
                     return None
-                # spawn: CasADi/IPOPT state must not be forked from a parent that already used it
-                pool.append(stack.enter_context(
-                    ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"))))
+                pool.append(stack.enter_context(process_pool(n)))
             return done([pool[0].submit(run_task, t) for t in tasks])
     else:
         def submit(tasks):
