@@ -50,12 +50,14 @@ class InfeasibleError(OmniWMRError):
     exit_code = 3
 
 
-def format_validation_error(exc, source: str | Path | None) -> str:
-    """One line per pydantic error: ``source: field.path: message (got value)``."""
+def format_validation_error(exc, source: str | Path | None, relocate=None) -> str:
+    """One line per pydantic error: ``source: field.path: message (got value)``; ``relocate(loc) -> loc``
+    rewrites each error's location (a tuple of keys and indices) first, e.g. to drop a union's tag."""
     where = f"{source}: " if source is not None else ""
     lines = []
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err.get("loc", ())) or "<top level>"
+        loc = tuple(err.get("loc", ()))
+        loc = ".".join(str(p) for p in (relocate(loc) if relocate else loc)) or "<top level>"
         msg = err.get("msg", "invalid")
         if err.get("type") in ("extra_forbidden", "unexpected_keyword_argument"):
             msg = "unknown key (check its spelling)"

@@ -497,20 +497,9 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
-class _UntaggedArm:
-    """A pydantic error without the union tag in its location (``arm.dh.links`` -> ``arm.links``)."""
-
-    def __init__(self, exc: ValidationError):
-        self._exc = exc
-
-    def errors(self):
-        out = []
-        for err in self._exc.errors():
-            loc = tuple(err.get("loc", ()))
-            if len(loc) >= 2 and loc[0] == "arm" and loc[1] in ("dh", "urdf"):
-                loc = loc[:1] + loc[2:]
-            out.append({**err, "loc": loc})
-        return out
+def _untagged_arm(loc: tuple) -> tuple:
+    """An error location without the arm union's tag (``arm.dh.links`` -> ``arm.links``)."""
+    return loc[:1] + loc[2:] if len(loc) >= 2 and loc[0] == "arm" and loc[1] in ("dh", "urdf") else loc
 
 
 def is_urdf_arm_spec(arm) -> bool:
@@ -530,7 +519,7 @@ def robot_model_from_dict(data: dict, source: str | Path | None = None, base_dir
     try:
         return RobotModel(**data)
     except ValidationError as exc:
-        raise ModelError(format_validation_error(_UntaggedArm(exc), source)) from None
+        raise ModelError(format_validation_error(exc, source, _untagged_arm)) from None
     except TypeError as exc:  # unknown top-level keyword
         raise ModelError(f"{source or 'model'}: {exc}") from None
 

@@ -315,20 +315,9 @@ def build_platform_motion(spec, duration: float) -> PlatformMotion | None:
     return PlatformMotion(path, start, law, yaw)
 
 
-class _EntryLocations:
-    """A pydantic error whose locations read ``seams[2].timing`` instead of ``seams.2.timing``."""
-
-    def __init__(self, exc: ValidationError):
-        self._exc = exc
-
-    def errors(self):
-        out = []
-        for err in self._exc.errors():
-            loc = tuple(err.get("loc", ()))
-            if len(loc) >= 2 and loc[0] == "seams" and isinstance(loc[1], int):
-                loc = (f"seams[{loc[1]}]",) + loc[2:]
-            out.append({**err, "loc": loc})
-        return out
+def _entry_location(loc: tuple) -> tuple:
+    """An error location that reads ``seams[2].timing`` instead of ``seams.2.timing``."""
+    return (f"seams[{loc[1]}]",) + loc[2:] if len(loc) >= 2 and loc[0] == "seams" and isinstance(loc[1], int) else loc
 
 
 def validate_problem_file(data: dict, source: str | Path | None = None) -> ProblemFile:
@@ -337,7 +326,7 @@ def validate_problem_file(data: dict, source: str | Path | None = None) -> Probl
     try:
         return ProblemFile(**data)
     except ValidationError as exc:
-        raise ProblemError(format_validation_error(_EntryLocations(exc), where)) from None
+        raise ProblemError(format_validation_error(exc, where, _entry_location)) from None
 
 
 def entry_data(data: dict, index: int, name: str | None = None, description: str | None = None) -> dict:
