@@ -82,7 +82,10 @@ def given_start(problem: Problem, given: Plan, mount=None) -> Start:
     t = knot_times(problem)
     tip, axis, _ = seam_targets(problem, t)
     poses = np.column_stack([np.interp(t, plan.t, q[:, j]) for j in range(3)])
-    reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis), axis)
+    # the axis: an arm from its URDF solves its IK for it; the SCORBOT's given path is not screened on it (its
+    # IK holds only the axis's pitch, and IPOPT brings the rest within the angle tolerance)
+    urdf = isinstance(problem.model.arm, UrdfArm)
+    reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis), axis if urdf else None)
     if not np.isfinite(cost).all():
         i = int(np.argmin(reach))
         short = (f"by {(lim.reach_margin - reach[i]) * 1e3:.1f} mm" if not isinstance(problem.model.arm, UrdfArm)
