@@ -3,6 +3,7 @@ beside another revision, measured in one run.
 
     python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2] [--no-record]
     python benchmarks/solve.py --job [--repeat 2] [--no-record]
+    python benchmarks/solve.py --whole [--against REV] [--cases case2-60 case2-100 quickstart job long] [--repeat 1]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
@@ -17,6 +18,11 @@ error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
 ``--job``: the four-seam job ``bracket_four_fillets`` (its multi-phase NLP built, and solved from every
 seam optimized alone joined by ruckig transits; the time to make that start is shown apart) beside the
 single seam of ``case2_zigzag_offset`` at the same total number of collocation intervals (issue 11).
+
+``--whole``: the whole ``omniwmr-opt solve`` process (a subprocess each, cold cache and warm), per stage
+(import, load, placement screen, baseline, NLP build, each start's solve, verification, writing, plots,
+animation) for case 2 at N = 60 and 100, the quick-start command, a job and a 10 m seam, beside REV in
+the same run (issue 25; how the stages are timed: :mod:`whole`).
 
 Every run writes its rows to ``benchmarks/results/`` (:mod:`record`), unless ``--no-record``.
 """
@@ -174,10 +180,24 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2,
                     help="runs per N; the fastest build and solve are kept (the machine is shared and noisy)")
     ap.add_argument("--job", action="store_true", help="the four-seam job beside a single seam of as many intervals")
+    ap.add_argument("--whole", action="store_true", help="the whole solve command per stage, cold and warm cache")
+    ap.add_argument("--cases", nargs="+", help="with --whole: only these cases (case2-60 case2-100 quickstart job long)")
+    ap.add_argument("cli_args", nargs="*", help=argparse.SUPPRESS)
     ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.whole:
+        import whole
+
+        if args.worker:
+            whole.worker(args.cli_args)
+            return
+        rows, sides = whole.measure(args.against, args.cases, args.repeat if "--repeat" in sys.argv else 1)
+        sections, lines = whole.report(rows, sides)
+        if not args.no_record:
+            write_record("solve-whole", sections, lines)
+        return
     if args.worker:
         (measure_job(args.repeat) if args.job else measure(args.problem, args.nodes, args.repeat))
         return
