@@ -12,8 +12,8 @@ covers (the CLI's own code, printing, the multi-start's bookkeeping) is "other";
 the outside wall time and the worker's own clock is "startup" (interpreter, the benchmark's imports).
 
 The modules the CLI imports inside its commands (``solve``, ``jobs``, the animation and the viewer: every
-solve writes ``animation.gif`` unless the problem says otherwise) are imported up front, so their functions can be wrapped: their import counts as
-"import". For the headline case (case 2, N = 100, optimized) one
+solve writes ``animation.gif`` unless the problem says otherwise) are imported up front, so their
+functions can be wrapped: their import counts as "import". For the headline case (case 2, N = 100, optimized) one
 more plain subprocess per revision and cache state (``python -c 'omniwmr_opt.cli.main()'``, no timers)
 checks that the timers cost nothing measurable.
 """

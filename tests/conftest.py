@@ -7,6 +7,16 @@ import yaml
 from omniwmr_opt.model import default_robot_model
 
 
+@pytest.fixture(scope="session", autouse=True)
+def vm_derivatives():
+    """The suite runs on CasADi's VM (OMNIWMR_OPT_COMPILE=off, inherited by the CLI subprocesses): no
+    background compiles of every structure a test builds; tests/test_compiled_derivatives.py turns the
+    compiled path on where it tests it."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("OMNIWMR_OPT_COMPILE", "off")
+        yield
+
+
 @pytest.fixture(scope="session")
 def model():
     return default_robot_model()

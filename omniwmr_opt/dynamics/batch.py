@@ -11,6 +11,7 @@ numbers come from CasADi's virtual machine, slower.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import warnings
@@ -29,6 +30,15 @@ CHUNK = 256  # samples per compiled kernel call
 def compiler_available() -> bool:
     """True when a C compiler for CasADi's JIT is on the PATH."""
     return shutil.which("gcc") is not None or shutil.which("cc") is not None
+
+
+def c_compiler() -> str | None:
+    """The C compiler to build shared libraries with: ``$CC`` when set (None if it is not found: the
+    user chose it), else ``gcc`` or ``cc`` on the PATH, else None."""
+    chosen = os.environ.get("CC", "").strip()
+    if chosen:
+        return shutil.which(chosen.split()[0])
+    return shutil.which("gcc") or shutil.which("cc")
 
 
 @lru_cache(maxsize=64)

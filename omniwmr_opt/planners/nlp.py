@@ -36,7 +36,7 @@ from ..dynamics.rigid_body import tool_pose
 from ..paths import mean_square_tip_acceleration
 from ..paths.keepout import platform_corners, workpiece_edges
 from ..problem import Problem
-from . import nlp_cache
+from . import compiled, nlp_cache
 from .baseline import seam_targets
 from .progress import IterationProgress
 from .structured import PlacedBlock, PointBlock, nlp_derivatives
@@ -495,9 +495,12 @@ def build_nlp(problem: Problem, n_intervals: int | None = None, method: str | No
     spec = _constraint_blocks(problem, method_obj, nodes, times)
     build = lambda: _symbolic_functions(problem, method_obj, nodes, times, layout, n_x, spec)  # noqa: E731
     if cache:
-        functions, status = nlp_cache.functions(_structure_key(problem, method_obj, nodes, times), build)
+        key = _structure_key(problem, method_obj, nodes, times)
+        functions, status = nlp_cache.functions(key, build)
         if functions["nlp"].size1_in(0) != n_x or functions["nlp"].size1_out(1) != spec[-1]["start"] + spec[-1]["size"]:
             functions, status = build(), "off"  # a stale entry whose key missed a change of structure
+        else:  # the entry's compiled library when there is one (else the VM's; compiled.py)
+            functions = compiled.attach(functions, key)
     else:
         functions, status = build(), "off"
     lbx, ubx = _variable_bounds(problem, layout, n_x, n_pts, float(nodes[-1] - nodes[0]))

@@ -1,0 +1,183 @@
+"""The NLP's oracle and derivatives compiled to C, stored beside the cached NLP entry.
+
+CasADi's virtual machine evaluates the functions IPOPT calls every iteration (``nlp``, ``grad_f``,
+``jac_g``, ``hess_lag``, :func:`.structured.nlp_derivatives`); the same functions as C code, compiled with
+the system compiler at ``-O1``, evaluate the Jacobian and the Hessian about ten times faster and give the
+same numbers to the last bit (the generated code performs the VM's operations in the VM's order). One
+library per problem structure: ``derivatives.so`` in the cache entry's folder (:mod:`.nlp_cache`; it
+counts toward the cache's bound and is evicted with its entry), with the oracle's reverse derivative
+``adj1_nlp`` (nlpsol differentiates the oracle once, for the parameters' multipliers).
+
+Compiling takes longer than it saves on one cold solve (docs/decisions/0023-compiled-derivatives-and-solvers.md),
+so by default (``OMNIWMR_OPT_COMPILE=background``) an entry without its library is compiled by a detached
+background process while this solve runs on the VM; the next build of that structure loads the
+library. ``wait`` compiles first and solves compiled (studies and tests); ``off`` always uses the VM.
+Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dynamics.batch.c_compiler`), or
+when the compilation or the loading fails, the VM's functions are used. :func:`backend_of` says which
+the functions are: ``"compiled"`` or ``"vm"``.
+
+Run as ``python -m omniwmr_opt.planners.compiled FOLDER CC``: compile the entry in FOLDER (the background
+process).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+from ..dynamics.batch import c_compiler
+from . import nlp_cache
+
+LIB = "derivatives.so"
+LOCK = ".compiling"  # in the entry folder while a process compiles it (holds its pid)
+STALE_LOCK_S = 900.0  # a lock older than this is a killed compile's leftover
+FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: as fast as -O3 here, compiled in less time (decision 0023)
+MODE_ENV = "OMNIWMR_OPT_COMPILE"
+MODES = ("background", "wait", "off")
+ORACLE_ADJOINT = "adj1_nlp"
+
+
+def mode() -> str:
+    """``$OMNIWMR_OPT_COMPILE``: background (default), wait or off."""
+    value = os.environ.get(MODE_ENV, "background").strip().lower() or "background"
+    if value in ("0", "no", "false", "vm"):
+        return "off"
+    if value not in MODES:
+        warnings.warn(f"{MODE_ENV}={value!r} is none of {MODES}; compiling in the background", RuntimeWarning,
+                      stacklevel=3)
+        return "background"
+    return value
+
+
+def backend_of(functions: dict) -> str:
+    """"compiled" when the functions are the compiled library's, else "vm"."""
+    return "compiled" if all(functions[k].is_a("External") for k in nlp_cache.FUNCTIONS) else "vm"
+
+
+def attach(functions: dict, key: str) -> dict:
+    """``functions`` (the VM's, as :func:`.nlp_cache.functions` returned them for ``key``) replaced by the
+    compiled library of that cache entry when it exists; else, as ``mode()`` says, compiled now, compiled
+    in the background (the VM's returned), or the VM's. Never raises for a missing or broken compiler."""
+    how = mode()
+    root = nlp_cache.cache_dir()
+    cc = c_compiler()
+    if how == "off" or root is None or cc is None:
+        return functions
+    folder = root / key
+    lib = folder / LIB
+    if lib.is_file():
+        loaded = load(lib, functions)
+        if loaded is not None:
+            return loaded
+        with contextlib.suppress(OSError):
+            lib.unlink()  # a damaged library: compiled again below
+    if not (folder / nlp_cache.FILE).is_file():
+        return functions  # the cache could not store the entry (read-only, evicted): nowhere to put a library
+    if how == "wait":
+        if compile_entry(folder, cc, functions):
+            return load(lib, functions) or functions
+        return functions
+    start_background(folder, cc)
+    return functions
+
+
+def load(lib: Path, functions: dict) -> dict | None:
+    """The four functions from the compiled ``lib``, or None when it cannot be loaded or does not match
+    ``functions`` (the sizes and sparsities IPOPT relies on)."""
+    try:
+        out = {k: ca.external(functions[k].name(), str(lib)) for k in nlp_cache.FUNCTIONS}
+        out["nlp"].reverse(1)  # the oracle's adjoint, which nlpsol needs (ORACLE_ADJOINT)
+    except RuntimeError:
+        return None
+    for k, f in out.items():
+        ref = functions[k]
+        if f.n_in() != ref.n_in() or f.n_out() != ref.n_out() or any(
+                f.sparsity_in(i) != ref.sparsity_in(i) for i in range(ref.n_in())) or any(
+                f.sparsity_out(i) != ref.sparsity_out(i) for i in range(ref.n_out())):
+            return None
+    return out
+
+
+def generate(functions: dict, path: Path) -> Path:
+    """Write the C source of the four functions (and the oracle's adjoint) to ``path``."""
+    cg = ca.CodeGenerator(path.name, {"with_header": False})
+    for k in nlp_cache.FUNCTIONS:
+        cg.add(functions[k])
+    cg.add(functions["nlp"].reverse(1))  # named adj1_nlp: external("nlp") finds it and can be differentiated
+    cg.generate(str(path.parent) + os.sep)
+    return path
+
+
+def compile_entry(folder: Path, cc: str, functions: dict | None = None) -> bool:
+    """Generate and compile the entry in ``folder`` into its ``LIB`` (atomically; the lock file held
+    meanwhile). ``functions``: the entry's, if already loaded. True when the library is in place."""
+    lock = folder / LOCK
+    try:
+        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        if not _stale(lock):
+            return False  # another process is compiling it
+        with contextlib.suppress(OSError):
+            lock.unlink()
+        return compile_entry(folder, cc, functions)
+    except OSError:
+        return False  # not writable, or evicted meanwhile
+    os.write(fd, str(os.getpid()).encode())
+    os.close(fd)
+    try:
+        if functions is None:
+            functions = dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(folder / nlp_cache.FILE)).unpack()))
+        with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
+            source = generate(functions, Path(tmp) / "derivatives.c")
+            target = Path(tmp) / LIB
+            done = subprocess.run([cc, *FLAGS, str(source), "-o", str(target), "-lm"], stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, text=True)
+            if done.returncode != 0 or not target.is_file():
+                warnings.warn(f"compiling the NLP derivatives with {cc} failed; using CasADi's VM "
+                              f"({done.stderr.strip()[-500:]})", RuntimeWarning, stacklevel=2)
+                return False
+            os.replace(target, folder / LIB)
+    except (OSError, RuntimeError) as exc:  # an evicted entry, a full disk, a damaged entry file
+        warnings.warn(f"compiling the NLP derivatives failed; using CasADi's VM ({exc})", RuntimeWarning, stacklevel=2)
+        return False
+    finally:
+        with contextlib.suppress(OSError):
+            lock.unlink()
+    with contextlib.suppress(OSError):
+        nlp_cache.evict(folder.parent, keep=folder.name)  # the library counts toward the cache's bound
+    return True
+
+
+def start_background(folder: Path, cc: str) -> None:
+    """Compile the entry in ``folder`` in a detached process (it outlives this one), unless one is at it."""
+    lock = folder / LOCK
+    if lock.exists() and not _stale(lock):
+        return
+    package_parent = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([package_parent] + (
+        [os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    with contextlib.suppress(OSError):
+        subprocess.Popen([sys.executable, "-m", __name__, str(folder), cc], env=env, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                         cwd=folder.parent)
+
+
+def _stale(lock: Path) -> bool:
+    try:
+        return time.time() - lock.stat().st_mtime > STALE_LOCK_S
+    except OSError:
+        return True
+
+
+if __name__ == "__main__":  # the background compile: python -m omniwmr_opt.planners.compiled FOLDER CC
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        compile_entry(Path(sys.argv[1]), sys.argv[2])

@@ -1,0 +1,138 @@
+"""The NLP's functions compiled to C (planners/compiled.py): the same numbers and the same plan as CasADi's
+VM, stored beside the cache entry, and the VM when no compiler can be found."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from omniwmr_opt.planners import baseline_plan, compiled
+from omniwmr_opt.planners.nlp import N_PARAMETERS, build_nlp
+from omniwmr_opt.planners.nlp_cache import FUNCTIONS
+from omniwmr_opt.planners.solving import initial_guess, solve_nlp
+from omniwmr_opt.problem import load_problem
+
+from .conftest import PROBLEMS
+
+N = 12  # intervals: a small NLP of case 2 (compiles in seconds; IPOPT converges on it)
+needs_compiler = pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine")
+
+
+@pytest.fixture(scope="module")
+def case2():
+    return load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
+
+
+@pytest.fixture(scope="module")
+def both(case2, tmp_path_factory):
+    """The NLP built on the VM (cache off) and compiled (``wait``: compiled before the build returns)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("OMNIWMR_OPT_CACHE", str(tmp_path_factory.mktemp("compiled_cache")))
+        mp.setenv(compiled.MODE_ENV, "wait")
+        fast = build_nlp(case2, n_intervals=N)
+    return build_nlp(case2, n_intervals=N, cache=False), fast
+
+
+def outputs(f, args):
+    """Every output of ``f`` at ``args``, dense, with its sparsity's nonzero pattern."""
+    res = f.call(list(args))
+    return [(np.asarray(ca.densify(r)), f.sparsity_out(i)) for i, r in enumerate(res)]
+
+
+@needs_compiler
+def test_compiled_functions_equal_the_vms(both, rng):
+    """nlp, grad_f, jac_g, hess_lag: the same outputs, sparsities included, to 1e-12 relative, at random
+    x, p and multipliers (a library function bound to the wrong name, a wrong input order or a dropped
+    output would show)."""
+    vm, fast = both
+    assert compiled.backend_of(vm.functions) == "vm"
+    assert compiled.backend_of(fast.functions) == "compiled"
+    for _ in range(3):
+        x = rng.normal(size=vm.n_x)
+        p = np.r_[rng.uniform(0.2, 2.0, 2), rng.normal(size=N_PARAMETERS - 2)]
+        lam_f, lam_g = rng.uniform(0.1, 2.0), rng.normal(size=len(vm.lbg))
+        for name in FUNCTIONS:
+            args = (x, p, lam_f, lam_g)[:vm.functions[name].n_in()]
+            want, got = outputs(vm.functions[name], args), outputs(fast.functions[name], args)
+            assert len(want) == len(got)
+            for (a, sa), (b, sb) in zip(want, got):
+                assert sa == sb, name
+                assert np.abs(a).max() > 0, name
+                np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * np.abs(a).max(), err_msg=name)
+
+
+@needs_compiler
+def test_compiled_solve_gives_the_vms_plan(both, case2):
+    """From the same start, IPOPT on the compiled functions takes the VM's path: the same iterations and
+    the same solution to 1e-9."""
+    vm, fast = both
+    base = baseline_plan(case2)
+    a = solve_nlp(vm, initial_guess(vm, base), progress=False)
+    b = solve_nlp(fast, initial_guess(fast, base), progress=False)
+    assert a.success and b.success
+    assert a.iterations == b.iterations
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-9, atol=1e-9 * np.abs(a.x).max())
+    assert b.objective == pytest.approx(a.objective, rel=1e-9)
+    np.testing.assert_allclose(b.plan.tau_arm, a.plan.tau_arm, rtol=1e-9, atol=1e-9 * np.abs(a.plan.tau_arm).max())
+
+
+@needs_compiler
+def test_library_stored_beside_the_entry_and_loaded_from_it(case2, tmp_path, monkeypatch):
+    """One library per structure, in the entry's folder; a second build loads it without compiling;
+    ``off`` keeps the VM even when a library exists; a damaged library is compiled again."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    first = build_nlp(case2, n_intervals=8)
+    (entry,) = [d for d in tmp_path.iterdir() if not d.name.startswith(".")]
+    lib = entry / compiled.LIB
+    assert first.cache == "miss" and compiled.backend_of(first.functions) == "compiled" and lib.is_file()
+    assert sorted(p.name for p in entry.iterdir()) == sorted([compiled.LIB, "functions.casadi"])  # no leftovers
+    stamp = lib.stat().st_mtime_ns
+    again = build_nlp(case2, n_intervals=8)
+    assert again.cache == "hit" and compiled.backend_of(again.functions) == "compiled"
+    assert lib.stat().st_mtime_ns == stamp  # loaded, not compiled again
+    monkeypatch.setenv(compiled.MODE_ENV, "off")
+    assert compiled.backend_of(build_nlp(case2, n_intervals=8).functions) == "vm"
+    # another structure, its entry stored without a library, then a damaged one put there (a new file:
+    # a library a process has loaded is never written over, only replaced)
+    build_nlp(case2, n_intervals=10)
+    (other,) = [d for d in tmp_path.iterdir() if not d.name.startswith(".") and d != entry]
+    (other / compiled.LIB).write_bytes(b"not a shared library")
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    repaired = build_nlp(case2, n_intervals=10)
+    assert compiled.backend_of(repaired.functions) == "compiled" and (other / compiled.LIB).stat().st_size > 1000
+
+
+def test_without_a_compiler_the_vm_solves(case2, tmp_path, monkeypatch):
+    """No compiler to be found (an empty PATH, CC unset; then CC naming a missing one): the build neither
+    compiles nor fails, reports "vm", stores no library, and the solve succeeds."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    monkeypatch.setenv("PATH", str(tmp_path / "no-bin"))
+    monkeypatch.delenv("CC", raising=False)
+    assert compiled.c_compiler() is None
+    nlp = build_nlp(case2, n_intervals=N)
+    assert compiled.backend_of(nlp.functions) == "vm"
+    sol = solve_nlp(nlp, initial_guess(nlp, baseline_plan(case2)), progress=False)
+    assert sol.success
+    monkeypatch.setenv("CC", "no-such-cc")
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")
+    assert compiled.c_compiler() is None
+    assert compiled.backend_of(build_nlp(case2, n_intervals=N).functions) == "vm"
+    assert not list(tmp_path.glob(f"*/{compiled.LIB}"))
+
+
+@needs_compiler
+def test_a_failing_compiler_falls_back_to_the_vm(case2, tmp_path, monkeypatch):
+    """A compiler that exits with an error: a warning, the VM, no library and no lock left behind."""
+    fake = tmp_path / "bin" / "cc"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\necho broken >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    monkeypatch.setenv("CC", str(fake))
+    with pytest.warns(RuntimeWarning, match="broken"):
+        nlp = build_nlp(case2, n_intervals=8)
+    assert compiled.backend_of(nlp.functions) == "vm"
+    assert not list((tmp_path / "cache").glob(f"*/{compiled.LIB}"))
+    assert not list((tmp_path / "cache").glob(f"*/{compiled.LOCK}"))
