@@ -3,7 +3,7 @@ beside another revision, measured in one run.
 
     python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2] [--no-record]
     python benchmarks/solve.py --job [--repeat 2] [--no-record]
-    python benchmarks/solve.py --whole [--against REV] [--cases case2-60 case2-100 quickstart job long] [--repeat 1]
+    python benchmarks/solve.py --whole [--against REV] [--cases case2-60 ...] [--compile-modes off wait background]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
@@ -182,6 +182,8 @@ def main() -> None:
     ap.add_argument("--job", action="store_true", help="the four-seam job beside a single seam of as many intervals")
     ap.add_argument("--whole", action="store_true", help="the whole solve command per stage, cold and warm cache")
     ap.add_argument("--cases", nargs="+", help="with --whole: only these cases (case2-60 case2-100 quickstart job long)")
+    ap.add_argument("--compile-modes", nargs="+", choices=("background", "wait", "off"),
+                    help="with --whole: this checkout once per OMNIWMR_OPT_COMPILE mode (compiled derivatives)")
     ap.add_argument("cli_args", nargs="*", help=argparse.SUPPRESS)
     ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -193,7 +195,8 @@ def main() -> None:
         if args.worker:
             whole.worker(args.cli_args)
             return
-        rows, sides = whole.measure(args.against, args.cases, args.repeat if "--repeat" in sys.argv else 1)
+        rows, sides = whole.measure(args.against, args.cases, args.repeat if "--repeat" in sys.argv else 1,
+                                    args.compile_modes)
         sections, lines = whole.report(rows, sides)
         if not args.no_record:
             write_record("solve-whole", sections, lines)

@@ -48,6 +48,7 @@ STAGES = {
     "plan_plots": "plots", "job_plan_plots": "plots", "comparison_plot": "plots", "plot_timeline": "plots",
     "animate_plans": "animation", "write_plan_viewer": "viewer",
 }
+COMPILE_ENV = "OMNIWMR_OPT_COMPILE"  # compiled derivatives (planners/compiled.py; older revisions ignore it)
 ORDER = ("startup", "import", "load", "placement screen", "baseline", "start plans", "NLP build", "solve",
          "verification", "summary", "writing", "plots", "animation", "viewer", "other")
 SHORT = {"startup": "start", "import": "import", "load": "load", "placement screen": "screen", "baseline": "base",
@@ -92,6 +93,7 @@ def worker(argv: list[str]) -> None:
     imported = time.perf_counter()
     times = dict.fromkeys(ORDER, 0.0)
     solves: list[dict] = []
+    builds: list[dict] = []  # each NLP build: its time, cache status and derivatives (compiled or vm)
     stack: list[float] = []  # time spent in nested stages of each open call
 
     def timed(fn, stage):
@@ -111,6 +113,10 @@ def worker(argv: list[str]) -> None:
                 solves.append({"label": kwargs.get("label", ""), "time": elapsed - nested,
                                "iterations": getattr(result, "iterations", None),
                                "status": getattr(result, "status", None)})
+            if stage == "NLP build" and isinstance(getattr(result, "functions", None), dict):
+                builds.append({"time": elapsed - nested, "cache": getattr(result, "cache", None),
+                               "derivatives": "compiled" if all(f.is_a("External") for f in result.functions.values())
+                               else "vm"})
             return result
         wrapper._stage_timer = True
         return wrapper
@@ -130,12 +136,14 @@ def worker(argv: list[str]) -> None:
     finished = time.perf_counter()
     times["import"] = imported - started
     times["other"] = (finished - imported) - sum(v for k, v in times.items() if k not in ("import", "other", "startup"))
-    emit({"code": code, "inside": finished - started, "stages": times, "solves": solves})
+    emit({"code": code, "inside": finished - started, "stages": times, "solves": solves, "builds": builds,
+          "derivatives": "/".join(sorted({b["derivatives"] for b in builds})) or None})
 
 
-def run_case(case: dict, tree: Path, cache: Path, out: Path, instrumented: bool = True) -> dict:
-    """One subprocess of the CLI on ``tree``'s package; its wall time, and the stages if instrumented."""
-    env = {**os.environ, "OMNIWMR_OPT_CACHE": str(cache), "MPLBACKEND": "Agg",
+def run_case(case: dict, tree: Path, cache: Path, out: Path, instrumented: bool = True, env: dict | None = None) -> dict:
+    """One subprocess of the CLI on ``tree``'s package (``env`` added to the environment); its wall time,
+    and the stages if instrumented."""
+    env = {**os.environ, **(env or {}), "OMNIWMR_OPT_CACHE": str(cache), "MPLBACKEND": "Agg",
            "PYTHONPATH": os.pathsep.join([str(tree)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
     argv = ["solve", *case["args"], "--out", str(out), "--quiet"]
     if instrumented:
@@ -167,12 +175,13 @@ def _chosen(out: Path) -> dict:
     chosen = next((r for r in s.get("starts", ()) if r.get("chosen")), {})
     solver = s.get("solver", {})
     return {"torque_objective": s.get("torque_objective"), "objective": chosen.get("objective", solver.get("objective")),
-            "start": chosen.get("start"), "iterations": solver.get("iterations"),
-            "derivatives": solver.get("derivatives")}
+            "start": chosen.get("start"), "iterations": solver.get("iterations")}
 
 
-def measure(rev: str | None, names: list[str] | None, repeat: int) -> tuple[list[dict], list[str]]:
-    """Every case on this checkout and on ``rev``, interleaved; the sections and summary lines."""
+def measure(rev: str | None, names: list[str] | None, repeat: int,
+            modes: list[str] | None = None) -> tuple[list[dict], list[str]]:
+    """Every case on this checkout (once per ``OMNIWMR_OPT_COMPILE`` mode in ``modes``, if given) and on
+    ``rev``, interleaved; the rows and the sides' names (the first is the one the ratios divide by)."""
     here_name = f"this checkout ({current_name()})"
     rev_name = f"revision {revision_name(rev)}" if rev else None
     rows = []
@@ -180,21 +189,34 @@ def measure(rev: str | None, names: list[str] | None, repeat: int) -> tuple[list
             (worktree(rev) if rev else _nothing()) as rev_tree:
         tmp = Path(tmp_s)
         cases = [c for c in case_list(tmp) if names is None or c["name"] in names]
-        trees = [(here_name, ROOT)] + ([(rev_name, rev_tree)] if rev else [])
+        sides = ([(f"{here_name} {COMPILE_ENV}={m}", ROOT, {COMPILE_ENV: m}) for m in modes] if modes
+                 else [(here_name, ROOT, {})])
+        sides += [(rev_name, rev_tree, {})] if rev else []
         for case in cases:
             for round_ in range(repeat):
-                for label, tree in (trees if round_ % 2 == 0 else trees[::-1]):
+                for label, tree, env in (sides if round_ % 2 == 0 else sides[::-1]):
                     for plain in ((False, True) if case.get("plain") else (False,)):
                         cache = Path(tempfile.mkdtemp(prefix="cache-", dir=tmp))
                         out = Path(tempfile.mkdtemp(prefix="out-", dir=tmp))
                         states = ("cold", "warm") if case.get("warm", True) else ("cold",)
                         for state in states:
-                            r = run_case(case, tree, cache, out, instrumented=not plain)
+                            # the next command comes after a background compile the last one started
+                            # has finished (what a user's next solve of the structure finds)
+                            waited = _wait_for_compiles(cache) if state == "warm" else 0.0
+                            r = run_case(case, tree, cache, out, instrumented=not plain, env=env)
                             r.update(case=case["name"], title=case["title"], side=label, state=state,
-                                     plain=plain, round=round_)
+                                     plain=plain, round=round_, waited_for_compile=waited)
                             rows.append(r)
                             _print_row(r)
-    return rows, [n for n in (here_name, rev_name) if n]
+    return rows, [label for label, _, _ in sides]
+
+
+def _wait_for_compiles(cache: Path, limit: float = 600.0) -> float:
+    """Seconds waited until no background compile holds a lock in ``cache`` (at most ``limit``)."""
+    t0 = time.perf_counter()
+    while list(cache.glob("*/.compiling")) and time.perf_counter() - t0 < limit:
+        time.sleep(0.5)
+    return time.perf_counter() - t0
 
 
 class _nothing:
@@ -208,7 +230,8 @@ class _nothing:
 def _print_row(r: dict) -> None:
     stages = r.get("stages")
     cells = " ".join(f"{SHORT[k]} {stages[k]:.2f}" for k in ORDER if stages and stages[k] >= 0.005) if stages else "(plain)"
-    print(f"  {r['case']:10s} {r['side'][:30]:30s} {r['state']:4s} wall {r['wall']:7.2f} s  {cells}", flush=True)
+    print(f"  {r['case']:10s} {r['side'][-40:]:40s} {r['state']:4s} wall {r['wall']:7.2f} s  {cells}"
+          f"{'  derivatives ' + r['derivatives'] if r.get('derivatives') else ''}", flush=True)
 
 
 def best(rows: list[dict], case: str, side: str, state: str, plain: bool = False) -> dict | None:
@@ -220,7 +243,7 @@ def report(rows: list[dict], sides: list[str]) -> tuple[list[dict], list[str]]:
     """Tables: per case and side the fastest cold and warm walls and the cold run's stages; ratios."""
     lines = []
     cases = list(dict.fromkeys(r["case"] for r in rows))
-    header = f"{'case':10s} {'side':24s} {'cold':>7s} {'warm':>7s} " + " ".join(f"{SHORT[k]:>6s}" for k in ORDER) + \
+    header = f"{'case':10s} {'side':28s} {'cold':>7s} {'warm':>7s} " + " ".join(f"{SHORT[k]:>6s}" for k in ORDER) + \
         "  solves (cold: s/iterations each)"
     print("\nwhole process, wall s (cold: empty cache; warm: the cache the cold run left); stages of the cold run")
     print(header)
@@ -232,13 +255,15 @@ def report(rows: list[dict], sides: list[str]) -> tuple[list[dict], list[str]]:
                 continue
             st = cold["stages"]
             solves = " ".join(f"{s['time']:.1f}/{s['iterations']}" for s in cold["solves"])
-            print(f"{case:10s} {side[:24]:24s} {cold['wall']:7.2f} {warm['wall'] if warm else float('nan'):7.2f} "
+            print(f"{case:10s} {side[-28:]:28s} {cold['wall']:7.2f} {warm['wall'] if warm else float('nan'):7.2f} "
                   + " ".join(f"{st[k]:6.2f}" for k in ORDER) + f"  {solves}")
             table.append({"case": case, "side": side, "cold": cold["wall"], "warm": warm["wall"] if warm else None,
                           **{f"stage {k}": st[k] for k in ORDER}, "solves": len(cold["solves"]),
                           "iterations": sum(s["iterations"] or 0 for s in cold["solves"]),
                           "objective": cold.get("objective"), "torque_objective": cold.get("torque_objective"),
-                          "start": cold.get("start"), "derivatives": cold.get("derivatives")})
+                          "start": cold.get("start"), "derivatives cold": cold.get("derivatives"),
+                          "derivatives warm": warm.get("derivatives") if warm else None,
+                          "waited for compile": warm.get("waited_for_compile") if warm else None})
             share = st["plots"] + st["animation"] + st["viewer"]
             if share > 0.05:
                 line = (f"{case} [{side}]: plots + animation {share:.2f} s of {cold['wall']:.2f} s cold "
@@ -252,24 +277,25 @@ def report(rows: list[dict], sides: list[str]) -> tuple[list[dict], list[str]]:
                     lines.append(f"{case} [{side}] {state}: plain CLI {plain['wall']:.2f} s, with stage timers "
                                  f"{timed['wall']:.2f} s")
     ratios = []
-    if len(sides) == 2:
-        here, there = sides
-        print(f"\nratios {there} / {here} (above 1: this checkout is faster)")
+    first = sides[0]
+    for other in sides[1:]:
+        print(f"\nratios {other} / {first} (above 1: the first is faster)")
         for case in cases:
-            r = {"case": case}
+            r = {"case": case, "side": other, "over": first}
             for state in ("cold", "warm"):
-                a, b = best(rows, case, there, state), best(rows, case, here, state)
+                a, b = best(rows, case, other, state), best(rows, case, first, state)
                 r[state] = a["wall"] / b["wall"] if a and b else None
-            a, b = best(rows, case, there, "cold"), best(rows, case, here, "cold")
-            r["objective REV"], r["objective this"] = a.get("objective"), b.get("objective")
-            r["start REV"], r["start this"] = a.get("start"), b.get("start")
+            a, b = best(rows, case, other, "cold"), best(rows, case, first, "cold")
+            r["objective other"], r["objective first"] = a.get("objective"), b.get("objective")
+            r["start other"], r["start first"] = a.get("start"), b.get("start")
             rel = (abs(a["objective"] - b["objective"]) / abs(a["objective"])
                    if a.get("objective") is not None and b.get("objective") is not None else None)
             r["objective rel diff"] = rel
             ratios.append(r)
-            line = (f"{case}: {there} / {here} whole process cold {r['cold']:.2f}"
+            line = (f"{case}: {other} / {first} whole process cold {r['cold']:.2f}"
                     + (f", warm {r['warm']:.2f}" if r["warm"] else "")
-                    + (f"; objective rel diff {rel:.1e}, start {r['start REV']} / {r['start this']}" if rel is not None else ""))
+                    + (f"; objective rel diff {rel:.1e}, start {r['start other']} / {r['start first']}"
+                       if rel is not None else ""))
             print(line)
             lines.append(line)
     for side in sides:  # issue 25: the long seam <= 5x case 2 at N = 100
@@ -283,6 +309,6 @@ def report(rows: list[dict], sides: list[str]) -> tuple[list[dict], list[str]]:
             print(line)
     sections = [{"title": "whole process per case and side (fastest of the rounds; stages of the cold run)", "rows": table}]
     if ratios:
-        sections.append({"title": "ratios REV / this checkout, whole process", "rows": ratios})
+        sections.append({"title": "ratios of the whole process, each side over the first", "rows": ratios})
     sections.append({"title": "every run", "rows": rows})
     return sections, lines
