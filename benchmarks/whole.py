@@ -310,5 +310,9 @@ def report(rows: list[dict], sides: list[str]) -> tuple[list[dict], list[str]]:
     sections = [{"title": "whole process per case and side (fastest of the rounds; stages of the cold run)", "rows": table}]
     if ratios:
         sections.append({"title": "ratios of the whole process, each side over the first", "rows": ratios})
-    sections.append({"title": "every run", "rows": rows})
+    flat = [{**{k: v for k, v in r.items() if k not in ("stages", "solves", "builds")},
+             **{f"stage {k}": v for k, v in (r.get("stages") or {}).items()},
+             "solves (s/iterations)": " ".join(f"{s['time']:.2f}/{s['iterations']}" for s in r.get("solves", ()))}
+            for r in rows]
+    sections.append({"title": "every run (stages flattened)", "rows": flat})
     return sections, lines
