@@ -70,6 +70,7 @@ nav:
       - decisions/0019-ci-suite-duration.md
       - decisions/0020-speed-study-findings.md
       - decisions/0021-smoothness-share.md
+      - decisions/0023-compiled-derivatives-and-solvers.md
   - API reference:
       - reference/index.md
       - reference/model.md
