@@ -71,6 +71,7 @@ nav:
       - decisions/0020-speed-study-findings.md
       - decisions/0021-smoothness-share.md
       - decisions/0022-urdf-arms.md
+      - decisions/0023-compiled-derivatives-and-solvers.md
       - decisions/0024-one-pipeline.md
       - decisions/0025-wheel-peak-either-sign.md
   - API reference:

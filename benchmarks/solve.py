@@ -3,6 +3,8 @@ beside another revision, measured in one run.
 
     python benchmarks/solve.py [--nodes 50 100 200 400] [--against REV] [--repeat 2] [--no-record]
     python benchmarks/solve.py --job [--against REV] [--repeat 2] [--no-record]
+    python benchmarks/solve.py --arms [--nodes 60] [--repeat 2] [--no-record]
+    python benchmarks/solve.py --whole [--against REV] [--cases case2-60 ...] [--compile-modes off wait background]
 
 For each N: the NLP build with an empty cache (``build``), the build again from the cache (``cached``;
 this checkout only), the solve from the baseline, IPOPT's iterations and status, the NLP objective
@@ -17,6 +19,11 @@ error <= 0.1 mm; t(400)/t(100) <= 4; every N reaches Solve_Succeeded.
 ``--job``: the four-seam job ``bracket_four_fillets`` (its multi-phase NLP built, and solved from every
 seam optimized alone joined by ruckig transits; the time to make that start is shown apart) beside the
 single seam of ``case2_zigzag_offset`` at the same total number of collocation intervals (issue 11).
+
+``--whole``: the whole ``omniwmr-opt solve`` process (a subprocess each, cold cache and warm), per stage
+(import, load, placement screen, baseline, NLP build, each start's solve, verification, writing, plots,
+animation) for case 2 at N = 60 and 100, the quick-start command, a job and a 10 m seam, beside REV in
+the same run (issue 25; how the stages are timed: :mod:`whole`).
 
 Every run writes its rows to ``benchmarks/results/`` (:mod:`record`), unless ``--no-record``.
 """
@@ -227,10 +234,27 @@ def main() -> None:
     ap.add_argument("--job", action="store_true", help="the four-seam job beside a single seam of as many intervals")
     ap.add_argument("--arms", action="store_true",
                     help="the SCORBOT's case 2b beside the same seam by a UR5 and a Panda (time per IPOPT iteration)")
+    ap.add_argument("--whole", action="store_true", help="the whole solve command per stage, cold and warm cache")
+    ap.add_argument("--cases", nargs="+", help="with --whole: only these cases (case2-60 case2-100 quickstart job long)")
+    ap.add_argument("--compile-modes", nargs="+", choices=("background", "wait", "off"),
+                    help="with --whole: this checkout once per OMNIWMR_OPT_COMPILE mode (compiled derivatives)")
+    ap.add_argument("cli_args", nargs="*", help=argparse.SUPPRESS)
     ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--problem", type=Path, default=ROOT / PROBLEM, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.whole:
+        import whole
+
+        if args.worker:
+            whole.worker(args.cli_args)
+            return
+        rows, sides = whole.measure(args.against, args.cases, args.repeat if "--repeat" in sys.argv else 1,
+                                    args.compile_modes)
+        sections, lines = whole.report(rows, sides)
+        if not args.no_record:
+            write_record("solve-whole", sections, lines)
+        return
     if args.worker:
         if args.job:
             measure_job(args.repeat, args.problem.parent / Path(JOB).name, args.problem)

@@ -52,7 +52,7 @@ from ..model import UrdfArm
 from ..paths import mean_square_tip_acceleration
 from ..problem import Problem
 from ..problem.job import Job, check_job_transcription
-from . import nlp_cache
+from . import compiled, nlp_cache
 from .phases import (N_POINT_PARAMETERS, N_TIP_CONSTANTS, Phase, job_phases, keepout_edges, keepout_parameters,
                      n_points, owners, point_data, single_job)
 from .progress import IterationProgress
@@ -293,8 +293,8 @@ class CollocationNLP:
         return nodes, vals["q"][:, cols].T, vals["v"][:, cols].T, vals["a"][:, cols].T
 
     def info(self) -> dict:
-        """Build facts for the summary."""
-        return {"build_time_s": self.build_time, "cache": self.cache}
+        """Build facts for the summary: build time, cache use and which derivatives ran (``compiled`` or ``vm``)."""
+        return {"build_time_s": self.build_time, "cache": self.cache, "derivatives": compiled.backend_of(self.functions)}
 
 
 def _scale_factors(transit: np.ndarray, power: np.ndarray, scales: np.ndarray) -> np.ndarray:
@@ -782,9 +782,12 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
     n_g = spec[-1]["start"] + spec[-1]["size"]
     build = lambda: _symbolic_functions(lay, spec)  # noqa: E731
     if cache:
-        functions, status = nlp_cache.functions(_structure_key(lay), build)
+        key = _structure_key(lay)
+        functions, status = nlp_cache.functions(key, build)
         if functions["nlp"].size1_in(0) != n_x or functions["nlp"].size1_out(1) != n_g:
             functions, status = build(), "off"  # a stale entry whose key missed a change of structure
+        else:  # the entry's compiled library when there is one (else the VM's; compiled.py)
+            functions = compiled.attach(functions, key)
     else:
         functions, status = build(), "off"
     lbx, ubx, x_transit, x_power = _variable_bounds(lay)
