@@ -36,12 +36,22 @@ def cmd_export_urdf(args) -> int:
     return 0
 
 
+def _same_arm(path, n_joints: int, model, problem: str | None) -> None:
+    """Refuse a table whose arm joints (q1..qn) are not the robot's, naming both (and --problem when the
+    robot is the default one)."""
+    if n_joints != model.arm.n_joints:
+        hint = "" if problem else "; give --problem naming the robot it was made for"
+        raise OmniWMRError(f"{path}: {n_joints} arm joints (q1..q{n_joints}), the robot {model.name} has "
+                           f"{model.arm.n_joints}{hint}")
+
+
 def cmd_torques(args) -> int:
     from .plan import plan_from_motion
     from .trajectory import read_trajectory
 
     model, mount = _robot_and_mount(args.problem)
     motion = read_trajectory(args.trajectory)
+    _same_arm(args.trajectory, motion.q.shape[1] - 3, model, args.problem)
     plan = plan_from_motion(model, motion.t, motion.q, motion.qd, motion.qdd, mount)
     plan.to_csv(args.output)
     peak = abs(plan.tau_arm).max(axis=0)
@@ -70,7 +80,10 @@ def _plans_to_show(paths: list[str], problem: str | None):
     else:
         labels = [f"plan {i + 1}" for i in range(len(paths))]  # the same file given twice
     plans = {label: plan_from_csv(path) for label, path in zip(labels, paths)}
-    return plans, (prob.model if prob else default_robot_model()), prob
+    model = prob.model if prob else default_robot_model()
+    for path, plan in zip(paths, plans.values()):
+        _same_arm(path, plan.n_joints, model, problem)
+    return plans, model, prob
 
 
 def cmd_animate(args) -> int:
@@ -259,7 +272,8 @@ def cmd_simulate(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="omniwmr-opt",
-        description="Trajectory optimization for a SCORBOT ER-IV welding arm on a Mecanum platform.")
+        description="Trajectory optimization for a welding arm (the SCORBOT ER-IV, or any serial arm from its "
+                    "URDF) on a Mecanum platform.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("solve", help="plan a weld problem and write results/<name>/<planner>/")
@@ -364,7 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_export_urdf)
 
     p = sub.add_parser("torques", help="joint and wheel torques along a given trajectory (plan table CSV)")
-    p.add_argument("trajectory", help="CSV with columns t, x, y, yaw, q1..q5 (optionally dx.., ddx..)")
+    p.add_argument("trajectory", help="CSV with columns t, x, y, yaw, q1..qn (n: the arm's joints, 5 for the "
+                                      "SCORBOT; optionally dx.., ddx..)")
     p.add_argument("--problem", help="problem YAML naming the robot and mount offset")
     p.add_argument("-o", "--output", required=True, help="plan table CSV to write")
     p.set_defaults(run=cmd_torques)

@@ -5,9 +5,10 @@ Every planner returns a :class:`Plan`, and ``plan.csv`` (the *plan table*) is it
 
 ====================================  =======================================================
 ``t``                                 time, s
-``x, y, yaw, q1..q5``                 platform pose in the world (m, m, rad), arm joints (rad)
-``dx ... dq5``, ``ddx ... ddq5``      their first and second time derivatives
-``tau1..tau5``                        arm joint torques, N·m, link side, rigid body
+``x, y, yaw, q1..qn``                 platform pose in the world (m, m, rad), arm joints (rad; m
+                                      for a prismatic joint), chain order from the arm's base
+``dx ... dqn``, ``ddx ... ddqn``      their first and second time derivatives
+``tau1..taun``                        arm joint torques, N·m (N: prismatic), link side, rigid body
 ``tau_w1..tau_w4``                    wheel motor torques, N·m (traction + spin inertia +
                                       rolling resistance + viscous drag)
 ``omega_w1..omega_w4``                wheel speeds, rad/s
@@ -18,6 +19,11 @@ Every planner returns a :class:`Plan`, and ``plan.csv`` (the *plan table*) is it
 ``mount_x, mount_y``                  arm mount offset on the deck, platform frame, m
 ====================================  =======================================================
 
+n is the arm's number of moving joints (the SCORBOT's 5; ``model.arm.n_joints``); a plan table says its
+own n by its ``q1..qn`` columns, which :func:`plan_from_csv` reads back (:func:`plan_columns` gives the
+columns of n joints; the module's ``COORDINATES``, ``ARM_TORQUES``, ``PLAN_COLUMNS`` ... are the
+SCORBOT's, n = 5).
+
 Planners may add extra columns (e.g. ``seam_error``); they follow the ones above. Extras are numbers,
 except the text columns of :data:`TEXT_COLUMNS` (a job plan's ``phase``: the seam index or ``transit``);
 extras may be NaN where they are undefined (a job plan's seam error outside its welds).
@@ -26,7 +32,8 @@ extras may be NaN where they are undefined (a job plan's seam error outside its 
 from __future__ import annotations
 
 import csv
-from collections.abc import Collection
+import re
+from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,10 +43,7 @@ from .dynamics import evaluate_coupled
 from .errors import ProblemError
 from .model import RobotModel
 
-COORDINATES = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")
-VELOCITIES = tuple("d" + c for c in COORDINATES)
-ACCELERATIONS = tuple("dd" + c for c in COORDINATES)
-ARM_TORQUES = tuple(f"tau{i}" for i in range(1, 6))
+PLATFORM_COORDINATES = ("x", "y", "yaw")
 WHEEL_TORQUES = tuple(f"tau_w{i}" for i in range(1, 5))
 WHEEL_SPEEDS = tuple(f"omega_w{i}" for i in range(1, 5))
 NORMAL_LOADS = tuple(f"N_w{i}" for i in range(1, 5))
@@ -47,24 +51,62 @@ PLANAR_WRENCH = ("Fx", "Fy", "Mz")
 TORCH_TIP = ("ee_x", "ee_y", "ee_z")
 MOUNT = ("mount_x", "mount_y")
 WHEELS = ("FL", "FR", "RL", "RR")
+DEFAULT_JOINTS = 5  # the SCORBOT's: the module-level column tuples below are its
 
-PLAN_COLUMNS = (("t",) + COORDINATES + VELOCITIES + ACCELERATIONS + ARM_TORQUES + WHEEL_TORQUES
-                + WHEEL_SPEEDS + NORMAL_LOADS + PLANAR_WRENCH + TORCH_TIP + MOUNT)
+
+def joint_names(n: int) -> tuple[str, ...]:
+    """``q1`` .. ``qn``: the plan's names of an arm's n joints, chain order."""
+    return tuple(f"q{i}" for i in range(1, n + 1))
+
+
+def coordinates(n: int) -> tuple[str, ...]:
+    """``x, y, yaw, q1..qn``: the generalized coordinates of the robot with an arm of n joints."""
+    return PLATFORM_COORDINATES + joint_names(n)
+
+
+def arm_torques(n: int) -> tuple[str, ...]:
+    """``tau1`` .. ``taun``."""
+    return tuple(f"tau{i}" for i in range(1, n + 1))
+
+
+def _groups(n: int) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    coords = coordinates(n)
+    return (
+        ("q", coords), ("qd", tuple("d" + c for c in coords)), ("qdd", tuple("dd" + c for c in coords)),
+        ("tau_arm", arm_torques(n)), ("tau_wheel", WHEEL_TORQUES), ("omega_wheel", WHEEL_SPEEDS),
+        ("normal_loads", NORMAL_LOADS), ("planar_wrench", PLANAR_WRENCH), ("ee", TORCH_TIP),
+    )
+
+
+def plan_columns(n: int) -> tuple[str, ...]:
+    """The plan table's columns (without extras) for an arm of n joints, in order."""
+    return ("t",) + tuple(c for _, names in _groups(n) for c in names) + MOUNT
+
+
+def table_joints(columns: Iterable[str]) -> int:
+    """The arm's joint count n a table's columns name: its largest ``qK`` (the SCORBOT's 5 without any,
+    so that a table without joints is told it lacks ``q1..q5``). The caller checks ``q1..qn`` are all there."""
+    found = [int(m.group(1)) for c in columns if (m := re.fullmatch(r"q([1-9][0-9]*)", c))]
+    return max(found) if found else DEFAULT_JOINTS
+
+
+COORDINATES = coordinates(DEFAULT_JOINTS)
+VELOCITIES = tuple("d" + c for c in COORDINATES)
+ACCELERATIONS = tuple("dd" + c for c in COORDINATES)
+ARM_TORQUES = arm_torques(DEFAULT_JOINTS)
+PLAN_COLUMNS = plan_columns(DEFAULT_JOINTS)
 # extra columns read back as text (str arrays), not numbers
 TEXT_COLUMNS = ("phase",)
 
-_GROUPS = (
-    ("q", COORDINATES), ("qd", VELOCITIES), ("qdd", ACCELERATIONS), ("tau_arm", ARM_TORQUES),
-    ("tau_wheel", WHEEL_TORQUES), ("omega_wheel", WHEEL_SPEEDS), ("normal_loads", NORMAL_LOADS),
-    ("planar_wrench", PLANAR_WRENCH), ("ee", TORCH_TIP),
-)
+_GROUPS = _groups(DEFAULT_JOINTS)
 #: the Plan's arrays with one row per sample (``t`` and every group): what selecting samples takes
 SAMPLED = ("t",) + tuple(attr for attr, _ in _GROUPS)
 
 
 @dataclass(frozen=True, eq=False)
 class Plan:
-    """A planned (or analysed) motion, sampled at times ``t`` (N,). Arrays are (N, k); see module doc."""
+    """A planned (or analysed) motion, sampled at times ``t`` (N,). Arrays are (N, k); see module doc.
+    ``q``, ``qd``, ``qdd`` are (N, 3 + n) and ``tau_arm`` (N, n) for an arm of n joints."""
 
     t: np.ndarray
     q: np.ndarray
@@ -84,10 +126,20 @@ class Plan:
         """s."""
         return float(self.t[-1] - self.t[0])
 
+    @property
+    def n_joints(self) -> int:
+        """The arm's joint count n (``q`` has 3 + n columns)."""
+        return int(np.shape(self.q)[1]) - len(PLATFORM_COORDINATES)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """``q1`` .. ``qn``."""
+        return joint_names(self.n_joints)
+
     def columns(self) -> dict[str, np.ndarray]:
         """The plan table as ordered columns (the plan-table names, then the extras)."""
         cols = {"t": self.t}
-        for attr, names in _GROUPS:
+        for attr, names in _groups(self.n_joints):
             arr = getattr(self, attr)
             cols.update({name: arr[:, i] for i, name in enumerate(names)})
         cols.update({name: np.full(len(self.t), v) for name, v in zip(MOUNT, self.mount_offset)})
@@ -128,7 +180,7 @@ def _is_text(values) -> bool:
 
 
 def plan_from_motion(model: RobotModel, t, q, qd, qdd, mount_offset, extras: dict | None = None) -> Plan:
-    """Evaluate the coupled dynamics along a motion (t (N,), q/qd/qdd (N, 8)) into a :class:`Plan`."""
+    """Evaluate the coupled dynamics along a motion (t (N,), q/qd/qdd (N, 3 + n)) into a :class:`Plan`."""
     t = np.asarray(t, float)
     q, qd, qdd = (np.atleast_2d(np.asarray(a, float)) for a in (q, qd, qdd))
     mount = np.asarray(mount_offset, float).reshape(2)
@@ -139,12 +191,14 @@ def plan_from_motion(model: RobotModel, t, q, qd, qdd, mount_offset, extras: dic
 
 
 def read_table(path: str | Path, text_columns: Collection[str] = (),
-               finite_columns: Collection[str] | None = None) -> dict[str, np.ndarray]:
+               finite_columns: Collection[str] | Callable[[list[str]], Collection[str]] | None = None
+               ) -> dict[str, np.ndarray]:
     """Read a CSV with a header row into columns; errors name the file, row and column.
 
     Columns named in ``text_columns`` (when present) are kept as str arrays; every other column must hold
     numbers. Those in ``finite_columns`` (default: every numeric column) must also be finite; the others
-    may hold NaN or infinities (e.g. a job plan's seam error outside its welds)."""
+    may hold NaN or infinities (e.g. a job plan's seam error outside its welds); a callable gives them from
+    the header (e.g. a plan table's, whose columns depend on the arm's joint count)."""
     path = Path(path)
     try:
         with open(path, newline="") as fh:
@@ -158,6 +212,8 @@ def read_table(path: str | Path, text_columns: Collection[str] = (),
     if dup:
         raise ProblemError(f"{path}: duplicate column(s) {sorted(dup)}")
     is_text = [h in text_columns for h in header]
+    if callable(finite_columns):
+        finite_columns = finite_columns(header)
     values = np.empty((len(rows) - 1, len(header)))
     texts = {h: [] for h, tx in zip(header, is_text) if tx}
     for r, row in enumerate(rows[1:], start=2):
@@ -181,15 +237,18 @@ def read_table(path: str | Path, text_columns: Collection[str] = (),
 
 
 def plan_from_csv(path: str | Path) -> Plan:
-    """Read a plan table written by :meth:`Plan.to_csv` (extra columns go to ``extras``; the
-    :data:`TEXT_COLUMNS` as text, the other extras as numbers that may be NaN)."""
-    cols = read_table(path, text_columns=TEXT_COLUMNS, finite_columns=PLAN_COLUMNS)
-    missing = [c for c in PLAN_COLUMNS if c not in cols]
+    """Read a plan table written by :meth:`Plan.to_csv`, of an arm of any joint count n (its ``q1..qn``
+    columns say n); extra columns go to ``extras`` (the :data:`TEXT_COLUMNS` as text, the other extras as
+    numbers that may be NaN)."""
+    cols = read_table(path, text_columns=TEXT_COLUMNS, finite_columns=lambda header: plan_columns(table_joints(header)))
+    n = table_joints(cols)
+    columns = plan_columns(n)
+    missing = [c for c in columns if c not in cols]
     if missing:
         raise ProblemError(f"{path}: not a plan table, missing column(s) {missing}")
-    groups = {attr: np.column_stack([cols[n] for n in names]) for attr, names in _GROUPS}
+    groups = {attr: np.column_stack([cols[c] for c in names]) for attr, names in _groups(n)}
     mount = np.array([cols[m][0] for m in MOUNT])
-    extras = {k: v for k, v in cols.items() if k not in PLAN_COLUMNS}
+    extras = {k: v for k, v in cols.items() if k not in columns}
     return Plan(t=cols["t"], mount_offset=mount, extras=extras, **groups)
 
 

@@ -1,7 +1,8 @@
-"""Trajectory input: read a time series of the 8 coordinates and complete its derivatives by spline.
+"""Trajectory input: read a time series of the 3 + n coordinates and complete its derivatives by spline.
 
-A trajectory CSV has columns ``t, x, y, yaw, q1..q5`` (s, m, rad); it may also give velocities
-``dx .. dq5`` and accelerations ``ddx .. ddq5``. Missing derivatives come from a C² cubic spline
+A trajectory CSV has columns ``t, x, y, yaw, q1..qn`` (s, m, rad; n the arm's joint count, which the
+columns say: the largest ``qK``, the SCORBOT's 5); it may also give velocities ``dx .. dqn`` and
+accelerations ``ddx .. ddqn``. Missing derivatives come from a C² cubic spline
 through the given samples (not-a-knot ends), so a trajectory sampled from a cubic spline is
 reproduced exactly.
 
@@ -19,14 +20,25 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .errors import ProblemError
-from .plan import ACCELERATIONS, COORDINATES, TEXT_COLUMNS, VELOCITIES, read_table
+from .plan import ACCELERATIONS, COORDINATES, TEXT_COLUMNS, VELOCITIES, coordinates, read_table, table_joints
 
-MOTION_COLUMNS = ("t",) + COORDINATES + VELOCITIES + ACCELERATIONS
+MOTION_COLUMNS = ("t",) + COORDINATES + VELOCITIES + ACCELERATIONS  # the SCORBOT's (n = 5)
+
+
+def motion_columns(n: int) -> tuple[str, ...]:
+    """``t`` and the coordinates of an arm of n joints with their rates and accelerations."""
+    coords = coordinates(n)
+    return ("t",) + coords + tuple("d" + c for c in coords) + tuple("dd" + c for c in coords)
+
+
+def table_motion_columns(header) -> tuple[str, ...]:
+    """The motion columns of a table with this header (its joint count from its ``qK`` columns)."""
+    return motion_columns(table_joints(header))
 
 
 @dataclass(frozen=True, eq=False)
 class Motion:
-    """Samples of the 8 coordinates: t (N,) s; q, qd, qdd (N, 8) in m, rad and their rates."""
+    """Samples of the 3 + n coordinates: t (N,) s; q, qd, qdd (N, 3 + n) in m, rad and their rates."""
 
     t: np.ndarray
     q: np.ndarray
@@ -46,16 +58,18 @@ def spline_derivatives(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, n
 
 
 def motion_from_columns(cols: dict[str, np.ndarray], source: str | Path = "trajectory") -> Motion:
-    """Build a :class:`Motion` from named columns, differentiating what is not given."""
-    missing = [c for c in ("t",) + COORDINATES if c not in cols]
+    """Build a :class:`Motion` from named columns, differentiating what is not given; the arm's joint
+    count from the columns (:func:`omniwmr_opt.plan.table_joints`)."""
+    coords = coordinates(table_joints(cols))
+    missing = [c for c in ("t",) + coords if c not in cols]
     if missing:
-        raise ProblemError(f"{source}: missing column(s) {missing}; expected t, {', '.join(COORDINATES)}")
+        raise ProblemError(f"{source}: missing column(s) {missing}; expected t, {', '.join(coords)}")
     t = np.asarray(cols["t"], float)
     step = np.diff(t)
     if len(t) < 2 or np.any(step <= 0):
         bad = int(np.argmax(step <= 0)) + 2 if len(t) >= 2 else 1
         raise ProblemError(f"{source}: column 't' must increase strictly (row {bad} does not)")
-    q = np.column_stack([cols[c] for c in COORDINATES])
+    q = np.column_stack([cols[c] for c in coords])
 
     def given(names):
         present = [n in cols for n in names]
@@ -64,7 +78,7 @@ def motion_from_columns(cols: dict[str, np.ndarray], source: str | Path = "traje
             raise ProblemError(f"{source}: give all of {names[0]}..{names[-1]} or none (missing {absent})")
         return np.column_stack([cols[n] for n in names]) if all(present) else None
 
-    qd, qdd = given(VELOCITIES), given(ACCELERATIONS)
+    qd, qdd = given(tuple("d" + c for c in coords)), given(tuple("dd" + c for c in coords))
     if qd is None:
         qd, spline_qdd = spline_derivatives(t, q)
         qdd = spline_qdd if qdd is None else qdd
@@ -75,5 +89,5 @@ def motion_from_columns(cols: dict[str, np.ndarray], source: str | Path = "traje
 
 def read_trajectory(path: str | Path) -> Motion:
     """Read a trajectory CSV (see module doc)."""
-    return motion_from_columns(read_table(path, text_columns=TEXT_COLUMNS, finite_columns=MOTION_COLUMNS),
+    return motion_from_columns(read_table(path, text_columns=TEXT_COLUMNS, finite_columns=table_motion_columns),
                                source=path)

@@ -9,14 +9,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import tool_poses, world_to_mount, wrist_reach
+from ..dynamics import reach_margin, tool_poses, world_to_mount, wrist_reach
 from ..dynamics.kinematics import torch_pitch
 from ..paths import seam_distance, torch_angles
 from ..paths.keepout import keepout_clearance
-from ..plan import SAMPLED, STAGES, WHEELS, JobPlan, PhaseSpan, Plan, plan_from_motion
+from ..model import UrdfArm
+from ..plan import SAMPLED, STAGES, WHEELS, JobPlan, PhaseSpan, Plan, joint_names, plan_from_motion
 from ..problem import Limits, Problem
 
-JOINTS = ("q1", "q2", "q3", "q4", "q5")
+JOINTS = joint_names(5)  # the SCORBOT's; a plan's own: plan.joint_names
+
+
+def reach_column(model, q, mount, tip, axis) -> np.ndarray:
+    """The ``reach_margin`` column: the DH arm's wrist centre inside its annulus (m, :func:`wrist_reach`); a
+    URDF arm's reach measure (m/rad, :func:`~omniwmr_opt.dynamics.reach_margin`: the smallest singular value
+    of its tip Jacobian), which the problem's ``limits.reach_margin`` bounds in the same unit."""
+    if isinstance(model.arm, UrdfArm):
+        return reach_margin(model, np.asarray(q, float)[:, 3:])
+    return wrist_reach(model, world_to_mount(model, q[:, :3], mount, tip), torch_pitch(axis))
 
 
 def evaluate_motion(problem: Problem, t, q, qd, qdd, mount_offset, extras: dict | None = None) -> Plan:
@@ -24,7 +34,8 @@ def evaluate_motion(problem: Problem, t, q, qd, qdd, mount_offset, extras: dict 
 
     ``seam_error`` (m, torch tip to the nearest seam point), ``tracking_error`` (m, to the point the
     time law schedules), ``work_angle_deg`` / ``travel_angle_deg`` (achieved), ``reach_margin`` (m, wrist
-    centre inside the arm's annulus), ``keepout_clearance`` (m, platform footprint to the workpiece).
+    centre inside the arm's annulus; a URDF arm: its reach measure, m/rad, :func:`reach_column`),
+    ``keepout_clearance`` (m, platform footprint to the workpiece).
     """
     model = problem.model
     mount = np.asarray(mount_offset, float)
@@ -32,14 +43,13 @@ def evaluate_motion(problem: Problem, t, q, qd, qdd, mount_offset, extras: dict 
     s, _, _ = problem.seam_law.sample(t)
     tangent = problem.seam.tangent(s)
     work, travel = torch_angles(axis, tangent, problem.surface_normal)
-    tip_m = world_to_mount(model, q[:, :3], mount, tip)
     wp = problem.workpiece
     columns = {
         "seam_error": seam_distance(tip, problem.seam),
         "tracking_error": np.linalg.norm(tip - problem.seam.point(s), axis=1),
         "work_angle_deg": np.rad2deg(work),
         "travel_angle_deg": np.rad2deg(travel),
-        "reach_margin": wrist_reach(model, tip_m, torch_pitch(axis)),
+        "reach_margin": reach_column(model, q, mount, tip, axis),
         "keepout_clearance": keepout_clearance(q[:, :3], model.platform.footprint, wp.x, wp.y),
     }
     columns.update(extras or {})
@@ -56,7 +66,7 @@ def evaluate_transit_motion(problem: Problem, t, q, qd, qdd, mount_offset) -> Pl
     off = np.full(len(np.atleast_1d(t)), np.nan)
     columns = {
         "seam_error": off, "tracking_error": off.copy(), "work_angle_deg": off.copy(), "travel_angle_deg": off.copy(),
-        "reach_margin": wrist_reach(model, world_to_mount(model, q[:, :3], mount, tip), torch_pitch(axis)),
+        "reach_margin": reach_column(model, q, mount, tip, axis),
         "keepout_clearance": keepout_clearance(q[:, :3], model.platform.footprint, wp.x, wp.y),
     }
     return plan_from_motion(model, t, q, qd, qdd, mount, extras=columns)
@@ -112,19 +122,21 @@ def worst_violations(limit, names, values, bounds, t, unit, upper=True) -> list[
 
 
 def limit_violations(plan: Plan, limits: Limits) -> list[Violation]:
-    """Every limit the plan exceeds, with its worst value and time."""
+    """Every limit the plan exceeds, with its worst value and time; the joints named by the plan's own
+    ``q1..qn`` (the limits must be of n joints)."""
     t = plan.t
     q_arm = plan.q[:, 3:]
+    joints = plan.joint_names
     v = []
     lo, hi = limits.joint_position[:, 0], limits.joint_position[:, 1]
-    for j, name in enumerate(JOINTS):
+    for j, name in enumerate(joints):
         k_hi, k_lo = int(np.argmax(q_arm[:, j] - hi[j])), int(np.argmax(lo[j] - q_arm[:, j]))
         if q_arm[k_hi, j] > hi[j] + 1e-9:
             v.append(Violation("joint position", name, np.rad2deg(q_arm[k_hi, j]), np.rad2deg(hi[j]), t[k_hi], "deg"))
         if q_arm[k_lo, j] < lo[j] - 1e-9:
             v.append(Violation("joint position", name, np.rad2deg(q_arm[k_lo, j]), np.rad2deg(lo[j]), t[k_lo], "deg"))
-    v += worst_violations("joint speed", JOINTS, plan.qd[:, 3:], limits.joint_speed, t, "rad/s")
-    v += worst_violations("joint torque", JOINTS, plan.tau_arm, limits.joint_torque, t, "N·m")
+    v += worst_violations("joint speed", joints, plan.qd[:, 3:], limits.joint_speed, t, "rad/s")
+    v += worst_violations("joint torque", joints, plan.tau_arm, limits.joint_torque, t, "N·m")
     v += worst_violations("wheel speed", WHEELS, plan.omega_wheel, limits.wheel_speed, t, "rad/s")
     v += worst_violations("wheel torque", WHEELS, plan.tau_wheel, limits.wheel_torque, t, "N·m")
     v += worst_violations("normal load", WHEELS, plan.normal_loads, limits.min_normal_load, t, "N", upper=False)

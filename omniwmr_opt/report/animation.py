@@ -1,7 +1,7 @@
 """A plan in 3-D as a GIF or MP4 clip: one matplotlib (mplot3d) panel per plan, side by side.
 
 Each panel draws one :class:`.scene.Scene` (world frame, m): the platform's deck (its front edge
-thicker) and four wheels, the arm's stick figure (mount → J1..J5 → torch tip, the torch in orange),
+thicker) and four wheels, the arm's stick figure (mount → J1..Jn → torch tip, the torch in orange),
 the torch tip, the seam in grey with the part welded so far in red, the workpiece's edges, the
 platform centre's whole path faintly on the floor, and an inset with the largest normalized joint
 and wheel torque reached so far (% of the limit). The artists are built once and moved frame by
@@ -80,7 +80,7 @@ class AnimationFigure:
 
     ``update(k)`` moves every panel to clip frame k (0 ≤ k < ``n_frames``; a scene with fewer
     frames holds its last one) and returns the moved artists. ``artists[name]`` holds each panel's
-    artists by role: ``"arm"`` (Line3D through mount, J1..J4, J5), ``"torch"`` (Line3D J5 → tip),
+    artists by role: ``"arm"`` (Line3D through mount, J1..Jn), ``"torch"`` (Line3D Jn → tip),
     ``"tip"`` (Line3D, one marker), ``"deck_outline"`` (Line3D, closed FL, FR, RR, RL, FL),
     ``"deck"``/``"wheels"`` (Poly3DCollection), ``"welded"`` (Line3D), ``"title"`` (Text), ``"bars"``
     (joint, wheel Rectangles) and ``"bar_text"`` (Text); coordinates are world, m.

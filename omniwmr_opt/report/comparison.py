@@ -12,6 +12,15 @@ from ..plan import WHEELS
 from .summary import JOINTS
 
 
+def summary_joints(*summaries: dict) -> list[str]:
+    """The joints of the summaries' arm (``q1..qn``, in their order), from the first summary that has
+    ``joints``."""
+    for s in summaries:
+        if s.get("joints"):
+            return list(s["joints"])
+    return list(JOINTS)
+
+
 def percent_change(new: float, old: float) -> str:
     """``new`` against ``old`` as a signed change in % ("n/a" when both are zero, "new" when only old is)."""
     if abs(old) < 1e-12:
@@ -143,7 +152,7 @@ def optimized_only_markdown(problem_name: str, baseline: dict, optimized: dict) 
              f"**Baseline infeasible**: {baseline.get('reason', 'no reason recorded')}. The optimizer moves the "
              "platform, so it plans where the paper's method cannot.", ""] + _what(optimized) + [
              "| actuator | optimized peak [N·m] | optimized of limit |", "|---|---|---|"]
-    for group, names in (("joints", JOINTS), ("wheels", WHEELS)):
+    for group, names in (("joints", summary_joints(optimized)), ("wheels", WHEELS)):
         for n in names:
             o = optimized[group][n]
             lines.append(f"| {n} | {o['peak_torque_Nm']:.4f} | {100 * o['peak_torque_normalized']:.2f} % |")
@@ -164,7 +173,7 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
              "knots/nodes).", ""] + _what(optimized) + [
              "| actuator | baseline peak [N·m] | optimized peak [N·m] | change | baseline of limit | optimized of limit |",
              "|---|---|---|---|---|---|"]
-    for group, names in (("joints", JOINTS), ("wheels", WHEELS)):
+    for group, names in (("joints", summary_joints(optimized, baseline)), ("wheels", WHEELS)):
         for n in names:
             b, o = baseline[group][n], optimized[group][n]
             lines.append(f"| {n} | {b['peak_torque_Nm']:.4f} | {o['peak_torque_Nm']:.4f} | "
@@ -209,8 +218,9 @@ def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Pa
     import matplotlib.pyplot as plt
     import numpy as np
 
-    names = list(JOINTS) + list(WHEELS)
-    groups = ["joints"] * len(JOINTS) + ["wheels"] * len(WHEELS)
+    joints = summary_joints(optimized, baseline)
+    names = joints + list(WHEELS)
+    groups = ["joints"] * len(joints) + ["wheels"] * len(WHEELS)
     feasible = baseline.get("feasible") is not False
     b = [100 * baseline[g][n]["peak_torque_normalized"] if feasible else 0.0 for g, n in zip(groups, names)]
     o = [100 * optimized[g][n]["peak_torque_normalized"] for g, n in zip(groups, names)]

@@ -140,7 +140,7 @@ def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
     if not mask.any():
         return []
     t = plan.t[mask]
-    joints = tuple(f"q{i}" for i in range(1, 6))
+    joints = plan.joint_names
     found = (worst_violations("transit joint speed", joints, plan.qd[mask, 3:], lim.joint_speed, t, "rad/s")
              + worst_violations("transit joint acceleration", joints, plan.qdd[mask, 3:], lim.joint_acceleration, t, "rad/s^2")
              + worst_violations("transit platform speed", ("x", "y"), plan.qd[mask, :2], lim.platform_speed, t, "m/s")

@@ -6,12 +6,24 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model import UrdfArm
 from ..paths.keepout import platform_corners
 from ..plan import STAGES, WHEELS, JobPlan, Plan
 from .figures import plt, save_figure
 from .timeline import plot_timeline
 
-JOINT_LABELS = ("q1 base", "q2 shoulder", "q3 elbow", "q4 pitch", "q5 roll")
+JOINT_LABELS = ("q1 base", "q2 shoulder", "q3 elbow", "q4 pitch", "q5 roll")  # the SCORBOT's
+
+
+def joint_labels(plan: Plan, model=None) -> tuple[str, ...]:
+    """The legend's names of a plan's joints: the SCORBOT's :data:`JOINT_LABELS`; a URDF arm's
+    ``qi <its URDF joint name>`` when its ``model`` is given; else ``q1..qn``."""
+    n = plan.n_joints
+    if model is not None and isinstance(model.arm, UrdfArm) and model.arm.n_joints == n:
+        return tuple(f"{q} {name}" for q, name in zip(plan.joint_names, model.arm.joint_names))
+    if n == len(JOINT_LABELS) and (model is None or not isinstance(model.arm, UrdfArm)):
+        return JOINT_LABELS
+    return plan.joint_names
 
 
 def plot_top_view(job_plan: JobPlan, job, path: Path, title: str = "") -> Path:
@@ -78,18 +90,18 @@ def _lines(ax, t, values, labels, ylabel):
     ax.legend(fontsize=8, loc="best")
 
 
-def plot_joint_angles(plan: Plan, path: Path, title: str = "") -> Path:
-    """Arm joint angles (the paper's Fig. 3)."""
+def plot_joint_angles(plan: Plan, path: Path, title: str = "", model=None) -> Path:
+    """Arm joint angles (the paper's Fig. 3); ``model`` names a URDF arm's joints (:func:`joint_labels`)."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    _lines(ax, plan.t, np.rad2deg(plan.q[:, 3:]), JOINT_LABELS, "joint angle [deg]")
+    _lines(ax, plan.t, np.rad2deg(plan.q[:, 3:]), joint_labels(plan, model), "joint angle [deg]")
     ax.set_title(title or "arm joint angles")
     return save_figure(fig, path)
 
 
-def plot_joint_torques(plan: Plan, path: Path, title: str = "") -> Path:
-    """Arm joint torques (the paper's Figs. 4, 5, 7)."""
+def plot_joint_torques(plan: Plan, path: Path, title: str = "", model=None) -> Path:
+    """Arm joint torques (the paper's Figs. 4, 5, 7); ``model`` names a URDF arm's joints (:func:`joint_labels`)."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    _lines(ax, plan.t, plan.tau_arm, JOINT_LABELS, "joint torque [N·m]")
+    _lines(ax, plan.t, plan.tau_arm, joint_labels(plan, model), "joint torque [N·m]")
     ax.set_title(title or "arm joint torques (link side)")
     return save_figure(fig, path)
 
@@ -148,8 +160,8 @@ def plan_plots(job_plan: JobPlan, job, directory: Path, label: str) -> list[Path
         if job_plan.transit_count else []
     return timeline + [
         plot_top_view(job_plan, job, d / "top_view.png", f"{name}: top view"),
-        plot_joint_angles(plan, d / "joint_angles.png", f"{name}: arm joint angles"),
-        plot_joint_torques(plan, d / "joint_torques.png", f"{name}: arm joint torques"),
+        plot_joint_angles(plan, d / "joint_angles.png", f"{name}: arm joint angles", job.model),
+        plot_joint_torques(plan, d / "joint_torques.png", f"{name}: arm joint torques", job.model),
         plot_wheels(plan, d / "wheels.png", f"{name}: wheel torques and speeds"),
         plot_normal_loads(plan, d / "normal_loads.png", job.limits.min_normal_load, f"{name}: wheel normal loads"),
         plot_seam_error(job_plan, d / "seam_error.png", f"{name}: torch tip error"),

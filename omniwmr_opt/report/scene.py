@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import arm_skeletons
+from ..dynamics import arm_skeletons, skeleton_points
 from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
@@ -28,8 +28,9 @@ class Scene:
 
     ``deck`` (F, 4, 3): the platform's top corners (FL, FR, RR, RL, drawing order) at deck height;
     ``wheels`` (F, 4, 4, 3): each wheel (FL, FR, RL, RR) as the square of its side view (vertical, in
-    the platform's x–z plane, 2 r long and 2 r high, from the floor); ``arm`` (F, 7, 3): mount, joint
-    frames J1..J5 and torch tip (:data:`..dynamics.SKELETON_POINTS`); ``seam`` (S, 3) with ``seam_s``
+    the platform's x–z plane, 2 r long and 2 r high, from the floor); ``arm`` (F, n + 2, 3): mount, joint
+    frames J1..Jn and torch tip, named by ``arm_points`` (:func:`..dynamics.skeleton_points` of the
+    model: the SCORBOT's 7); ``seam`` (S, 3) with ``seam_s``
     (S,) its arclength (m) and ``welded_s`` (F,) the arclength welded by each frame (NaN: no seam);
     ``workpiece`` (8, 3) box corners or None; ``torch_path`` (N, 3) the whole torch-tip trace;
     ``platform_path`` (N, 2) the platform centre; ``peak_joint``/``peak_wheel`` (F,) the largest
@@ -49,6 +50,14 @@ class Scene:
     platform_path: np.ndarray
     peak_joint: np.ndarray
     peak_wheel: np.ndarray
+    arm_points: tuple[str, ...] = ()  # names of the arm's points; () : mount, J1..Jn, tcp by their count
+
+    def __post_init__(self):
+        if not self.arm_points:
+            n = np.shape(self.arm)[1] - 2
+            object.__setattr__(self, "arm_points", ("mount", *(f"J{i}" for i in range(1, n + 1)), "tcp"))
+        if len(self.arm_points) != np.shape(self.arm)[1]:
+            raise ValueError(f"{len(self.arm_points)} arm point names for {np.shape(self.arm)[1]} points")
 
     @property
     def n_frames(self) -> int:

@@ -23,10 +23,11 @@ def time_rms(y: np.ndarray, t: np.ndarray) -> float:
 
 
 def plan_summary(plan: Plan, problem: Problem, planner: str, info: dict | None = None) -> dict:
-    """Metrics of a plan as a JSON-ready dict (see module doc)."""
+    """Metrics of a plan as a JSON-ready dict (see module doc); one ``joints`` entry per joint of the plan's
+    arm (``q1..qn``, the problem's limits of n joints)."""
     t, lim = plan.t, problem.limits
     joints = {}
-    for j, name in enumerate(JOINTS):
+    for j, name in enumerate(plan.joint_names):
         tau = plan.tau_arm[:, j]
         joints[name] = {
             "peak_torque_Nm": float(np.abs(tau).max()),

@@ -11,7 +11,7 @@ ranges, so what looks the same is the same.
 What is drawn (world frame W, m; :class:`.scene.Scene`): static — the workpiece's box edges, the seam,
 the platform centre's path on the floor (z = 0) and the torch tip's whole path; moving — the deck
 (filled, with a line from its centre to its front edge marking the platform's x axis), the wheels'
-side rectangles, the arm's stick figure (mount, J1..J5, torch tip), the torch tip and the part of the
+side rectangles, the arm's stick figure (mount, J1..Jn, torch tip), the torch tip and the part of the
 seam welded so far (without a problem: the torch path so far). Above each scene, the largest
 normalized torque |τ|/τ_max of any joint and of any wheel reached so far.
 
@@ -34,7 +34,6 @@ import numpy as np
 import plotly.graph_objects as go
 import plotly.offline
 
-from ..dynamics import SKELETON_POINTS
 from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
@@ -139,7 +138,7 @@ def _figure(scene: Scene, ranges: np.ndarray) -> tuple[dict, list[int]]:
     fig.add_trace(go.Scatter3d(name="arm", **_xyz(scene.arm[f]), mode="lines+markers", legendgroup="robot",
                                line=dict(color=_COLORS["arm"], width=9),
                                marker=dict(color=_COLORS["joints"], size=4),
-                               text=list(SKELETON_POINTS),
+                               text=list(scene.arm_points),
                                hovertemplate="%{text}<br>x %{x:.3f} m<br>y %{y:.3f} m<br>z %{z:.3f} m<extra></extra>"))
     fig.add_trace(go.Scatter3d(name="torch tip", **_xyz(scene.arm[f, -1:]), mode="markers", legendgroup="robot",
                                marker=dict(color=_COLORS["tip"], size=6),
@@ -174,7 +173,7 @@ def viewer_data(scenes: Mapping[str, Scene], title: str = "") -> dict:
     ``plots``: one entry per scene, in order, with ``name``, the plotly ``figure`` at frame 0,
     ``moving`` (indices of the moving traces, in :data:`MOVING_TRACES` order) and per frame f:
     ``t`` (s), ``index`` (the plan sample shown), ``deck`` (4 corners), ``chassis`` (the deck & wheels
-    polyline, null = gap), ``arm`` (the :data:`..dynamics.SKELETON_POINTS`, last one the torch tip),
+    polyline, null = gap), ``arm`` (the scene's ``arm_points``: mount, J1..Jn, the torch tip last),
     ``weld_n`` (how many points of ``weld_line`` are welded), ``weld_end`` (the welded part's last
     point, or null throughout), ``peak_joint``/``peak_wheel`` (largest |τ|/τ_max so far). Top level:
     ``t_range`` [s, s] and the slider's ``step`` (s)."""

@@ -1,6 +1,6 @@
 """The controllers a cell would run, each a function of the measured state at one control tick.
 
-Every controller returns the 8 generalized forces it asks for (x, y rows in world axes, then yaw and the
+Every controller returns the 3 + n generalized forces it asks for (n the arm's joints) (x, y rows in world axes, then yaw and the
 arm joints); the actuators (:mod:`.run`) saturate them. The reference (q_r, q̇_r, q̈_r) is the plan's
 motion on the control grid, e = q_r − q.
 
@@ -11,9 +11,9 @@ motion on the control grid, e = q_r − q.
     the arm's). Neither knows the coupling.
 ``feedforward``
     The same PDs, the feedforward replaced by the plan's coupled inverse dynamics: the plan's
-    ``tau1..tau5`` (which contain gravity) and ``Fx, Fy, Mz``, interpolated to the tick.
+    ``tau1..taun`` (which contain gravity) and ``Fx, Fy, Mz``, interpolated to the tick.
 ``computed-torque``
-    Q = M(q)(q̈_r + K_d ė + K_p e) + h(q, q̇) on the full coupled model, all 8 coordinates: one inverse
+    Q = M(q)(q̈_r + K_d ė + K_p e) + h(q, q̇) on the full coupled model, all 3 + n coordinates: one inverse
     dynamics call (the tool's RNEA) at the measured state with the commanded acceleration.
 
 Gains follow the rule in ``defaults.yaml`` (bandwidth ω_j, damping ζ): PD gains ω_j² m_j and
@@ -28,8 +28,8 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..dynamics import bare_platform, dynamics_functions
-from ..dynamics.rigid_body import ARM, N_DOF, generalized_forces
+from ..dynamics import bare_platform, dynamics_functions, n_dof
+from ..dynamics.rigid_body import ARM, generalized_forces
 from ..errors import ProblemError
 from ..model import RobotModel
 
@@ -64,9 +64,10 @@ def _world_rows(yaw, planar) -> np.ndarray:
 
 
 def gravity_function(model: RobotModel) -> ca.Function:
-    """q_arm (5) -> the arm's gravity torques on a still, level base (the fixed-base model)."""
-    q_arm = ca.SX.sym("q_arm", 5)
-    zero = ca.SX.zeros(N_DOF)
+    """q_arm (n) -> the arm's gravity torques on a still, level base (the fixed-base model)."""
+    n = model.arm.n_joints
+    q_arm = ca.SX.sym("q_arm", n)
+    zero = ca.SX.zeros(n_dof(model))
     q = ca.vertcat(ca.SX.zeros(3), q_arm)
     # on a level base the arm's gravity torques depend neither on the base pose nor on the mount offset
     g = generalized_forces(model, q, zero, zero, ca.DM.zeros(2))[ARM]
@@ -74,13 +75,13 @@ def gravity_function(model: RobotModel) -> ca.Function:
 
 
 def inverse_dynamics_function(model: RobotModel) -> ca.Function:
-    """(q, qd, qdd, mount) -> the 8 generalized forces of the coupled model (world x, y rows)."""
+    """(q, qd, qdd, mount) -> the 3 + n generalized forces of the coupled model (world x, y rows)."""
     return dynamics_functions(model).generalized_forces
 
 
 @dataclass(frozen=True, eq=False)
 class Gains:
-    """Diagonal gains of the 8 coordinates: ``kp``, ``kd`` (PD: N/m, N·m/rad, ...; computed torque: 1/s², 1/s)."""
+    """Diagonal gains of the 3 + n coordinates: ``kp``, ``kd`` (PD: N/m, N·m/rad, ...; computed torque: 1/s², 1/s)."""
 
     kp: np.ndarray
     kd: np.ndarray
@@ -108,7 +109,7 @@ def _pd_gains(model: RobotModel, q0, mount, w, zeta) -> Gains:
 
 
 class Controller:
-    """One controller on one reference. ``__call__(k, q, qd)`` -> desired generalized forces (8,) at tick k."""
+    """One controller on one reference. ``__call__(k, q, qd)`` -> desired generalized forces (3 + n,) at tick k."""
 
     def __init__(self, kind: str, model: RobotModel, mount, t, q_ref, qd_ref, qdd_ref, gains_: Gains,
                  plan_t=None, plan_tau=None, plan_wrench=None):
@@ -124,7 +125,7 @@ class Controller:
             self.feedforward[:, :3] = _world_rows(q_ref[:, 2], bare)
         elif kind == "feedforward":
             if plan_tau is None or plan_wrench is None:
-                raise ProblemError("the feedforward controller needs the plan's torques (tau1..tau5, Fx, Fy, Mz): "
+                raise ProblemError("the feedforward controller needs the plan's torques (tau1..taun, Fx, Fy, Mz): "
                                    "the plan file has none (compute them with `omniwmr-opt torques`)")
             tau = CubicSpline(plan_t, plan_tau, axis=0)(t)
             wrench = CubicSpline(plan_t, plan_wrench, axis=0)(t)

@@ -19,11 +19,11 @@ from scipy.spatial import cKDTree
 
 from ..dynamics import tool_poses
 from ..paths.seam import Seam, seam_distance, torch_angles
-from ..plan import json_default
+from ..plan import coordinates, json_default
 from ..problem import Problem
 from .run import SimulationResult
 
-COORDINATES = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")
+COORDINATES = coordinates(5)  # the SCORBOT's; a result's own: coordinates(result.n_joints)
 _DENSE_STEP = 1e-4  # m, chord length of the seam polyline the closest point is searched on
 
 
@@ -111,6 +111,7 @@ def simulation_summary(problem: Problem, result: SimulationResult, tr: Tracking,
     a, p = tr.actual, tr.plan
     s = result.settings
     err = result.q_ref - result.q
+    n = result.n_joints
     work_err = np.rad2deg(a.work_angle - p.work_angle)
     travel_err = np.rad2deg(a.travel_angle - p.travel_angle)
     return {
@@ -122,14 +123,15 @@ def simulation_summary(problem: Problem, result: SimulationResult, tr: Tracking,
         "tip_tracking_error_m": _stats(tr.tracking_error), "across_seam_m": _stats(a.across),
         "height_m": _stats(a.height), "along_seam_m": _stats(a.along), "along_seam_lag_m": _stats(a.along - p.along),
         "work_angle_error_deg": _stats(work_err), "travel_angle_error_deg": _stats(travel_err),
-        "joint_error": {name: _stats(err[:, j]) for j, name in enumerate(COORDINATES)},
-        "saturated_ticks": {**{f"q{i + 1}": int(result.saturated_arm[:, i].sum()) for i in range(5)},
+        "joint_error": {name: _stats(err[:, j]) for j, name in enumerate(coordinates(n))},
+        "saturated_ticks": {**{f"q{i + 1}": int(result.saturated_arm[:, i].sum()) for i in range(n)},
                             **{f"wheel{i + 1}": int(result.saturated_wheel[:, i].sum()) for i in range(4)}},
         "peak_joint_torque_Nm": np.abs(result.force[:, 3:]).max(axis=0).tolist() if len(result.t) else None,
         "peak_wheel_torque_Nm": float(np.abs(result.wheel_torque).max()) if len(result.t) else None,
         "ticks": len(result.t), "wall_time_s": result.wall_time_s,
         "settings": {"control_rate_hz": s.control_rate, "timestep_s": s.timestep, "integrator": "RK4",
-                     "zeta": s.zeta, "arm_bandwidth_hz": list(s.arm_bandwidth_hz),
+                     "zeta": s.zeta, "arm_bandwidth_hz": list(s.arm_bandwidth_hz) if n == len(s.arm_bandwidth_hz)
+                     else [s.arm_bandwidth_hz[0]] * n,
                      "platform_bandwidth_hz": list(s.platform_bandwidth_hz), "gains": result.gains,
                      "disturbances": s.disturbances.model_dump()},
         "mount_offset_m": np.asarray(result.mount_offset).tolist(),
@@ -145,7 +147,8 @@ def tracking_columns(result: SimulationResult, tr: Tracking) -> dict[str, np.nda
     ``tip_tracking_error`` the distance to the plan's tip at the same time; torch angle errors are against
     the plan's torch."""
     cols = {"t": result.t}
-    for j, name in enumerate(COORDINATES):
+    n = result.n_joints
+    for j, name in enumerate(coordinates(n)):
         cols[f"{name}_cmd"] = result.q_ref[:, j]
         cols[name] = result.q[:, j]
     for j, c in enumerate("xyz"):
@@ -157,11 +160,11 @@ def tracking_columns(result: SimulationResult, tr: Tracking) -> dict[str, np.nda
                 tip_along_vs_plan=a.along - p.along, plan_tip_deviation=p.distance, tip_tracking_error=tr.tracking_error,
                 work_angle_error_deg=np.rad2deg(a.work_angle - p.work_angle),
                 travel_angle_error_deg=np.rad2deg(a.travel_angle - p.travel_angle))
-    for i in range(5):
+    for i in range(n):
         cols[f"tau{i + 1}"] = result.force[:, 3 + i]
     for i in range(4):
         cols[f"tau_w{i + 1}"] = result.wheel_torque[:, i]
-    for i in range(5):
+    for i in range(n):
         cols[f"sat_q{i + 1}"] = result.saturated_arm[:, i].astype(float)
     for i in range(4):
         cols[f"sat_w{i + 1}"] = result.saturated_wheel[:, i].astype(float)
@@ -200,7 +203,7 @@ def tracking_plot(problem: Problem, result: SimulationResult, tr: Tracking, path
     ax[1].set_ylabel("tip deviation [mm]")
     ax[1].legend(loc="upper right", fontsize=8)
     err = result.q_ref - result.q
-    for j, name in enumerate(COORDINATES):
+    for j, name in enumerate(coordinates(result.n_joints)):
         scale, unit = (1e3, "mm") if j < 2 else (1e3, "mrad")
         ax[2].plot(t, err[:, j] * scale, label=f"{name} [{unit}]", lw=0.8)
     ax[2].set_ylabel("tracking error q_cmd − q [mm, mrad]")

@@ -1,6 +1,7 @@
 """The simulated robot: the tool's exported URDF loaded in MuJoCo (the same masses and inertias).
 
-Generalized coordinates are MuJoCo's ``qpos = (x, y, yaw, q1..q5)``, exactly the plan's. Nothing is
+Generalized coordinates are MuJoCo's ``qpos = (x, y, yaw, q1..qn)``, exactly the plan's (n the arm's joint
+count: the SCORBOT's 5). Nothing is
 added to the URDF: no joint damping, friction or armature, no contacts (the URDF has no collision
 geometry); the platform's x, y, yaw are joints of the world, so the ground holds the robot up without a
 tyre or roller model. Actuation goes through ``qfrc_applied``.
@@ -11,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..model import RobotModel
+from ..plan import coordinates
 from ..urdf import robot_urdf
 
-JOINTS = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")
+JOINTS = coordinates(5)  # the SCORBOT's; an arm of n joints: plan.coordinates(n)
 
 
 def mujoco_model(model: RobotModel, mount_offset, timestep: float | None = None, integrator: str = "RK4"):
@@ -23,8 +25,9 @@ def mujoco_model(model: RobotModel, mount_offset, timestep: float | None = None,
 
     mj = mujoco.MjModel.from_xml_string(robot_urdf(model, mount_offset))
     names = tuple(mj.joint(i).name for i in range(mj.njnt))
-    if names != JOINTS:  # the URDF export and this module must agree on the coordinates
-        raise RuntimeError(f"MuJoCo loaded joints {names}, expected {JOINTS}")
+    expected = coordinates(model.arm.n_joints)
+    if names != expected:  # the URDF export and this module must agree on the coordinates
+        raise RuntimeError(f"MuJoCo loaded joints {names}, expected {expected}")
     mj.opt.gravity[:] = [0.0, 0.0, -model.gravity]
     if timestep is not None:
         mj.opt.timestep = timestep
@@ -33,7 +36,7 @@ def mujoco_model(model: RobotModel, mount_offset, timestep: float | None = None,
 
 
 def inverse_dynamics(mj, q, qd, qdd) -> np.ndarray:
-    """MuJoCo's generalized forces (N, 8) for states (N, 8): world force rows for x, y."""
+    """MuJoCo's generalized forces (N, 3 + n) for states (N, 3 + n): world force rows for x, y."""
     import mujoco
 
     data = mujoco.MjData(mj)

@@ -16,9 +16,9 @@ import numpy as np
 from ..dynamics import tool_poses
 from ..errors import ProblemError
 from ..paths.seam import seam_distance
-from ..plan import ARM_TORQUES, PLAN_COLUMNS, PLANAR_WRENCH, TEXT_COLUMNS, Plan, plan_from_csv, read_table
+from ..plan import PLANAR_WRENCH, TEXT_COLUMNS, Plan, arm_torques, plan_columns, plan_from_csv, read_table, table_joints
 from ..problem import Problem
-from ..trajectory import MOTION_COLUMNS, motion_from_columns
+from ..trajectory import motion_from_columns, table_motion_columns
 
 # quintic Hermite basis on s in [0, 1], coefficients of s^0..s^5: value/slope/curvature at s = 0, then at 1
 _BASIS = np.array([
@@ -59,7 +59,7 @@ class PlanInput:
     qd: np.ndarray
     qdd: np.ndarray
     mount_offset: np.ndarray
-    tau_arm: np.ndarray | None  # (N, 5) N·m, the plan's coupled inverse dynamics; None if not in the file
+    tau_arm: np.ndarray | None  # (N, n) N·m, the plan's coupled inverse dynamics; None if not in the file
     planar_wrench: np.ndarray | None  # (N, 3) platform frame
     source: str = "plan"
 
@@ -79,16 +79,22 @@ class PlanInput:
 
 def read_plan_input(path: str | Path, problem: Problem) -> PlanInput:
     """A plan table, or a trajectory CSV with only the motion columns (then without torques, and the arm at
-    the problem's mount offset unless the file has ``mount_x, mount_y``)."""
-    cols = read_table(path, text_columns=TEXT_COLUMNS, finite_columns=MOTION_COLUMNS)
-    if all(c in cols for c in PLAN_COLUMNS):
+    the problem's mount offset unless the file has ``mount_x, mount_y``). Its joints must be the problem's
+    arm's."""
+    cols = read_table(path, text_columns=TEXT_COLUMNS, finite_columns=table_motion_columns)
+    n, arm = table_joints(cols), problem.model.arm
+    if n != arm.n_joints:
+        raise ProblemError(f"{path}: the plan has {n} arm joints (q1..q{n}), the problem's arm "
+                           f"{problem.model.name} has {arm.n_joints}")
+    if all(c in cols for c in plan_columns(n)):
         return PlanInput.of(plan_from_csv(path), str(path))
     motion = motion_from_columns(cols, source=path)
+    torque_columns = arm_torques(n)
     mount = (np.array([cols["mount_x"][0], cols["mount_y"][0]]) if "mount_x" in cols and "mount_y" in cols
              else np.asarray(problem.mount_offset, float))
-    torques = all(c in cols for c in ARM_TORQUES + PLANAR_WRENCH)
+    torques = all(c in cols for c in torque_columns + PLANAR_WRENCH)
     return PlanInput(motion.t, motion.q, motion.qd, motion.qdd, mount,
-                     np.column_stack([cols[c] for c in ARM_TORQUES]) if torques else None,
+                     np.column_stack([cols[c] for c in torque_columns]) if torques else None,
                      np.column_stack([cols[c] for c in PLANAR_WRENCH]) if torques else None, str(path))
 
 
@@ -96,6 +102,9 @@ def check_plan(plan: PlanInput, problem: Problem, seam_tol: float, duration_rel:
     """Raise :class:`ProblemError` (one line) if the plan is not a plan of ``problem``: another duration,
     another fixed mount offset, or its torch tip off the problem's seam by more than ``seam_tol`` (m)."""
     where = f"{plan.source}: not a plan of problem {problem.name}"
+    n = problem.model.arm.n_joints
+    if plan.q.shape[1] != 3 + n:
+        raise ProblemError(f"{where}: it has {plan.q.shape[1] - 3} arm joints, the problem's arm {n}")
     if abs(plan.t[0]) > 1e-9 or abs(plan.duration - problem.duration) > duration_rel * problem.duration:
         raise ProblemError(f"{where}: it runs {plan.t[0]:.3f}..{plan.t[-1]:.3f} s, the problem's weld "
                            f"0..{problem.duration:.3f} s")

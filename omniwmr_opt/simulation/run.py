@@ -25,7 +25,7 @@ from ..dynamics import mecanum
 from ..dynamics.coupled import wheel_torque_parts
 from ..errors import ProblemError
 from ..model import RobotModel
-from ..plan import Plan
+from ..plan import WHEELS, Plan, coordinates, joint_names
 from ..problem import Problem
 from .controllers import CONTROLLERS, Controller, gains
 from .plant import mujoco_model
@@ -34,23 +34,29 @@ from .settings import SimulationSettings, load_settings
 
 
 CHATTER_TICKS = 20  # consecutive control ticks of saturation with alternating sign: a limit cycle
-ACTUATORS = ("q1", "q2", "q3", "q4", "q5", "wheel FL", "wheel FR", "wheel RL", "wheel RR")
-NAMES = ("x", "y", "yaw", "q1", "q2", "q3", "q4", "q5")
+ACTUATORS = ("q1", "q2", "q3", "q4", "q5", "wheel FL", "wheel FR", "wheel RL", "wheel RR")  # the SCORBOT's
+NAMES = coordinates(5)  # the SCORBOT's coordinates; an arm of n joints: plan.coordinates(n)
+
+
+def actuators(n: int) -> tuple[str, ...]:
+    """The actuators of an arm of n joints on the platform: q1..qn, then the wheels."""
+    return joint_names(n) + tuple(f"wheel {w}" for w in WHEELS)
 
 
 def _divergence(t: float, err, rate_err, err_limit, rate_limit) -> str:
     """Why the run stops at time t: the state's NaN, or the tracking (rate) error most over its limit."""
     if not (np.all(np.isfinite(err)) and np.all(np.isfinite(rate_err))):
         return f"the state became NaN or infinite at t = {t:.4f} s"
+    names = coordinates(len(err) - 3)
     over, rate_over = np.abs(err) / err_limit, np.abs(rate_err) / rate_limit
     if over.max() >= rate_over.max():
         j = int(np.argmax(over))
         unit, scale = ("mm", 1e3) if j < 2 else ("deg", np.rad2deg(1.0))
-        return (f"tracking error of {NAMES[j]} {abs(err[j]) * scale:.1f} {unit} at t = {t:.4f} s exceeds the "
+        return (f"tracking error of {names[j]} {abs(err[j]) * scale:.1f} {unit} at t = {t:.4f} s exceeds the "
                 f"divergence limit ({err_limit[j] * scale:g} {unit})")
     j = int(np.argmax(rate_over))
     unit = "m/s" if j < 2 else "rad/s"
-    return (f"rate error of {NAMES[j]} {abs(rate_err[j]):.3g} {unit} at t = {t:.4f} s exceeds the divergence limit "
+    return (f"rate error of {names[j]} {abs(rate_err[j]):.3g} {unit} at t = {t:.4f} s exceeds the divergence limit "
             f"({rate_limit[j]:g} {unit})")
 
 
@@ -58,9 +64,9 @@ def _divergence(t: float, err, rate_err, err_limit, rate_limit) -> str:
 class SimulationResult:
     """One closed-loop run, sampled at the control ticks (K of them; fewer if it diverged).
 
-    ``q_ref, qd_ref`` and ``q, qd`` (K, 8) are the commanded and the measured coordinates at each tick
-    (before that tick's torques act); ``force`` (K, 8) the generalized forces the actuators applied
-    (world x, y rows); ``wheel_torque`` (K, 4) the wheel motor torques (N·m); ``saturated_arm`` (K, 5)
+    ``q_ref, qd_ref`` and ``q, qd`` (K, 3 + n) are the commanded and the measured coordinates at each tick
+    (before that tick's torques act); ``force`` (K, 3 + n) the generalized forces the actuators applied
+    (world x, y rows); ``wheel_torque`` (K, 4) the wheel motor torques (N·m); ``saturated_arm`` (K, n)
     and ``saturated_wheel`` (K, 4) which actuators were at their limit. ``divergence`` says why the run
     stopped early (None: it ran to the end)."""
 
@@ -84,6 +90,11 @@ class SimulationResult:
     @property
     def diverged(self) -> bool:
         return self.divergence is not None
+
+    @property
+    def n_joints(self) -> int:
+        """The arm's joint count n."""
+        return int(np.shape(self.q)[1]) - 3
 
 
 class WheelActuators:
@@ -109,7 +120,12 @@ class WheelActuators:
 
 
 def _with_torch_mass(model: RobotModel, factor: float) -> RobotModel:
-    """The model with its torch's mass and inertia times ``factor`` (the torch's geometry unchanged)."""
+    """The model with its torch's mass and inertia times ``factor`` (the torch's geometry unchanged): the DH
+    arm's ``torch``, a URDF arm's ``arm.tool``."""
+    if model.torch is None:
+        tool = model.arm.tool
+        tool = dataclasses.replace(tool, mass=tool.mass * factor, inertia=tuple(factor * v for v in tool.inertia))
+        return dataclasses.replace(model, arm=dataclasses.replace(model.arm, tool=tool))
     torch = dataclasses.replace(model.torch, mass=model.torch.mass * factor,
                                 inertia=tuple(factor * v for v in model.torch.inertia))
     return dataclasses.replace(model, torch=torch)
@@ -152,7 +168,8 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
     t = plan.t[0] + period * np.arange(int(np.floor((end - plan.t[0]) / period + 1e-9)) + 1)  # from the first sample
     q_ref, qd_ref, qdd_ref = quintic_hermite(plan.t, plan.q, plan.qd, plan.qdd, t)
     losses = sum(v for k, v in wheel_torque_parts(model, q_ref, qd_ref, qdd_ref, mount).items() if k != "traction")
-    g = gains(controller, ctrl_model, plan.q[0], ctrl_mount, settings.bandwidths_rad_s, settings.zeta)
+    n_arm = model.arm.n_joints
+    g = gains(controller, ctrl_model, plan.q[0], ctrl_mount, settings.bandwidths_for(n_arm), settings.zeta)
     ctrl = Controller(controller, ctrl_model, ctrl_mount, t, q_ref, qd_ref, qdd_ref, g, plan.t, plan.tau_arm,
                       plan.planar_wrench)
     wheels = WheelActuators(model, problem.limits.wheel_torque)
@@ -164,18 +181,19 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
     mujoco.mj_forward(mj, data)
 
     n = len(t)
-    q, qd, force = np.zeros((n, 8)), np.zeros((n, 8)), np.zeros((n, 8))
+    dof = 3 + n_arm
+    q, qd, force = np.zeros((n, dof)), np.zeros((n, dof)), np.zeros((n, dof))
     wheel_torque = np.zeros((n, 4))
-    sat_arm, sat_wheel = np.zeros((n, 5), bool), np.zeros((n, 4), bool)
+    sat_arm, sat_wheel = np.zeros((n, n_arm), bool), np.zeros((n, 4), bool)
     div = settings.divergence
-    err_limit = np.array([div.platform_error_m] * 2 + [div.joint_error_rad] * 6)
-    rate_limit = np.array([div.platform_rate_error_m_s] * 2 + [div.joint_rate_error_rad_s] * 6)
-    chatter, last_sign = np.zeros(9, int), np.zeros(9)
+    err_limit = np.array([div.platform_error_m] * 2 + [div.joint_error_rad] * (1 + n_arm))
+    rate_limit = np.array([div.platform_rate_error_m_s] * 2 + [div.joint_rate_error_rad_s] * (1 + n_arm))
+    chatter, last_sign = np.zeros(n_arm + 4, int), np.zeros(n_arm + 4)
     divergence = None
     substeps = settings.substeps
     noise, delay = dist.encoder_noise_rad, dist.control_delay_ticks
     rng = np.random.default_rng(dist.seed)
-    history = np.zeros((n, 8)) if delay else None
+    history = np.zeros((n, dof)) if delay else None
     start = time.perf_counter()
     k = 0
     for k in range(n):
@@ -187,7 +205,7 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
             break
         if noise:
             measured = qk.copy()
-            measured[3:] += rng.normal(0.0, noise, 5)
+            measured[3:] += rng.normal(0.0, noise, n_arm)
             desired = ctrl(k, measured, qdk)
         else:
             desired = ctrl(k, qk, qdk)
@@ -207,7 +225,7 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
             last_sign = sign
             if chatter.max() >= CHATTER_TICKS:
                 j = int(np.argmax(chatter))
-                divergence = (f"the torque of {ACTUATORS[j]} chatters between its limits ({CHATTER_TICKS} ticks of "
+                divergence = (f"the torque of {actuators(n_arm)[j]} chatters between its limits ({CHATTER_TICKS} ticks of "
                               f"alternating saturation up to t = {t[k]:.4f} s): the loop is unstable at "
                               f"{settings.control_rate:g} Hz")
                 k += 1

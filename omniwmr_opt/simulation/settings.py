@@ -52,6 +52,7 @@ class SimulationSettings(_Strict):
     timestep: PositiveFloat = 0.00025
     record_rate: PositiveFloat = 20.0
     zeta: PositiveFloat = 1.0
+    # one per arm joint (the SCORBOT's 5); an arm of another joint count takes these when they are all equal
     arm_bandwidth_hz: tuple[PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat, PositiveFloat] = (5.0,) * 5
     platform_bandwidth_hz: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (2.0,) * 3
     divergence: DivergenceLimits = DivergenceLimits()
@@ -72,10 +73,24 @@ class SimulationSettings(_Strict):
 
     @property
     def bandwidths_rad_s(self) -> tuple[float, ...]:
-        """ω_n (rad/s) of the 8 coordinates x, y, yaw, q1..q5."""
+        """ω_n (rad/s) of the 8 coordinates x, y, yaw, q1..q5 (the SCORBOT's; any arm: :meth:`bandwidths_for`)."""
         import math
 
         return tuple(2 * math.pi * f for f in self.platform_bandwidth_hz + self.arm_bandwidth_hz)
+
+    def bandwidths_for(self, n_joints: int) -> tuple[float, ...]:
+        """ω_n (rad/s) of the 3 + n coordinates x, y, yaw, q1..qn of an arm of ``n_joints``: the settings'
+        five arm bandwidths for a five-joint arm; for another joint count their common value (they must be
+        all equal: which of five values a sixth or seventh joint should take is not for the tool to guess)."""
+        import math
+
+        arm = tuple(self.arm_bandwidth_hz)
+        if n_joints != len(arm):
+            if len(set(arm)) != 1:
+                raise ProblemError(f"arm_bandwidth_hz: {len(arm)} different values for an arm of {n_joints} joints; "
+                                   "give them all equal (one bandwidth for every joint)")
+            arm = arm[:1] * n_joints
+        return tuple(2 * math.pi * f for f in self.platform_bandwidth_hz + arm)
 
     def replace(self, **changes) -> SimulationSettings:
         """A copy with ``changes`` applied and validated again."""

@@ -126,7 +126,7 @@ def claim_arm_adds_wheel_torque(c860: CaseRun) -> Claim:
         "+53.4 % wheel torque on average with the arm on board (case 1b motion)", "+53.4 %",
         f"{avg:+.1f} % on average ({_fmt_pcts(change, WHEELS)})", "agrees" if abs(avg - 53.4) < 5 else "differs",
         f"Both parts of our wheel torque scale with the supported mass: traction with the mass accelerated, "
-        f"rolling resistance with the load. The arm and torch add {m.arm.mass + m.torch.mass:.1f} kg to the "
+        f"rolling resistance with the load. The arm and torch add {m.arm.mass + m.tool_mass:.1f} kg to the "
         f"{m.platform.mass:.0f} kg platform ({ratio:+.1f} %); the front wheels gain more because the arm sits "
         f"forward. +53.4 % would need a {0.534 * m.platform.mass:.0f} kg arm on this platform, or a lighter "
         "platform (the paper gives neither mass).")

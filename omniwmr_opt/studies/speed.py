@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OmniWMRError, ProblemError
-from ..plan import WHEELS
+from ..plan import WHEELS, joint_names
 from ..planners.solving import diagnose
 from ..report.output import atomic_directory, atomic_file
-from ..report.summary import JOINTS, plan_summary
+from ..report.summary import plan_summary
 from .engine import (Study, StudyKind, StudyPoint, Task, point_files, register_kind, store_row, stored_row, study_problem,
                      worker_context)
 from .points import solve_baseline, solve_optimized
@@ -93,7 +93,7 @@ def coupling_metrics(problem, plan) -> dict:
     coupling = np.abs(parts["coupling"][:, 3:]).max(axis=0)
     gravity = np.abs(parts["gravity"][:, 3:]).max(axis=0)
     row = {}
-    for j, name in enumerate(JOINTS):
+    for j, name in enumerate(plan.joint_names):
         # a joint whose torque vanishes (q5 rolling an axisymmetric torch) has no share to speak of
         row[f"coupling_share_{name}"] = float(coupling[j] / peak[j]) if peak[j] > 1e-12 else None
         row[f"coupling_peak_{name}_Nm"] = float(coupling[j])
@@ -122,8 +122,8 @@ def limit_use(problem, plan) -> dict:
     smoothly enough to interpolate where a limit binds between the grid's speeds."""
     lim = problem.limits
     mean_load = float(plan.normal_loads.sum(axis=1).mean() / 4)
-    uses = {"use_joint_speed": (np.abs(plan.qd[:, 3:]) / lim.joint_speed, JOINTS),
-            "use_joint_torque": (np.abs(plan.tau_arm) / lim.joint_torque, JOINTS),
+    uses = {"use_joint_speed": (np.abs(plan.qd[:, 3:]) / lim.joint_speed, plan.joint_names),
+            "use_joint_torque": (np.abs(plan.tau_arm) / lim.joint_torque, plan.joint_names),
             "use_wheel_speed": (np.abs(plan.omega_wheel) / lim.wheel_speed, WHEELS),
             "use_wheel_torque": (np.abs(plan.tau_wheel) / lim.wheel_torque, WHEELS),
             "use_normal_load": ((mean_load - plan.normal_loads) / (mean_load - lim.min_normal_load), WHEELS)}
@@ -307,7 +307,7 @@ def loaded_joints(rows: list[dict], limits_torque) -> list[str]:
     if not rows:
         return []
     slow = rows[0]
-    return [j for k, j in enumerate(JOINTS) if slow[f"gravity_peak_{j}_Nm"] >= GRAVITY_LOAD * limits_torque[k]]
+    return [j for k, j in enumerate(joint_names(len(limits_torque))) if slow[f"gravity_peak_{j}_Nm"] >= GRAVITY_LOAD * limits_torque[k]]
 
 
 def crossing(speeds, shares, threshold: float = SHARE_THRESHOLD) -> float | None:
@@ -483,7 +483,7 @@ def speed_plots(study, table, directory: Path) -> list[str]:
         _curve(axes[0], s, inside, [100 * r["peak_joint_norm"] for r in rows], f"{planner}: joints", color, marker, ls)
         _curve(axes[0], s, inside, [100 * r["peak_wheel_norm"] for r in rows], f"{planner}: wheels", color, "^", ":")
         loaded = loaded_joints(rows, limits.joint_torque)
-        for k, j in enumerate(JOINTS):
+        for k, j in enumerate(joint_names(len(limits.joint_torque))):
             y = [r[f"coupling_share_{j}"] for r in rows]
             if all(v is None or v <= 0 for v in y):
                 continue
@@ -567,21 +567,22 @@ def speed_readme(study, table, figures: list[str]) -> str:
     for planner in study.planners:
         rows = sorted(table.select(planner), key=lambda r: r["speed"])
         loaded = loaded_joints(planner_rows(table, planner), limits.joint_torque)
-        heads = " | ".join(f"{j}{'*' if j in loaded else ''}" for j in JOINTS)
+        joints = joint_names(len(limits.joint_torque))
+        heads = " | ".join(f"{j}{'*' if j in loaded else ''}" for j in joints)
         lines += [f"## {planner}", "",
                   f"Coupling share in % of each joint's peak (* = joint with a static load: gravity at least "
                   f"{100 * GRAVITY_LOAD:g} % of its torque limit; the answer is read on these). Limits: those broken "
                   f"by more than {100 * LIMIT_TOLERANCE:g} % of the limit (worst excess in %).", "",
                   f"| s | welding speed [mm/s] | platform peak accel. [m/s²] | status | joint peak [% of limit] | "
                   f"wheel peak [% of limit] | {heads} | coupling peak [% of limit] | min normal load [N] | limits |",
-                  "|" + "---|" * (9 + len(JOINTS))]
+                  "|" + "---|" * (9 + len(joints))]
         for r in rows:
             status = r["status"] if not r.get("success") or planner == "optimized" else "ok"
             if "peak_joint_norm" not in r or r.get("coupling_peak_norm") is None:
                 lines.append(f"| {r['speed']:.3g} | {r['welding_speed_mm_s']:.1f} | | {status} |"
-                             + " |" * (5 + len(JOINTS)))
+                             + " |" * (5 + len(joints)))
                 continue
-            shares = " | ".join(_pct(r[f"coupling_share_{j}"]) for j in JOINTS)
+            shares = " | ".join(_pct(r[f"coupling_share_{j}"]) for j in joints)
             broken = "within" if r.get("within_limits") else \
                 f"{_limit_kinds(r['violated'])} ({100 * r['worst_excess']:.3g} %)"
             if not r.get("success"):
@@ -632,7 +633,7 @@ def _context(table, planners, facts, limits) -> list[str]:
         lines.append(f"- The {planner} plan is {text}.")
         rows = planner_rows(table, planner)
         loaded = loaded_joints(rows, limits.joint_torque)
-        free = [j for j in JOINTS if j not in loaded and rows[0][f"coupling_share_{j}"] is not None]
+        free = [j for j in joint_names(len(limits.joint_torque)) if j not in loaded and rows[0][f"coupling_share_{j}"] is not None]
         if free:
             r = rows[0]
             desc = ", ".join(f"{j} {_share_range(rows, j)} % (its peak {100 * r[f'peak_{j}_norm']:.2g} % of its limit "
