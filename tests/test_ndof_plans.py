@@ -122,7 +122,7 @@ def test_summary_has_one_row_per_joint_with_the_plans_own_peaks(arm_case):
     peaks = np.abs(plan.tau_arm).max(axis=0)
     limits = problem.model.arm.torque_limits
     assert len(limits) == n
-    for j, (name, row) in enumerate(s["joints"].items()):
+    for j, row in enumerate(s["joints"].values()):
         assert row["peak_torque_Nm"] == peaks[j]
         assert row["torque_limit_Nm"] == limits[j]
         assert row["peak_torque_normalized"] == pytest.approx(peaks[j] / limits[j], rel=1e-15)

@@ -4,7 +4,6 @@ plan's own tip path as it does for the SCORBOT (tests/test_simulation.py)."""
 
 import json
 
-import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
@@ -104,4 +103,4 @@ def test_a_scorbot_plan_is_not_simulated_on_this_arm(arm_case, tmp_path):
     scorbot = Path(__file__).resolve().parents[1] / "results" / "case2_zigzag_offset" / "optimized" / "plan.csv"
     code, out, err = run_cli("simulate", scorbot, "--problem", path, "-o", tmp_path)
     assert code == 2 and err.count("\n") == 1
-    assert f"5 arm joints (q1..q5), the problem's arm" in err and f"has {JOINT_COUNT[arm]}" in err
+    assert "5 arm joints (q1..q5), the problem's arm" in err and f"has {JOINT_COUNT[arm]}" in err

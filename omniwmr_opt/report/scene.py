@@ -178,7 +178,7 @@ def plan_scene(plan: Plan, model: RobotModel, problem: Problem | None = None,
         workpiece = _box(problem.workpiece)
     return Scene(t=plan.t[idx], index=idx, deck=deck, wheels=wheels, arm=arm, seam=seam, seam_s=seam_s,
                  welded_s=welded, workpiece=workpiece, torch_path=plan.ee, platform_path=plan.q[:, :2],
-                 peak_joint=running_joint[idx], peak_wheel=running_wheel[idx])
+                 peak_joint=running_joint[idx], peak_wheel=running_wheel[idx], arm_points=skeleton_points(model))
 
 
 SEAM_GAP = 1e-6  # m of arclength between two seams of a job on the drawn line (a NaN point in it)

@@ -22,11 +22,14 @@ def weld_colour(index: int, count: int):
 
 def normalized_peaks(job_plan: JobPlan, limits=None) -> tuple[np.ndarray, np.ndarray]:
     """(N,) each, the largest |τ| / τ_max over the arm joints and over the wheels at every sample.
-    ``limits`` (a problem's :class:`~omniwmr_opt.problem.Limits`); None: the default robot's limits."""
+    ``limits`` (a problem's :class:`~omniwmr_opt.problem.Limits`); None: the default robot's limits (of a
+    plan of its arm only)."""
     if limits is None:
         from ..model import default_robot_model
 
         model = default_robot_model()
+        if job_plan.plan.n_joints != model.arm.n_joints:
+            raise ValueError(f"a plan of {job_plan.plan.n_joints} arm joints needs its problem's limits")
         joint_limit, wheel_limit = model.arm.torque_limits, model.platform.wheel_torque_limit
     else:
         joint_limit, wheel_limit = limits.joint_torque, limits.wheel_torque

@@ -307,7 +307,8 @@ def loaded_joints(rows: list[dict], limits_torque) -> list[str]:
     if not rows:
         return []
     slow = rows[0]
-    return [j for k, j in enumerate(joint_names(len(limits_torque))) if slow[f"gravity_peak_{j}_Nm"] >= GRAVITY_LOAD * limits_torque[k]]
+    joints = joint_names(len(limits_torque))
+    return [j for k, j in enumerate(joints) if slow[f"gravity_peak_{j}_Nm"] >= GRAVITY_LOAD * limits_torque[k]]
 
 
 def crossing(speeds, shares, threshold: float = SHARE_THRESHOLD) -> float | None:
@@ -633,7 +634,8 @@ def _context(table, planners, facts, limits) -> list[str]:
         lines.append(f"- The {planner} plan is {text}.")
         rows = planner_rows(table, planner)
         loaded = loaded_joints(rows, limits.joint_torque)
-        free = [j for j in joint_names(len(limits.joint_torque)) if j not in loaded and rows[0][f"coupling_share_{j}"] is not None]
+        joints = joint_names(len(limits.joint_torque))
+        free = [j for j in joints if j not in loaded and rows[0][f"coupling_share_{j}"] is not None]
         if free:
             r = rows[0]
             desc = ", ".join(f"{j} {_share_range(rows, j)} % (its peak {100 * r[f'peak_{j}_norm']:.2g} % of its limit "
