@@ -205,3 +205,21 @@ def test_read_table_of_a_plan_is_finite_checked_on_every_joint(arm_case, tmp_pat
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(ProblemError, match=rf"row 4, column 'ddq{n}': NaN"):
         read_trajectory(path)
+
+
+def test_check_reads_a_urdf_arms_reach_along_the_seam(arm_case, tmp_path):
+    """``check``'s reach along the seam: a URDF arm's reach measure (m/rad) at its IK solution, > 0 on this
+    seam, the same measure as the plan's own column; -inf where the seam is out of reach."""
+    from omniwmr_opt.report.check import reach_along_seam
+
+    arm, problem, plan = arm_case
+    t, s, margin = reach_along_seam(problem, samples=5)
+    assert len(t) == 5 and np.all(np.isfinite(margin)) and margin.min() > 0
+    assert margin.min() == pytest.approx(plan.extras["reach_margin"].min(), rel=0.05)
+    data = yaml.safe_load(Path(problem.source).read_text())
+    data["seam"] = {"type": "line", "start": [1.6, -0.05], "end": [1.6, 0.05]}
+    data["workpiece"]["x"] = [1.5, 1.7]
+    far = tmp_path / "far.yaml"
+    far.write_text(yaml.safe_dump(data))
+    _, _, margin = reach_along_seam(load_problem(far), samples=3)
+    assert np.all(margin == -np.inf)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics import torch_pitch, world_to_mount, wrist_reach
+from ..dynamics import reach_margin, torch_pitch, world_to_mount, world_torch_ik, wrist_reach
 from ..errors import ReachError
+from ..model import UrdfArm
 from ..paths.keepout import keepout_clearance
 from ..planners.baseline import baseline_plan, seam_targets
 from ..planners.starts import automatic_platform, candidate_starts, require_usable
@@ -13,14 +14,42 @@ from ..problem import Job, Problem
 from ..problem.job import transit_endpoints
 
 
-def reach_along_seam(problem: Problem, samples: int = 401) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Times (s), arclengths (m) and the wrist's reach margin (m) along the seam, with the platform on
-    the given path."""
-    t = np.linspace(0.0, problem.duration, samples)
+URDF_SAMPLES = 41  # a URDF arm's reach needs its numerical IK at each sample (~0.1 s a target)
+IK_TOLERANCE = 1e-6  # m, a tip the IK leaves farther from its target is out of reach
+
+
+def reach_along_seam(problem: Problem, samples: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times (s), arclengths (m) and the reach margin along the seam, with the platform on the given path:
+    the DH arm's wrist inside its annulus (m, 401 samples); a URDF arm's reach measure (m/rad,
+    :func:`~omniwmr_opt.dynamics.reach_margin`) at its IK solution (``URDF_SAMPLES`` samples; -inf where the
+    IK does not reach the tip)."""
+    urdf = isinstance(problem.model.arm, UrdfArm)
+    t = np.linspace(0.0, problem.duration, samples or (URDF_SAMPLES if urdf else 401))
     tip, axis, s = seam_targets(problem, t)
     pose, _, _ = problem.platform.pose(t)
+    if urdf:
+        return t, s, _urdf_reach(problem, pose, tip, axis)
     tip_m = world_to_mount(problem.model, pose, problem.mount_offset, tip)
     return t, s, wrist_reach(problem.model, tip_m, torch_pitch(axis))
+
+
+def _urdf_reach(problem: Problem, pose, tip, axis) -> np.ndarray:
+    """A URDF arm's reach measure at its IK solution of each target; -inf where none reaches it (the
+    targets then solved one by one, to tell which)."""
+    model, mount = problem.model, problem.mount_offset
+    try:
+        sol = world_torch_ik(model, pose, mount, tip, axis)
+        return np.where(sol.tip_error <= IK_TOLERANCE, reach_margin(model, sol.q), -np.inf)
+    except ReachError:
+        out = np.full(len(tip), -np.inf)
+        for k in range(len(tip)):
+            try:
+                sol = world_torch_ik(model, pose[k:k + 1], mount, tip[k:k + 1], axis[k:k + 1])
+            except ReachError:
+                continue
+            if sol.tip_error[0] <= IK_TOLERANCE:
+                out[k] = reach_margin(model, sol.q)[0]
+        return out
 
 
 def describe_problem(problem: Problem) -> str:
@@ -49,8 +78,12 @@ def describe_problem(problem: Problem) -> str:
         lines.append(f"  platform (baseline): {plat.describe()}")
         t, s, margin = reach_along_seam(problem)
         k = int(np.argmin(margin))
-        lines.append(f"  reach margin along the seam (given platform path): min {margin[k] * 1e3:.1f} mm at "
-                     f"s = {s[k] * 1e3:.1f} mm (t = {t[k]:.1f} s); required {problem.limits.reach_margin * 1e3:.1f} mm")
+        if isinstance(problem.model.arm, UrdfArm):  # the reach measure, m/rad
+            lines.append(f"  reach measure along the seam (given platform path): min {margin[k]:.4f} m/rad at "
+                         f"s = {s[k] * 1e3:.1f} mm (t = {t[k]:.1f} s); required {problem.limits.reach_margin:.4f} m/rad")
+        else:
+            lines.append(f"  reach margin along the seam (given platform path): min {margin[k] * 1e3:.1f} mm at "
+                         f"s = {s[k] * 1e3:.1f} mm (t = {t[k]:.1f} s); required {problem.limits.reach_margin * 1e3:.1f} mm")
         pose, _, _ = plat.pose(t)
         wp = problem.workpiece
         clear = keepout_clearance(pose, problem.model.platform.footprint, wp.x, wp.y)
