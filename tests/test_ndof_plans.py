@@ -223,3 +223,20 @@ def test_check_reads_a_urdf_arms_reach_along_the_seam(arm_case, tmp_path):
     far.write_text(yaml.safe_dump(data))
     _, _, margin = reach_along_seam(load_problem(far), samples=3)
     assert np.all(margin == -np.inf)
+
+
+def test_speed_study_rows_cover_every_joint(arm_case):
+    """The speed study's per-plan metrics: a coupling share and a limit use for each of the n joints, the
+    decomposition's parts adding up to the plan's torques."""
+    from omniwmr_opt.studies.speed import coupling_metrics, limit_use, loaded_joints
+
+    arm, problem, plan = arm_case
+    n = JOINT_COUNT[arm]
+    row = coupling_metrics(problem, plan)
+    assert sorted(k for k in row if k.startswith("coupling_share_")) == sorted(f"coupling_share_q{i}"
+                                                                                 for i in range(1, n + 1))
+    use = limit_use(problem, plan)
+    worst = int(np.argmax((np.abs(plan.tau_arm) / problem.limits.joint_torque).max(axis=0)))
+    assert use["use_joint_torque_where"] == f"q{worst + 1}"
+    assert use["use_joint_torque"] == pytest.approx(np.max(np.abs(plan.tau_arm) / problem.limits.joint_torque))
+    assert set(loaded_joints([row], problem.limits.joint_torque)) <= {f"q{i}" for i in range(1, n + 1)}

@@ -80,7 +80,7 @@ def speed_study(problem_path: str | Path, speeds=(1.0, 100.0, 13), spacing: str 
 
 
 def coupling_metrics(problem, plan) -> dict:
-    """Per joint j (q1..q5): ``coupling_share_<j>`` = max_t |coupling part of τ_j| / max_t |τ_j| (None where
+    """Per joint j (q1..qn): ``coupling_share_<j>`` = max_t |coupling part of τ_j| / max_t |τ_j| (None where
     τ_j is identically zero), the coupling and gravity parts' peaks (N·m), and over all joints the largest
     coupling peak as a share of its torque limit; the plan's own time grid. With the speed facts: welding
     (cruise) speed (mm/s), the seam law's peak acceleration (m/s²) and the platform's peak speed (mm/s) and
