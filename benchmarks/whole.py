@@ -62,7 +62,7 @@ def case_list(tmp: Path) -> list[dict]:
     case2 = (ROOT / "problems" / "case2_zigzag_offset.yaml").read_text()
     n100 = tmp / "case2_zigzag_offset.yaml"  # the same problem at 100 intervals (the CLI has no --nodes)
     n100.write_text(case2 + "solver:\n  nodes: 100\n")
-    long_seam = ROOT / "problems" / "long_straight_10m.yaml"  # this checkout's file (REV may not have it)
+    long_seam = ROOT / "benchmarks" / "problems" / "long_straight_10m.yaml"  # this checkout's file (REV may not have it)
     return [
         {"name": "case2-60", "title": "case 2, N = 60, --planner optimized",
          "args": ["problems/case2_zigzag_offset.yaml", "--planner", "optimized"]},

@@ -1,4 +1,4 @@
-# yaml-language-server: $schema=problem.schema.json
+# yaml-language-server: $schema=../../problems/problem.schema.json
 # A long seam for the speed work (issue 25): a 10 m straight butt weld at 10 mm/s (1000 s of welding),
 # 300 collocation intervals, the platform path given. Geometry [E]: case 1b's plates, height, torch and
 # mount, stretched to 10 m; the platform drives sideways (Mecanum lateral motion, yaw 0) 9.58 m along
