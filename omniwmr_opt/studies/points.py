@@ -19,7 +19,7 @@ from ..planners.starts import baseline_platform, candidate_starts, require_usabl
 from ..planners.transits import job_baseline
 from ..problem import Job
 from ..report.job_report import job_summary
-from ..report.summary import JOINTS, plan_summary
+from ..report.summary import plan_summary
 from .engine import StudyPoint, stored_solution
 
 # IPOPT iterations a propagation solve may take from a neighbour's shifted solution: a warm start that
@@ -31,7 +31,7 @@ PROPAGATION_MAX_ITER = 25
 def point_metrics(summary: dict) -> dict:
     """The flat per-point row of ``points.csv`` from a plan summary."""
     row = {}
-    for j in JOINTS:
+    for j in summary["joints"]:  # the plan's own joints, q1..qn
         row[f"peak_{j}_Nm"] = summary["joints"][j]["peak_torque_Nm"]
         row[f"peak_{j}_norm"] = summary["joints"][j]["peak_torque_normalized"]
         row[f"rms_{j}_Nm"] = summary["joints"][j]["rms_torque_Nm"]
