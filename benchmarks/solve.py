@@ -54,8 +54,7 @@ def measure_job(repeat: int = 1, job_path: Path = ROOT / JOB, problem_path: Path
     import numpy as np
 
     from omniwmr_opt.planners import baseline_plan
-    from omniwmr_opt.planners.nlp import torque_objective
-    from omniwmr_opt.planners.optimizer import build_nlp, initial_guess, solve_nlp
+    from omniwmr_opt.planners.optimizer import PEAK_SPREAD, build_nlp, initial_guess, solve_nlp
     from omniwmr_opt.problem import load_job, load_problem
 
     try:  # one pipeline: the job's NLP is the NLP of a phase list, built once per structure and cached
@@ -66,6 +65,10 @@ def measure_job(repeat: int = 1, job_path: Path = ROOT / JOB, problem_path: Path
         from omniwmr_opt.planners.jobs.nlp import build_job_nlp
         from omniwmr_opt.planners.jobs.optimizer import job_guess, seams_first_start, solve_job_nlp
         one_pipeline = False
+
+    def torque_objective(plan, lim, weights):  # as planners.nlp.torque_objective, which older revisions lack
+        pj, pw = np.abs(plan.tau_arm).max(0) / lim.joint_torque, np.abs(plan.tau_wheel).max(0) / lim.wheel_torque
+        return float(weights[0] * (pj.max() + PEAK_SPREAD * pj.mean()) + weights[1] * (pw.max() + PEAK_SPREAD * pw.mean()))
 
     job = load_job(job_path)
     t0 = time.perf_counter()
