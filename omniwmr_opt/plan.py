@@ -277,7 +277,7 @@ class PhaseSpan:
 
 
 @dataclass(frozen=True, eq=False)
-class JobPlan:
+class PhasedPlan:
     """A whole job's plan: ``plan`` samples every phase in time order (a sample on a phase boundary appears
     once, in the later phase) with extras ``phase`` (str: seam index or ``transit``), ``stage`` (index into
     STAGES), ``torch_height`` (m, tip above the workpiece top); ``phases`` lists the spans."""
@@ -352,7 +352,7 @@ class JobPlan:
         return phase, stage
 
     @classmethod
-    def from_plan(cls, plan: Plan) -> JobPlan:
+    def from_plan(cls, plan: Plan) -> PhasedPlan:
         """The job plan of a plan table with ``stage`` (and ``phase``) columns, e.g. one read back by
         :func:`plan_from_csv`: each run of samples in one phase is a span from its first sample to the next
         run's first sample (the last span to the last sample)."""

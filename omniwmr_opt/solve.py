@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import ReachError
-from .plan import JobPlan, Plan
+from .plan import PhasedPlan, Plan
 from .planners import baseline_plan
-from .planners.multistart import optimize, optimize_job, seams_first_start
+from .planners.multistart import optimize, optimize_from, seams_first_start
 from .planners.nlp import TORQUE_TERMS, torque_objective
 from .planners.phases import single_job
 from .planners.solving import Solution, as_job_plan, resample
@@ -36,7 +36,7 @@ class PlannerResult:
     """One planner's plan by phase, its summary (the ``summary.json`` content) and the solver's solution."""
 
     planner: str
-    job_plan: JobPlan | None  # None: the planner could not plan (the summary says why)
+    job_plan: PhasedPlan | None  # None: the planner could not plan (the summary says why)
     summary: dict
     solution: Solution | None = None
 
@@ -88,7 +88,7 @@ def run_optimizer(problem: Problem | Job, initial: Plan | None, progress: bool =
                                "chosen": False}] + info.get("starts", [])
     else:
         start, seam_starts = seams_first_start(job, progress, workers)
-        sol = optimize_job(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
+        sol = optimize_from(job, start, progress=progress, verbose=verbose, time_weight=time_weight, on_seam=True)
         info = sol.info()
         info["start"] = {"from": "each seam optimized alone in the best of its basins (solver.starts), joined by the "
                                  "baseline's ruckig transits", "seams": seam_starts}

@@ -182,7 +182,7 @@ def test_the_move_keeps_the_lift_height_where_it_binds(tmp_path):
     dropped; here 70 mm). On the verification grid, ten samples per interval and so between the
     collocation points too, the torch tip stays at least the lift height above the plate's top all
     through the move, and comes within the bound's margin of it (the bound is active, not slack)."""
-    from omniwmr_opt.planners.multistart import optimize_job, seams_first_start
+    from omniwmr_opt.planners.multistart import optimize_from, seams_first_start
     from omniwmr_opt.planners.phases import LIFT_MARGIN
     from omniwmr_opt.planners.solving import FINE_FACTOR
     from omniwmr_opt.problem import load_job
@@ -193,7 +193,7 @@ def test_the_move_keeps_the_lift_height_where_it_binds(tmp_path):
     path.write_text(yaml.safe_dump(data))
     job = load_job(path)
     start, _ = seams_first_start(job, progress=False)
-    sol = optimize_job(job, start, progress=False, on_seam=True)
+    sol = optimize_from(job, start, progress=False, on_seam=True)
     assert sol.success
     jp = sol.job_plan
     move = jp.samples("move")
@@ -207,12 +207,12 @@ def test_the_move_keeps_the_lift_height_where_it_binds(tmp_path):
 
 def test_job_plan_table_round_trip(short_job_results, tmp_path):
     """The job plan's table (with its text ``phase`` column) reads back to the same phases and numbers."""
-    from omniwmr_opt.plan import JobPlan, plan_from_csv
+    from omniwmr_opt.plan import PhasedPlan, plan_from_csv
 
     jp = short_job_results[1]["optimized"].job_plan
     back = plan_from_csv(jp.plan.to_csv(tmp_path / "plan.csv"))
     assert np.array_equal(back.q, jp.plan.q) and list(back.extras["phase"]) == list(jp.plan.extras["phase"])
-    spans = JobPlan.from_plan(back).phases
+    spans = PhasedPlan.from_plan(back).phases
     assert [(s.stage, s.index) for s in spans] == [(s.stage, s.index) for s in jp.phases]
 
 
@@ -341,7 +341,7 @@ def test_mount_study_of_a_job_continues_each_point_from_the_last(tmp_path):
     parameters), every point solved with the mount where the grid puts it, and each point's row the job's
     own summary numbers (its peaks over the whole cycle): the warm point's peak equals a cold solve's
     there within 1 %."""
-    from omniwmr_opt.planners.multistart import optimize_job, seams_first_start
+    from omniwmr_opt.planners.multistart import optimize_from, seams_first_start
     from omniwmr_opt.problem import load_job
     from omniwmr_opt.studies.design import mount_study, run_study
 
@@ -356,6 +356,6 @@ def test_mount_study_of_a_job_continues_each_point_from_the_last(tmp_path):
     assert (tmp_path / "study" / "points.csv").exists() and (tmp_path / "study" / "README.md").exists()
     job = load_job(path).with_mount((0.14, 0.0), free=False)
     start, _ = seams_first_start(job, progress=False)
-    cold = optimize_job(job, start, progress=False, on_seam=True)
+    cold = optimize_from(job, start, progress=False, on_seam=True)
     peak = np.max(np.abs(cold.plan.tau_arm) / job.limits.joint_torque)
     assert rows[1]["peak_joint_norm"] == pytest.approx(peak, rel=1e-2)

@@ -19,7 +19,7 @@ import pytest
 from omniwmr_opt.cli import main
 from omniwmr_opt.errors import ProblemError
 from omniwmr_opt.paths.seam import line_seam
-from omniwmr_opt.plan import PLAN_COLUMNS, STAGES, JobPlan, PhaseSpan, plan_from_csv, plan_from_motion, read_table
+from omniwmr_opt.plan import PLAN_COLUMNS, STAGES, PhasedPlan, PhaseSpan, plan_from_csv, plan_from_motion, read_table
 from omniwmr_opt.problem import load_problem
 from omniwmr_opt.problem.job import Job, TransitSpec
 from omniwmr_opt.report.comparison import _pct
@@ -119,7 +119,7 @@ def build(job, model, spans=SPANS):
     ee = plan.ee.copy()
     ee[:, :2], ee[:, 2] = xy, TOP + height
     plan = replace(plan, ee=ee)
-    return JobPlan(plan, tuple(PhaseSpan(*s) for s in spans)), owner
+    return PhasedPlan(plan, tuple(PhaseSpan(*s) for s in spans)), owner
 
 
 def with_extras(job_plan, **changes):
@@ -127,7 +127,7 @@ def with_extras(job_plan, **changes):
     extras = {k: np.array(v, copy=True) for k, v in job_plan.plan.extras.items()}
     for name, (k, v) in changes.items():
         extras[name][k] = v
-    return JobPlan(replace(job_plan.plan, extras=extras), job_plan.phases)
+    return PhasedPlan(replace(job_plan.plan, extras=extras), job_plan.phases)
 
 
 def first(owner, k):
@@ -256,7 +256,7 @@ def test_never_below_the_top_over_the_footprint(built, job):
     assert c["min_height_over_footprint_time_s"] == pytest.approx(jp.plan.t[k])
     ee = jp.plan.ee.copy()
     ee[k, 0] = job.workpiece.x[0] - 0.05  # beside the workpiece
-    beside = JobPlan(replace(below.plan, ee=ee), jp.phases)
+    beside = PhasedPlan(replace(below.plan, ee=ee), jp.phases)
     s = job_summary(beside, job, "optimized")
     assert s["transit_clearance"][0]["footprint_clear"] and s["torch_clearance_ok"] is True
     # the retract leaves from the seam's end, which the planners reach within the seam tolerance (5e-5 m)
@@ -277,7 +277,7 @@ def test_torch_height_from_ee_without_its_column(built, job):
     ee = jp.plan.ee.copy()
     dip = first(owner, 2) + 4
     ee[dip, 2] = TOP + 0.03
-    s = job_summary(JobPlan(replace(jp.plan, extras=extras, ee=ee), jp.phases), job, "optimized")
+    s = job_summary(PhasedPlan(replace(jp.plan, extras=extras, ee=ee), jp.phases), job, "optimized")
     assert s["transit_clearance"][0]["min_move_height_m"] == pytest.approx(0.03, abs=1e-12)
     assert s["torch_clearance_ok"] is False
 
@@ -373,7 +373,7 @@ def test_job_plan_csv_round_trip(built, tmp_path):
             assert np.array_equal(np.asarray(v, float), again[name], equal_nan=True), name
     assert np.isnan(back.extras["seam_error"]).sum() == np.isnan(jp.plan.extras["seam_error"]).sum() > 0
     # the spans come back from the phase and stage columns
-    assert JobPlan.from_plan(back).phases == jp.phases
+    assert PhasedPlan.from_plan(back).phases == jp.phases
     phase, stage = jp.sample_labels()
     assert np.array_equal(phase, jp.plan.extras["phase"]) and np.array_equal(stage, jp.plan.extras["stage"])
 

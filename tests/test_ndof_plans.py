@@ -14,7 +14,7 @@ import yaml
 from scipy.interpolate import CubicSpline
 
 from omniwmr_opt.dynamics import arm_skeletons, skeleton_points, world_torch_ik
-from omniwmr_opt.plan import JobPlan, PhaseSpan, plan_columns, plan_from_csv
+from omniwmr_opt.plan import PhasedPlan, PhaseSpan, plan_columns, plan_from_csv
 from omniwmr_opt.planners.baseline import seam_targets
 from omniwmr_opt.planners.evaluation import evaluate_motion
 from omniwmr_opt.problem import load_problem
@@ -164,7 +164,7 @@ def test_plots_name_the_urdf_joints(arm_case, tmp_path):
     assert joint_labels(plan) == plan.joint_names  # no model at hand: the plan's own names
     job = load_job_of(problem)
     span = PhaseSpan("weld", 0, float(plan.t[0]), float(plan.t[-1]))
-    paths = plan_plots(JobPlan(plan, (span,)), job, tmp_path, "baseline")
+    paths = plan_plots(PhasedPlan(plan, (span,)), job, tmp_path, "baseline")
     assert all(p.stat().st_size > 0 for p in paths)
 
 

@@ -14,7 +14,7 @@ from ..dynamics.kinematics import torch_pitch
 from ..paths import seam_distance, torch_angles
 from ..paths.keepout import keepout_clearance
 from ..model import UrdfArm
-from ..plan import SAMPLED, STAGES, WHEELS, JobPlan, PhaseSpan, Plan, joint_names, plan_from_motion
+from ..plan import SAMPLED, STAGES, WHEELS, PhasedPlan, PhaseSpan, Plan, joint_names, plan_from_motion
 from ..problem import Limits, Problem
 
 JOINTS = joint_names(5)  # the SCORBOT's; a plan's own: plan.joint_names
@@ -72,8 +72,8 @@ def evaluate_transit_motion(problem: Problem, t, q, qd, qdd, mount_offset) -> Pl
     return plan_from_motion(model, t, q, qd, qdd, mount, extras=columns)
 
 
-def join_phases(pieces: list[tuple[PhaseSpan, Plan]], workpiece_height: float) -> JobPlan:
-    """One :class:`JobPlan` from consecutive phases, each (span, plan sampled over span.t0..t1 in job
+def join_phases(pieces: list[tuple[PhaseSpan, Plan]], workpiece_height: float) -> PhasedPlan:
+    """One :class:`PhasedPlan` from consecutive phases, each (span, plan sampled over span.t0..t1 in job
     time). A sample on a boundary is kept once, in the later phase. Extras every piece has are kept;
     ``phase``, ``stage`` and ``torch_height`` (m above ``workpiece_height``) are added."""
     keep = []
@@ -90,7 +90,7 @@ def join_phases(pieces: list[tuple[PhaseSpan, Plan]], workpiece_height: float) -
     extras["stage"] = np.concatenate([np.full(m.sum(), float(STAGES.index(s.stage))) for (s, _), m in zip(pieces, keep)])
     extras["torch_height"] = joined["ee"][:, 2] - workpiece_height
     plan = Plan(**joined, mount_offset=pieces[0][1].mount_offset, extras=extras)
-    return JobPlan(plan, tuple(s for s, _ in pieces))
+    return PhasedPlan(plan, tuple(s for s, _ in pieces))
 
 
 @dataclass(frozen=True)

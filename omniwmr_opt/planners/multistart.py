@@ -1,7 +1,7 @@
 """The multi-start on top of :mod:`.solving` and :mod:`.starts`: solve every screened start, keep the best
 verified solution, lighten the regularizer where the optimum ends above the user's own plan, and
 :func:`optimize` a problem (from a warm solution, or over the basins its ``solver.starts`` selects); a
-weld job of several seams from each seam optimized so (:func:`seams_first_start`, :func:`optimize_job`).
+weld job of several seams from each seam optimized so (:func:`seams_first_start`, :func:`optimize_from`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InfeasibleError, ReachError
 from ..pool import map_in_processes
-from ..plan import JobPlan, Plan
+from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
 from .baseline import baseline_plan
 from .evaluation import limit_violations
@@ -185,7 +185,7 @@ def optimize(problem: Problem, initial: Plan | None, warm: Solution | None = Non
     return sol
 
 
-def seams_first_start(job: Job, progress: bool = True, workers: int = 1) -> tuple[JobPlan, list[dict]]:
+def seams_first_start(job: Job, progress: bool = True, workers: int = 1) -> tuple[PhasedPlan, list[dict]]:
     """The start of a job of several seams and, per seam, the report of its basins: every seam optimized on
     its own over the basins its ``solver.starts`` selects (the given platform path and the automatic
     placements of every side and heading, screened, as a single seam is; in up to ``workers`` processes),
@@ -210,11 +210,11 @@ def seams_first_start(job: Job, progress: bool = True, workers: int = 1) -> tupl
     return job_with_transits(job, seams), reports
 
 
-def optimize_job(job: Job, start: JobPlan, nlp: CollocationNLP | None = None, progress: bool = True,
-                 verbose: bool = False, weights=None, time_weight: float | None = None, on_seam: bool = False) -> Solution:
-    """Optimize ``job`` from ``start`` (e.g. :func:`seams_first_start` with ``on_seam``, or the baseline:
-    any job plan with the job's phases); the transits' reference durations are the start's. Raises
-    :class:`InfeasibleError` naming the binding constraint when IPOPT fails."""
+def optimize_from(job: Job | Problem, start: PhasedPlan | Plan, nlp: CollocationNLP | None = None, progress: bool = True,
+                  verbose: bool = False, weights=None, time_weight: float | None = None, on_seam: bool = False) -> Solution:
+    """Optimize a single seam or a job from one ``start`` (no multi-start: e.g. :func:`seams_first_start` with
+    ``on_seam``, or the baseline: any plan with the problem's phases); the transits' reference durations are
+    the start's. Raises :class:`InfeasibleError` naming the binding constraint when IPOPT fails."""
     nlp = nlp or build_nlp(job, verbose=verbose)
     sol = solve_nlp(nlp, initial_guess(nlp, start, on_seam=on_seam), progress=progress, label=f"optimizing {job.name}",
                     weights=weights, time_weight=time_weight, transit_scales=start_transit_scales(nlp, start))
@@ -224,4 +224,4 @@ def optimize_job(job: Job, start: JobPlan, nlp: CollocationNLP | None = None, pr
 
 
 __all__ = ["CONTINUATION", "CONTINUATION_TOLERANCE", "failure", "lighter_regularizer", "multistart", "optimize",
-           "optimize_job", "seams_first_start", "solution_key", "solve_starts"]
+           "optimize_from", "seams_first_start", "solution_key", "solve_starts"]

@@ -15,7 +15,7 @@ from scipy.interpolate import CubicSpline
 from ..dynamics import evaluate_coupled
 from ..errors import ReachError
 from ..model import UrdfArm
-from ..plan import SAMPLED, JobPlan, PhaseSpan, Plan
+from ..plan import SAMPLED, PhasedPlan, PhaseSpan, Plan
 from ..problem import Problem
 from .baseline import output_grid, seam_targets, torch_postures
 from .evaluation import evaluate_motion, evaluate_transit_motion, join_phases
@@ -32,7 +32,7 @@ WHEEL_LABELS = ("FL", "FR", "RL", "RR")
 class Solution:
     """An NLP solution: the verified plan, primal/dual values (for warm starts) and solver facts."""
 
-    job_plan: JobPlan | None  # the verified plan by phase (None: a stored solution, for warm starts only)
+    job_plan: PhasedPlan | None  # the verified plan by phase (None: a stored solution, for warm starts only)
     x: np.ndarray
     lam_x: np.ndarray
     lam_g: np.ndarray
@@ -107,14 +107,14 @@ def start_peaks(plan: Plan, limits) -> dict[str, np.ndarray]:
     return {"p_joint": np.minimum(pj, 1), "p_wheel": np.minimum(pw, 1), "P": [min(pj.max(), 1), min(pw.max(), 1)]}
 
 
-def as_job_plan(plan: Plan | JobPlan) -> JobPlan:
+def as_job_plan(plan: Plan | PhasedPlan) -> PhasedPlan:
     """A single seam's plan as a job plan of one weld phase (a job plan as it is)."""
-    if isinstance(plan, JobPlan):
+    if isinstance(plan, PhasedPlan):
         return plan
-    return JobPlan(plan, (PhaseSpan("weld", 0, float(plan.t[0]), float(plan.t[-1])),))
+    return PhasedPlan(plan, (PhaseSpan("weld", 0, float(plan.t[0]), float(plan.t[-1])),))
 
 
-def start_transit_scales(nlp: CollocationNLP, start: Plan | JobPlan) -> np.ndarray:
+def start_transit_scales(nlp: CollocationNLP, start: Plan | PhasedPlan) -> np.ndarray:
     """T_ref of every transit (s): the start's transit duration, within the transit's bounds."""
     tr = nlp.job.transit
     if tr is None:
@@ -122,7 +122,7 @@ def start_transit_scales(nlp: CollocationNLP, start: Plan | JobPlan) -> np.ndarr
     return np.clip(as_job_plan(start).transit_durations(), tr.min_duration, tr.max_duration)
 
 
-def initial_guess(nlp: CollocationNLP, start: Plan | JobPlan, mount_offset=None, on_seam: bool = False) -> np.ndarray:
+def initial_guess(nlp: CollocationNLP, start: Plan | PhasedPlan, mount_offset=None, on_seam: bool = False) -> np.ndarray:
     """Primal start from a plan (a single seam's, or a job plan with the NLP's phases), packed with the
     transit scales :func:`start_transit_scales` gives: the welds re-solved by IK onto the seam at every
     point (:func:`seam_start`; with ``on_seam``, a start whose welds already hold the torch on the seam —
@@ -229,7 +229,7 @@ def solve_nlp(nlp: CollocationNLP, x0: np.ndarray, mount_offset=None, warm: Solu
                     time_weight=time_weight, transit_scales=scales)
 
 
-def evaluate_phases(nlp: CollocationNLP, x: np.ndarray, transit_scales, local_times) -> JobPlan:
+def evaluate_phases(nlp: CollocationNLP, x: np.ndarray, transit_scales, local_times) -> PhasedPlan:
     """The solution ``x`` evaluated in every phase at ``local_times(k, nodes, span)`` (s from the phase's
     start; ``nodes`` its physical node times, ``span`` its place in job time), interpolated as the phase's
     transcription defines, evaluated as weld or torch-off motion, and the phases joined in job time (one
@@ -251,13 +251,13 @@ def evaluate_phases(nlp: CollocationNLP, x: np.ndarray, transit_scales, local_ti
     return join_phases(pieces, nlp.job.workpiece.height)
 
 
-def verify(nlp: CollocationNLP, x: np.ndarray, transit_scales=(), factor: int = FINE_FACTOR) -> JobPlan:
+def verify(nlp: CollocationNLP, x: np.ndarray, transit_scales=(), factor: int = FINE_FACTOR) -> PhasedPlan:
     """Every phase re-evaluated on a grid ``factor`` times finer than its nodes, interpolating as the
     transcription defines, so limits are checked between nodes too."""
     return evaluate_phases(nlp, x, transit_scales, lambda k, nodes, span: output_grid(nodes, factor))
 
 
-def resample(sol: Solution, rate: float) -> JobPlan:
+def resample(sol: Solution, rate: float) -> PhasedPlan:
     """The solution on a uniform grid at ``rate`` Hz (for a controller): each sample interpolated in its
     phase as the transcription defines, with the same evaluation as the verification."""
     end = sol.job_plan.phases[-1].t1

@@ -27,7 +27,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization,
 
 from ..errors import ReachError
 from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
-from ..plan import JobPlan, PhaseSpan, Plan
+from ..plan import PhasedPlan, PhaseSpan, Plan
 from ..problem import Problem
 from ..problem.job import Job
 from .baseline import baseline_plan, seam_targets, torch_postures
@@ -258,7 +258,7 @@ def transit_moves(job: Job, i: int, before: tuple[Problem, Plan], after: tuple[P
             "waypoints": waypoints}
 
 
-def job_with_transits(job: Job, seams: list[tuple[Problem, Plan]]) -> JobPlan:
+def job_with_transits(job: Job, seams: list[tuple[Problem, Plan]]) -> PhasedPlan:
     """A job plan of the seam plans ``seams`` (problem with its platform motion, plan from t = 0, at rest at
     both ends) joined by the baseline's ruckig transits."""
     pieces, t = [], 0.0
@@ -279,7 +279,7 @@ def job_with_transits(job: Job, seams: list[tuple[Problem, Plan]]) -> JobPlan:
     return join_phases(pieces, job.workpiece.height)
 
 
-def job_baseline(job: Job) -> tuple[JobPlan, list[str]]:
+def job_baseline(job: Job) -> tuple[PhasedPlan, list[str]]:
     """The job planned the paper's way: the job plan and, per seam, how its platform path came about."""
     seams = seam_baselines(job)
     return job_with_transits(job, [(problem, plan) for problem, plan, _ in seams]), [path for _, _, path in seams]

@@ -4,7 +4,7 @@ A job's summary is a single plan's (:func:`~omniwmr_opt.report.summary.plan_summ
 torque peaks, energy, loads, limit violations), with the seam metrics taken over the welding samples only
 (each seam against its own torch) and the job's own numbers: cycle, welding and transit times, the phases,
 and each transit's torch clearance. Times come from the phase spans, never from sample counts; a sample
-on a phase boundary belongs to the later phase (:meth:`~omniwmr_opt.plan.JobPlan.samples`). SI units.
+on a phase boundary belongs to the later phase (:meth:`~omniwmr_opt.plan.PhasedPlan.samples`). SI units.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import asdict, replace
 
 import numpy as np
 
-from ..plan import STAGES, JobPlan, Plan
+from ..plan import STAGES, PhasedPlan, Plan
 from .summary import plan_summary, time_integral, time_rms, worst_violations
 
 # extras defined only while welding (NaN elsewhere): measured per seam, not over the whole plan
@@ -50,7 +50,7 @@ def _lowest(height: np.ndarray, t: np.ndarray, mask: np.ndarray) -> tuple[float 
     return float(height[k]), float(t[k])
 
 
-def _seam_metrics(job_plan: JobPlan, job) -> tuple[list[dict], dict]:
+def _seam_metrics(job_plan: PhasedPlan, job) -> tuple[list[dict], dict]:
     """Per seam: its errors over its own welding samples; and the whole job's over all of them."""
     plan, ex = job_plan.plan, job_plan.plan.extras
     seams, sq_integral, weld_span = [], 0.0, 0.0
@@ -89,7 +89,7 @@ def _seam_metrics(job_plan: JobPlan, job) -> tuple[list[dict], dict]:
     return seams, overall
 
 
-def transit_clearance(job_plan: JobPlan, job) -> list[dict]:
+def transit_clearance(job_plan: PhasedPlan, job) -> list[dict]:
     """Per transit: the torch tip's lowest height above the workpiece top during its ``move`` stage against
     the lift height, and its lowest over the workpiece's footprint during the whole transit (retract, move
     and approach: it must never be below the top there); ``ok`` when both hold (the move within 1e-6 m,
@@ -128,7 +128,7 @@ def transit_clearance(job_plan: JobPlan, job) -> list[dict]:
     return out
 
 
-def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
+def transit_limit_violations(job_plan: PhasedPlan, job) -> list[dict]:
     """The transit limits (speeds and accelerations of the joints, platform x, y and yaw; wheel speeds)
     each exceeded anywhere in a transit, as ``limit_violations`` rows. The jerks are the baseline's
     ruckig setting only (the collocation leaves them free), so they are not checked."""
@@ -153,7 +153,7 @@ def transit_limit_violations(job_plan: JobPlan, job) -> list[dict]:
     return [vars(v) | {"text": v.describe()} for v in found]
 
 
-def job_summary(job_plan: JobPlan, job, planner: str, info: dict | None = None) -> dict:
+def job_summary(job_plan: PhasedPlan, job, planner: str, info: dict | None = None) -> dict:
     """Metrics of a job plan as a JSON-ready dict (see module doc); ``info`` (e.g. solver, starts) is added
     last."""
     plan = job_plan.plan
@@ -185,7 +185,7 @@ def job_summary(job_plan: JobPlan, job, planner: str, info: dict | None = None) 
     return summary
 
 
-def summarize(job_plan: JobPlan, job, planner: str, info: dict | None = None) -> dict:
+def summarize(job_plan: PhasedPlan, job, planner: str, info: dict | None = None) -> dict:
     """The summary of a plan by phase: a single seam's (:func:`.summary.plan_summary` of its one phase) or a
     job's of several seams (:func:`job_summary`); ``info`` (e.g. solver, starts) is added last."""
     if len(job.seams) == 1:

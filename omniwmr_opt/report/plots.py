@@ -8,7 +8,7 @@ import numpy as np
 
 from ..model import UrdfArm
 from ..paths.keepout import platform_corners
-from ..plan import STAGES, WHEELS, JobPlan, Plan
+from ..plan import STAGES, WHEELS, PhasedPlan, Plan
 from .figures import plt, save_figure
 from .timeline import plot_timeline
 
@@ -26,7 +26,7 @@ def joint_labels(plan: Plan, model=None) -> tuple[str, ...]:
     return plan.joint_names
 
 
-def plot_top_view(job_plan: JobPlan, job, path: Path, title: str = "") -> Path:
+def plot_top_view(job_plan: PhasedPlan, job, path: Path, title: str = "") -> Path:
     """Top view (the paper's Fig. 6) of a plan by phase (a single seam's or a job's): the workpiece, every
     seam (with an arrow in its welding direction; numbered when there are several), the torch tip while
     welding (solid) and during the transits (dashed), the platform centre and arm base paths, and the
@@ -126,7 +126,7 @@ def plot_normal_loads(plan: Plan, path: Path, min_load: float | None = None, tit
     return save_figure(fig, path)
 
 
-def plot_seam_error(job_plan: JobPlan, path: Path, title: str = "") -> Path:
+def plot_seam_error(job_plan: PhasedPlan, path: Path, title: str = "") -> Path:
     """Torch tip distance to the seam and to the scheduled point (mm) over each seam's welding samples (the
     transits, where they are not defined, shaded)."""
     plan, ex = job_plan.plan, job_plan.plan.extras
@@ -150,7 +150,7 @@ def plot_seam_error(job_plan: JobPlan, path: Path, title: str = "") -> Path:
     return save_figure(fig, path)
 
 
-def plan_plots(job_plan: JobPlan, job, directory: Path, label: str) -> list[Path]:
+def plan_plots(job_plan: PhasedPlan, job, directory: Path, label: str) -> list[Path]:
     """All standard plots of a plan by phase (a single seam's or a job's) into ``directory``: a job's
     timeline, the top view, the joint angles and torques, the wheels, the normal loads and the seam error."""
     d = Path(directory)

@@ -189,9 +189,9 @@ def _job_seams(job, plan: Plan, times: np.ndarray) -> tuple[np.ndarray, np.ndarr
     seams (so no line joins them), their arclengths along that line (each seam offset by the ones
     before it), and the arclength welded at ``times`` (s): during seam i's weld its time law, between
     seams the end of the last one welded. The phases come from the plan's ``stage``/``phase`` columns."""
-    from ..plan import JobPlan
+    from ..plan import PhasedPlan
 
-    spans = [p for p in JobPlan.from_plan(plan).phases if p.stage == "weld"]
+    spans = [p for p in PhasedPlan.from_plan(plan).phases if p.stage == "weld"]
     points, arclength, offsets, offset = [], [], [], 0.0
     for problem in job.seams:
         s = np.linspace(0.0, problem.seam.length, SEAM_SAMPLES)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..plan import STAGES, JobPlan
+from ..plan import STAGES, PhasedPlan
 from .figures import plt, save_figure
 
 # transit stages' colours; the welds take shades of one colour family (see weld_colour)
@@ -20,7 +20,7 @@ def weld_colour(index: int, count: int):
     return plt.cm.Blues(0.85 - 0.45 * index / max(count - 1, 1))
 
 
-def normalized_peaks(job_plan: JobPlan, limits=None) -> tuple[np.ndarray, np.ndarray]:
+def normalized_peaks(job_plan: PhasedPlan, limits=None) -> tuple[np.ndarray, np.ndarray]:
     """(N,) each, the largest |τ| / τ_max over the arm joints and over the wheels at every sample.
     ``limits`` (a problem's :class:`~omniwmr_opt.problem.Limits`); None: the default robot's limits (of a
     plan of its arm only)."""
@@ -39,7 +39,7 @@ def normalized_peaks(job_plan: JobPlan, limits=None) -> tuple[np.ndarray, np.nda
     return joints, wheels
 
 
-def plot_timeline(job_plans: dict[str, JobPlan], path: str | Path, title: str = "", limits=None) -> Path:
+def plot_timeline(job_plans: dict[str, PhasedPlan], path: str | Path, title: str = "", limits=None) -> Path:
     """One row of phase bars per planner (welds labelled ``seam i``, retract / move / approach in their own
     colours, a torch on/off strip under each row), and below them the largest normalized joint (solid)
     and wheel (dashed) torque over time per planner. ``limits`` normalize the torques (None: the default
