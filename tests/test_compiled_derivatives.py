@@ -136,3 +136,26 @@ def test_a_failing_compiler_falls_back_to_the_vm(case2, tmp_path, monkeypatch):
     assert compiled.backend_of(nlp.functions) == "vm"
     assert not list((tmp_path / "cache").glob(f"*/{compiled.LIB}"))
     assert not list((tmp_path / "cache").glob(f"*/{compiled.LOCK}"))
+
+
+@needs_compiler
+def test_a_compiled_structure_loads_without_its_vm_functions(case2, tmp_path, monkeypatch, rng):
+    """Once a structure has its library, a build loads the library alone (the entry's VM functions, tens
+    of MB for a job, are not read: the cache is never asked for them) and its functions are the
+    structure's own: the same constraint values as a build on the VM."""
+    from omniwmr_opt.planners import nlp_cache
+
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    build_nlp(case2, n_intervals=8)
+
+    def unread(*args, **kwargs):
+        raise AssertionError("the VM functions were read")
+
+    monkeypatch.setattr(nlp_cache, "functions", unread)
+    again = build_nlp(case2, n_intervals=8)
+    assert again.cache == "hit" and compiled.backend_of(again.functions) == "compiled"
+    vm = build_nlp(case2, n_intervals=8, cache=False)
+    x = rng.normal(size=vm.n_x)
+    keepout = (-1.0, 0.0, -0.325)
+    np.testing.assert_allclose(again.constraints(x, keepout), vm.constraints(x, keepout), rtol=1e-12, atol=1e-12)

@@ -89,6 +89,36 @@ def attach(functions: dict, key: str) -> dict:
     return functions
 
 
+# the functions' own names (planners/structured.py, planners/nlp.py): the library's symbols
+NAMES = {"nlp": "nlp", "grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l",
+         "objective_terms": "objective_terms"}
+
+
+def load_entry(key: str, n_x: int, n_g: int, n_p: int) -> dict | None:
+    """The functions of cache entry ``key`` straight from its compiled library, without reading the entry's
+    (much larger) VM functions; None when there is no library, it does not load, or its sizes are not
+    (``n_x`` variables, ``n_g`` constraints, ``n_p`` parameters). The entry is marked used. The library was
+    compiled from that entry's functions (:func:`compile_entry`), so the sizes guard against a stale one."""
+    root = nlp_cache.cache_dir()
+    if mode() == "off" or root is None or c_compiler() is None:
+        return None
+    folder = root / key
+    lib = folder / LIB
+    if not (lib.is_file() and (folder / nlp_cache.FILE).is_file()):
+        return None
+    try:
+        out = {k: ca.external(NAMES[k], str(lib)) for k in nlp_cache.FUNCTIONS}
+        out["nlp"].reverse(1)  # the oracle's adjoint, which nlpsol needs (ORACLE_ADJOINT)
+    except RuntimeError:
+        return None
+    f = out["nlp"]
+    if f.size1_in(0) != n_x or f.size1_in(1) != n_p or f.size1_out(1) != n_g:
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(folder)  # used now (least recently used entries are evicted first)
+    return out
+
+
 def load(lib: Path, functions: dict) -> dict | None:
     """The four functions from the compiled ``lib``, or None when it cannot be loaded or does not match
     ``functions`` (the sizes and sparsities IPOPT relies on)."""

@@ -783,7 +783,11 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
     build = lambda: _symbolic_functions(lay, spec)  # noqa: E731
     if cache:
         key = _structure_key(lay)
-        functions, status = nlp_cache.functions(key, build)
+        # a structure compiled before: its library alone (reading the VM's functions would take longer)
+        functions = compiled.load_entry(key, n_x, n_g, n_parameters(len(job.seams), transit_count(phases), n_pts))
+        status = "hit"
+        if functions is None:
+            functions, status = nlp_cache.functions(key, build)
         if functions["nlp"].size1_in(0) != n_x or functions["nlp"].size1_out(1) != n_g:
             functions, status = build(), "off"  # a stale entry whose key missed a change of structure
         else:  # the entry's compiled library when there is one (else the VM's; compiled.py)
