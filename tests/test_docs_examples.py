@@ -86,6 +86,9 @@ def test_outputs_page_lists_every_committed_plan_column():
     columns = set()
     for plan in (ROOT / "results").glob("*/*/plan.csv"):
         columns |= set(plan.open().readline().strip().split(","))
+    # an arm's joints, documented as `q1` … `qn`: every index of such a prefix (a UR5's q6, a Panda's q7)
+    open_ranges = set(re.findall(r"`([A-Za-z_]+?)1` … `\1n`", page)) | set(re.findall(r"… `([A-Za-z_]+?)n`", page))
+    listed |= {c for c in columns if any(re.fullmatch(rf"{p}\d+", c) for p in open_ranges)}
     assert columns and not sorted(columns - listed)
 
 
