@@ -86,6 +86,8 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
     cache); each solution verified here on ``nlp``, so it is the one a serial solve gives."""
     source = nlp_source(nlp)
     done = map_in_processes(_solve_start_remotely, [(source, st, mount_offset, weights) for st in starts], workers)
+    if any(len(fields["x"]) != nlp.n_x for _, fields in done):  # a worker rebuilt another NLP than this one
+        raise RuntimeError("a worker's NLP differs from this process's: solve with workers=1")
     return [(Solution(verify(nlp, fields["x"], fields["transit_scales"]), nlp=nlp, **fields), row)
             for row, fields in done]
 

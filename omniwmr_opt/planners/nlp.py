@@ -189,10 +189,18 @@ class CollocationNLP:
         """(P,) s: each point's velocity scale (weld: its seam's duration; transit: its T_ref). A point two
         phases share takes the later phase's (a weld's end is at rest, so the choice does not matter)."""
         scales = np.zeros(self.n_points)
-        ts = np.asarray(transit_scales, float)
+        ts = self._transit_scales(transit_scales)
         for ph in self.phases:
             scales[ph.points] = ph.scale if ph.weld else ts[ph.index]
         return scales
+
+    def _transit_scales(self, transit_scales) -> np.ndarray:
+        """The transits' T_ref (s), one per transit (a ValueError otherwise: without them a job's transit
+        bounds and rates would be read per unit T_ref as if they were physical)."""
+        ts = np.asarray(transit_scales, float).reshape(-1)
+        if ts.size != self.n_transits:
+            raise ValueError(f"{self.n_transits} transit scales needed, got {ts.size}")
+        return ts
 
     def parameters(self, weights=None, keepout=None, sign_speed: float | None = None, smoothness=None,
                    time_weight: float | None = None, transit_scales=()) -> np.ndarray:
@@ -206,9 +214,7 @@ class CollocationNLP:
         omega_s = self.problem.model.platform.smooth_sign_speed if sign_speed is None else sign_speed
         sigma = (np.array([smoothness_weight(p) for p in self.job.seams]) if smoothness is None
                  else np.broadcast_to(np.asarray(smoothness, float), (self.n_seams,)))
-        ts = np.asarray(transit_scales, float).reshape(-1)
-        if ts.size != self.n_transits:
-            raise ValueError(f"{self.n_transits} transit scales needed, got {ts.size}")
+        ts = self._transit_scales(transit_scales)
         edges = np.zeros((3, self.n_points)) if keepout is None else np.asarray(keepout, float)
         edges = np.repeat(edges.reshape(3, 1), self.n_points, axis=1) if edges.ndim == 1 else edges
         per_point = np.vstack([keepout_parameters(edges)[0:3], 1.0 / self.point_scales(ts)[None, :],
@@ -225,7 +231,7 @@ class CollocationNLP:
         """lbx, ubx, lbg, ubg for transits of reference durations ``transit_scales`` (s), the mount fixed at
         ``mount_offset`` or, if None, free within the problem's bounds (when it frees the mount; else fixed
         at its offset)."""
-        ts = np.asarray(transit_scales, float)
+        ts = self._transit_scales(transit_scales)
         fx = _scale_factors(self.x_transit, self.x_power, ts)
         fg = _scale_factors(self.g_transit, self.g_power, ts)
         lbx, ubx = mount_bounds(self.problem, self.layout, self.lbx * fx, self.ubx * fx, mount_offset)
@@ -262,7 +268,7 @@ class CollocationNLP:
     def durations(self, x, transit_scales=()) -> np.ndarray:
         """s, every phase's duration (weld: fixed; transit: r·T_ref)."""
         r = np.asarray(x, float)[self.layout["r"][0]]
-        ts = np.asarray(transit_scales, float)
+        ts = self._transit_scales(transit_scales)
         return np.array([ph.scale if ph.weld else r[ph.duration_var] * ts[ph.index] for ph in self.phases])
 
     def unpack(self, x, transit_scales=()) -> dict:
@@ -536,7 +542,7 @@ def _constraint_blocks(lay: _Layout) -> list[dict]:
         which = np.array([ph.index for _, ph, _ in lay.intervals])
         speed = np.tile(np.concatenate([[tl.platform_speed] * 2, [tl.yaw_rate], tl.joint_speed]) * (1 - LIMIT_MARGIN), 2)
         blocks += [
-            dict(name="transit collocation defect", source=("defect", "defect"), per_point=32, points=starts,
+            dict(name="transit collocation defect", source=("defect", "defect"), per_point=4 * n_q, points=starts,
                  lo=0.0, hi=0.0),
             dict(name="transit speed between points", source=("defect", "speed"), per_point=2 * n_q, points=starts,
                  lo=-speed[:, None], hi=speed[:, None], transit=which, power=1),

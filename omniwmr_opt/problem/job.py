@@ -222,6 +222,11 @@ def job_from_dict(data: dict, source: str | Path | None = None) -> Job:
         description = f"{spec.description} ({label})" if spec.description else label
         seams.append(entry_problem(data, i, source, name=f"{spec.name}.seam{i}", description=description))
     transit = build_transit(spec.transit or TransitSection(), seams[0].limits, where)
+    n_arm = seams[0].model.arm.n_joints
+    if len(transit.limits.joint_acceleration) != n_arm:  # the schema's transit joint limits are the SCORBOT's five
+        raise ProblemError(f"{where}: a weld job of several seams with an arm of {n_arm} joints: transit.limits' joint "
+                           f"accelerations and jerks are given for 5 joints (the SCORBOT's); jobs are the SCORBOT's "
+                           f"for now, plan this arm's seams one by one")
     job = Job(name=spec.name, description=spec.description, source=src, seams=tuple(seams), transit=transit,
               spec=spec)
     check_lift(job, where)

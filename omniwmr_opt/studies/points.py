@@ -64,13 +64,13 @@ def mirrored_start(nlp, solution) -> np.ndarray:
     platform turned by 180° and the base joint turned back by 180° (so the arm base and the whole arm
     stay where they were in the world), the wheels' roles swapped (FL↔RR, FR↔RL). The base joint's
     stops are not symmetric about the turned platform, so the start may lie outside them."""
-    values = nlp.unpack(solution.x)
+    values = nlp.unpack(solution.x, solution.transit_scales)
     values["q"][2] += np.pi
     q1 = values["q"][3]
     values["q"][3] = q1 - (np.pi if np.mean(q1) >= 0 else -np.pi)  # the turn that stays nearer the stops' middle
     values["mount"] = -values["mount"]
     values["p_wheel"] = values["p_wheel"][[3, 2, 1, 0]]
-    return nlp.pack(values)
+    return nlp.pack(values, solution.transit_scales)
 
 
 def cold_start(problem, base, mount, starts: str):

@@ -40,7 +40,8 @@ MAX_REPAIR = 0.05
 
 def _keepout_deficit(nlp, arrays: dict, point: StudyPoint) -> float:
     """How far (m) a neighbour's solution, shifted to ``point``'s mount, comes inside the keep-out."""
-    q = nlp.unpack(shifted_start(nlp, stored_solution(arrays, nlp), point.mount))["q"]
+    seed = stored_solution(arrays, nlp)
+    q = nlp.unpack(shifted_start(nlp, seed, point.mount), seed.transit_scales)["q"]
     problem = nlp.problem
     wp = problem.workpiece
     clearance = keepout_clearance(q[:3].T, problem.model.platform.footprint, wp.x, wp.y).min()
@@ -57,7 +58,7 @@ def _shift_improves(nlp, arrays: dict, point: StudyPoint, own: float) -> bool:
     x0 = shifted_start(nlp, seed, point.mount)
     w = nlp.problem.solver.weights
     weights = (w.joints, w.wheels) if point.weights is None else point.weights
-    f, violation = nlp.assess(x0, arrays["keepout"], weights, point.mount)
+    f, violation = nlp.assess(x0, arrays["keepout"], weights, point.mount, arrays.get("transit_scales", ()))
     return violation <= SHIFT_FEASIBILITY and f < own - PROPAGATION_GAIN * abs(own)
 
 
