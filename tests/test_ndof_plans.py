@@ -63,6 +63,16 @@ def ik_plan(problem, knots: int = KNOTS, samples: int = SAMPLES):
     return evaluate_motion(problem, t, spline(t), spline(t, 1), spline(t, 2), problem.mount_offset)
 
 
+def arm_case_with_table(arm: str, directory: Path, table=("plan.csv",)):
+    """(arm name, problem file, problem, plan, its plan.csv at ``directory``/``table``) of a test arm."""
+    path = arm_problem_file(directory, arm)
+    problem = load_problem(path)
+    plan = ik_plan(problem)
+    out = directory.joinpath(*table)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return arm, path, problem, plan, plan.to_csv(out)
+
+
 @pytest.fixture(scope="module", params=sorted(ARM_SPECS))
 def arm_case(request, tmp_path_factory):
     """(arm name, its problem, its plan)."""

@@ -9,22 +9,17 @@ import pytest
 pytest.importorskip("mujoco")
 
 from omniwmr_opt.plan import coordinates, read_table  # noqa: E402
-from omniwmr_opt.problem import load_problem  # noqa: E402
 from omniwmr_opt.simulation import load_settings, simulate_plan, tracking  # noqa: E402
 from omniwmr_opt.simulation.plant import mujoco_model  # noqa: E402
 
-from .test_ndof_plans import ARM_SPECS, JOINT_COUNT, arm_problem_file, ik_plan  # noqa: E402
+from .test_ndof_plans import ARM_SPECS, JOINT_COUNT, arm_case_with_table  # noqa: E402
 from .test_ndof_views import run_cli  # noqa: E402
 
 
 @pytest.fixture(scope="module", params=sorted(ARM_SPECS))
 def arm_case(request, tmp_path_factory):
     """(arm name, problem file, problem, plan, plan.csv)."""
-    d = tmp_path_factory.mktemp(request.param)
-    path = arm_problem_file(d, request.param)
-    problem = load_problem(path)
-    plan = ik_plan(problem)
-    return request.param, path, problem, plan, plan.to_csv(d / "plan.csv")
+    return arm_case_with_table(request.param, tmp_path_factory.mktemp(request.param))
 
 
 def test_the_plant_has_the_arms_joints(arm_case):

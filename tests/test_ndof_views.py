@@ -17,19 +17,13 @@ from omniwmr_opt.report.animation import animation_figure, animation_scenes
 from omniwmr_opt.report.scene import plan_scene
 from omniwmr_opt.report.viewer import viewer_data, viewer_scene
 
-from .test_ndof_plans import ARM_SPECS, JOINT_COUNT, arm_problem_file, ik_plan
-from omniwmr_opt.problem import load_problem
+from .test_ndof_plans import ARM_SPECS, JOINT_COUNT, arm_case_with_table
 
 
 @pytest.fixture(scope="module", params=sorted(ARM_SPECS))
 def arm_case(request, tmp_path_factory):
-    """(arm name, problem file, problem, plan, plan.csv)."""
-    d = tmp_path_factory.mktemp(request.param)
-    path = arm_problem_file(d, request.param)
-    problem = load_problem(path)
-    plan = ik_plan(problem)
-    (d / "baseline").mkdir()
-    return request.param, path, problem, plan, plan.to_csv(d / "baseline" / "plan.csv")
+    """(arm name, problem file, problem, plan, plan.csv in a baseline/ folder)."""
+    return arm_case_with_table(request.param, tmp_path_factory.mktemp(request.param), ("baseline", "plan.csv"))
 
 
 def run_cli(*args) -> tuple[int, str, str]:
