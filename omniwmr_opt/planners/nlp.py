@@ -217,8 +217,8 @@ class CollocationNLP:
         ts = self._transit_scales(transit_scales)
         edges = np.zeros((3, self.n_points)) if keepout is None else np.asarray(keepout, float)
         edges = np.repeat(edges.reshape(3, 1), self.n_points, axis=1) if edges.ndim == 1 else edges
-        per_point = np.vstack([keepout_parameters(edges)[0:3], 1.0 / self.point_scales(ts)[None, :],
-                               keepout_parameters(edges)[3:6]])
+        sides = keepout_parameters(edges)
+        per_point = np.vstack([sides[0:3], 1.0 / self.point_scales(ts)[None, :], sides[3:6]])
         return np.concatenate([[wj, ww, wt, omega_s], sigma, ts, per_point.ravel(order="F")])
 
     def keepout_edges(self, x) -> np.ndarray:
