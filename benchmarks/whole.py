@@ -39,14 +39,15 @@ STAGES = {
     "start_plan": "start plans", "initial_guess": "start plans", "job_guess": "start plans",
     "run_baseline": "baseline", "job_baseline": "baseline",
     "build_nlp": "NLP build", "build_job_nlp": "NLP build",
-    "solve_nlp": "solve", "solve_job_nlp": "solve",
+    "solve_nlp": "solve", "solve_job_nlp": "solve", "solve_in_processes": "solve",
     "verify": "verification", "verify_job": "verification", "diagnose": "verification", "diagnose_job": "verification",
     "limit_violations": "verification",
     "plan_summary": "summary", "job_summary": "summary",
     "write_results": "writing", "write_planner": "writing", "write_job_results": "writing", "resample": "writing",
     "resample_job": "writing",
     "plan_plots": "plots", "job_plan_plots": "plots", "comparison_plot": "plots", "plot_timeline": "plots",
-    "animate_plans": "animation", "write_plan_viewer": "viewer",
+    "animate_plans": "animation", "start_animation": "animation", "finish_animation": "animation",
+    "write_plan_viewer": "viewer",
 }
 COMPILE_ENV = "OMNIWMR_OPT_COMPILE"  # compiled derivatives (planners/compiled.py; older revisions ignore it)
 ORDER = ("startup", "import", "load", "placement screen", "baseline", "start plans", "NLP build", "solve",

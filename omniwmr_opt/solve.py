@@ -9,11 +9,15 @@ is replaced atomically, so a failed or infeasible solve leaves the previous resu
 
 from __future__ import annotations
 
+import contextlib
+import os
+import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import ReachError
 from .plan import PhasedPlan, Plan
+from .pool import beside
 from .planners import baseline_plan
 from .planners.multistart import optimize, optimize_from, seams_first_start
 from .planners.nlp import TORQUE_TERMS, torque_objective
@@ -199,50 +203,107 @@ def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path
 def write_results(results: dict[str, PlannerResult], problem: Problem | Job, root: Path,
                   export_rate: float | None = None, progress: bool = False) -> Path:
     """Write each planner's folder and, with both, ``comparison.md`` and ``comparison.png``; a job's
-    ``timeline.png`` of every plan; the 3-D views (:func:`write_3d_views`)."""
+    ``timeline.png`` of every plan; the 3-D views (:func:`write_3d_views`). The animation is rendered beside
+    (:func:`.pool.beside`) while the rest is written."""
     job = as_job(problem)
     plots = job.seams[0].plots
     root.mkdir(parents=True, exist_ok=True)
-    for name, res in results.items():
-        write_planner(res, job, root / name, plots, export_rate if name == "optimized" else None)
-    if {"baseline", "optimized"} <= set(results):
-        b, o = results["baseline"].summary, results["optimized"].summary
-        from .report.closed_loop import closed_loop_markdown
+    animation = start_animation(results, job, root, progress)
+    try:
+        for name, res in results.items():
+            write_planner(res, job, root / name, plots, export_rate if name == "optimized" else None)
+        if {"baseline", "optimized"} <= set(results):
+            b, o = results["baseline"].summary, results["optimized"].summary
+            from .report.closed_loop import closed_loop_markdown
 
-        text = comparison_markdown(job.name, b, o) + closed_loop_markdown(b, o)
-        atomic_file(root / "comparison.md", lambda p: p.write_text(text))
-        if results["baseline"].plan is not None:
-            atomic_file(root / "comparison.png", lambda p: comparison_plot(job.name, b, o, p))
-    plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
-    if plots and plans and not job.single:
-        atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
-    write_3d_views(results, job, root, progress)
+            text = comparison_markdown(job.name, b, o) + closed_loop_markdown(b, o)
+            atomic_file(root / "comparison.md", lambda p: p.write_text(text))
+            if results["baseline"].plan is not None:
+                atomic_file(root / "comparison.png", lambda p: comparison_plot(job.name, b, o, p))
+        plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
+        if plots and plans and not job.single:
+            atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
+        write_3d_views(results, job, root, progress, animation=False)
+    except BaseException:
+        if animation is not None:
+            animation.abandon()
+        raise
+    if animation is not None:
+        finish_animation(animation)
     return root
 
 
+@dataclass(eq=False)
+class _Rendering:
+    """An animation being rendered beside this process into ``tmp``, then renamed to ``path``."""
+
+    future: object
+    tmp: Path
+    path: Path
+
+    def finish(self) -> Path:
+        """Wait for it; in place once it succeeded (else the temporary file is removed and the error raised)."""
+        try:
+            self.future.result()
+            self.tmp.replace(self.path)
+        finally:
+            self.tmp.unlink(missing_ok=True)
+        return self.path
+
+    def abandon(self) -> None:
+        """Wait for it to end (an error in it as well) and remove what it wrote: the results it belonged to
+        were not written."""
+        with contextlib.suppress(BaseException):
+            self.future.result()
+        self.tmp.unlink(missing_ok=True)
+
+
+def finish_animation(rendering: _Rendering) -> Path:
+    """Wait for an animation started by :func:`start_animation` and put it in place; its path."""
+    return rendering.finish()
+
+
+def _views_folder(results: dict[str, PlannerResult], root: Path) -> Path:
+    """Where the 3-D views go: ``root`` when several planners ran, else the one planner's folder."""
+    return root if len(results) > 1 else root / next(iter(results))
+
+
+def start_animation(results: dict[str, PlannerResult], job: Job, root: Path, progress: bool = False) -> _Rendering | None:
+    """``animation.gif`` of every plan that exists (with plots and ``output.animation``), started beside this
+    process: its scenes are computed here (the kinematics use CasADi), the frames rendered in the child into
+    a temporary file in ``root`` (its folder may be replaced meanwhile)."""
+    plans = {name: res.plan for name, res in results.items() if res.plan is not None}
+    settings = job.seams[0].spec.output
+    if not plans or not (job.seams[0].plots and settings.animation):
+        return None
+    from .report.animation import animation_scenes, write_animation
+
+    scene = job.seams[0] if job.single else job  # a job's scene draws all its seams
+    scenes = animation_scenes(plans, job.model, scene, fps=settings.animation_fps, speed=settings.animation_speed)
+    fd, tmp = tempfile.mkstemp(prefix=".animation.", suffix=".gif", dir=root)
+    os.close(fd)
+    future = beside(write_animation, scenes, Path(tmp), settings.animation_fps, progress, scene.name)
+    return _Rendering(future, Path(tmp), _views_folder(results, root) / "animation.gif")
+
+
 def write_3d_views(results: dict[str, PlannerResult], problem: Problem | Job, root: Path,
-                   progress: bool = False) -> list[Path]:
-    """``animation.gif`` (with plots and ``output.animation``) and ``viewer.html`` (with ``output.viewer``)
-    of every plan that exists, side by side: in ``root`` when several planners ran, else in the one
-    planner's folder."""
+                   progress: bool = False, animation: bool = True) -> list[Path]:
+    """``animation.gif`` (with plots and ``output.animation``; unless ``animation`` is False) and
+    ``viewer.html`` (with ``output.viewer``) of every plan that exists, side by side: in ``root`` when
+    several planners ran, else in the one planner's folder."""
     job = as_job(problem)
     plans = {name: res.plan for name, res in results.items() if res.plan is not None}
     if not plans:
         return []
-    folder = root if len(results) > 1 else root / next(iter(results))
-    scene = job.seams[0] if job.single else job  # a job's scene draws all its seams
-    out, settings = [], job.seams[0].spec.output
-    if job.seams[0].plots and settings.animation:
-        from .report.animation import animate_plans
-
-        # written beside and renamed, as every other result: an interrupted solve leaves no half a GIF
-        out.append(atomic_file(folder / "animation.gif", lambda tmp: animate_plans(
-            plans, tmp, job.model, scene, fps=settings.animation_fps, speed=settings.animation_speed,
-            progress=progress)))
-    if settings.viewer:
+    out = []
+    if animation and (rendering := start_animation(results, job, root, progress)) is not None:
+        out.append(finish_animation(rendering))
+    if job.seams[0].spec.output.viewer:
         from .report.viewer import write_plan_viewer  # plotly: imported only when a viewer is written
 
-        out.append(write_plan_viewer(plans, job.model, folder / "viewer.html", problem=scene, title=job.name))
+        scene = job.seams[0] if job.single else job
+        out.append(write_plan_viewer(plans, job.model, _views_folder(results, root) / "viewer.html", problem=scene,
+                                     title=job.name))
     return out
 
 

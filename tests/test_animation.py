@@ -121,3 +121,39 @@ def test_unknown_suffix_raises_naming_the_allowed_ones(problem, plans, tmp_path)
     with pytest.raises(ValueError, match=r"\.gif.*\.mp4"):
         write_animation(scenes, tmp_path / "clip.avi", progress=False)
     assert not (tmp_path / "clip.avi").exists()
+
+
+def test_blitted_frames_are_the_full_redraws(problem, plans):
+    """The clip's frames are drawn by blitting the moving panels over the background rendered once; every
+    frame must be, pixel for pixel, what a full redraw of the figure at that frame gives (a background
+    not restored, a panel left out or a frame drawn before its update differs)."""
+    from omniwmr_opt.report.animation import _render_rgba, rendered_frames
+
+    scenes = animation_scenes(plans, problem.model, problem, fps=2.0, speed=20.0)
+    blitted = [frame.copy() for frame in rendered_frames(animation_figure(scenes, title="t", fps=2.0))]
+    full = animation_figure(scenes, title="t", fps=2.0)
+    assert len(blitted) == full.n_frames >= 3
+    for k in range(full.n_frames):
+        full.update(k)
+        np.testing.assert_array_equal(blitted[k], _render_rgba(full.fig))
+
+
+def test_a_clip_rendered_beside_is_the_one_rendered_here(problem, plans, tmp_path, monkeypatch):
+    """``pool.beside`` renders in a forked child on Linux and inline elsewhere: the same bytes either way,
+    and an error in the child reaches the caller."""
+    import sys
+
+    from omniwmr_opt import pool
+
+    scenes = animation_scenes(plans, problem.model, problem, fps=2.0, speed=20.0)
+    here = write_animation(scenes, tmp_path / "here.gif", fps=2.0, progress=False)
+    forked = pool.beside(write_animation, scenes, tmp_path / "forked.gif", 2.0, False)
+    assert forked.result(timeout=120) == tmp_path / "forked.gif"
+    monkeypatch.setattr(sys, "platform", "win32")
+    inline = pool.beside(write_animation, scenes, tmp_path / "inline.gif", 2.0, False)
+    assert not (tmp_path / "inline.gif").exists()  # computed when asked for
+    inline.result()
+    assert here.read_bytes() == (tmp_path / "forked.gif").read_bytes() == (tmp_path / "inline.gif").read_bytes()
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="unsupported animation format"):
+        pool.beside(write_animation, scenes, tmp_path / "clip.avi", 2.0, False).result(timeout=120)

@@ -2,6 +2,7 @@
 design study must satisfy."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -177,3 +178,45 @@ def test_starts_setting_is_validated():
     with pytest.raises(Exception) as err:
         problem_from_dict(data, "p.yaml")
     assert "solver.starts" in str(err.value)
+
+
+def test_every_placement_is_in_the_basin_it_is_named_after():
+    """The side and heading a plan begins in (``basin_of``, read off its first footprint and yaw) is the one
+    each automatic placement was made for, on both sides of case 1a and every heading (a sign slip in the
+    heading, a wrong edge normal or the last footprint in place of the first names another basin)."""
+    from omniwmr_opt.planners.starts import basin_of, start_plan
+
+    problem = load_problem(PROBLEMS / "case1_straight_440.yaml")
+    fixed = problem_from_dict(problem_data("case1_straight_440", {}))
+    starts = [s for s in candidate_starts(fixed, None, selection=["front", "left", "right", "rear"])
+              if s.placement is not None and s.placement.feasible]
+    assert {s.name for s in starts} >= {"x- front", "x- left", "x- right", "x+ front"}
+    for st in starts:
+        assert basin_of(problem, start_plan(fixed, st)) == st.name
+
+
+def test_the_given_paths_basin_is_solved_once_and_from_both_starts_ipopt_ends_alike():
+    """With the mount fixed, the placement in the basin the given path starts in is listed and not solved:
+    from it and from the given path IPOPT reaches the same optimum (case 2 as shipped, 60 intervals:
+    objectives within 1e-5, IPOPT's tolerance on this flat optimum), which is why one solve serves both.
+    With the mount free, or with the starts named, both are solved."""
+    from omniwmr_opt.planners.baseline import baseline_plan
+    from omniwmr_opt.planners.multistart import solve_start
+
+    problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
+    assert problem.solver.nodes == 60
+    given = baseline_plan(problem)
+    starts = candidate_starts(problem, given)
+    twin = next(s for s in starts if s.name == "x- front")
+    assert not twin.feasible and "given platform path starts in this basin" in twin.reason
+    assert next(s for s in starts if s.name == "given").feasible
+    nlp = build_nlp(problem)
+    solved = {}
+    for st in (next(s for s in starts if s.name == "given"), replace(twin, feasible=True, reason="")):
+        solved[st.name] = solve_start(nlp, st, None, False)[0]
+    assert all(s.success for s in solved.values())
+    assert solved["x- front"].objective == pytest.approx(solved["given"].objective, rel=1e-5)
+    free = load_problem(PROBLEMS / "case2_zigzag_free_mount.yaml")
+    assert all(s.feasible for s in candidate_starts(free, baseline_plan(free)) if s.name in ("given", "x- front"))
+    named = candidate_starts(problem, given, selection=["given", "front"])
+    assert all(s.feasible for s in named if s.name in ("given", "x- front"))

@@ -208,6 +208,9 @@ def _stale(lock: Path) -> bool:
 
 
 if __name__ == "__main__":  # the background compile: python -m omniwmr_opt.planners.compiled FOLDER CC
+    if hasattr(os, "nice"):  # lowest priority: the solve it runs beside (and its workers) keep the cores
+        with contextlib.suppress(OSError):
+            os.nice(19)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         compile_entry(Path(sys.argv[1]), sys.argv[2])

@@ -6,12 +6,14 @@ weld job of several seams from each seam optimized so (:func:`seams_first_start`
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import Future
 from dataclasses import replace
 
 import numpy as np
 
 from ..errors import InfeasibleError, ReachError
-from ..pool import map_in_processes
+from ..pool import process_pool
 from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
 from .baseline import baseline_plan
@@ -82,14 +84,59 @@ def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
 
 
 def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers: int) -> list[tuple[Solution, dict]]:
-    """:func:`solve_start` of every start in ``workers`` processes at once (the NLP loaded there from the disk
-    cache); each solution verified here on ``nlp``, so it is the one a serial solve gives."""
+    """:func:`solve_start` of every start, ``workers`` at once: this process (which has ``nlp`` already) and
+    ``workers`` - 1 spawned ones (the NLP loaded there from the disk cache) each take the next unsolved
+    start as they come free. Every solution is verified here on ``nlp``, so it is the one a serial solve
+    gives; the results are in the order of ``starts``."""
     source = nlp_source(nlp)
-    done = map_in_processes(_solve_start_remotely, [(source, st, mount_offset, weights) for st in starts], workers)
-    if any(len(fields["x"]) != nlp.n_x for _, fields in done):  # a worker rebuilt another NLP than this one
-        raise RuntimeError("a worker's NLP differs from this process's: solve with workers=1")
-    return [(Solution(verify(nlp, fields["x"], fields["transit_scales"]), nlp=nlp, **fields), row)
-            for row, fields in done]
+    n_remote = min(workers, len(starts)) - 1
+    pending = iter(range(len(starts)))
+    remote: dict[int, Future | BaseException] = {}
+    local: dict[int, tuple[Solution, dict]] = {}
+    changed = threading.Condition()
+
+    def claim() -> int | None:
+        with changed:
+            return next(pending, None)
+
+    def submit(pool) -> None:  # a worker's next start as soon as it is free (called from the pool's thread)
+        i = claim()
+        if i is None:
+            return
+        try:
+            future = pool.submit(_solve_start_remotely, (source, starts[i], mount_offset, weights))
+        except BaseException as exc:  # a broken pool: reported below, not left waiting
+            with changed:
+                remote[i] = exc
+                changed.notify_all()
+            return
+        future.add_done_callback(lambda f, i=i: finished(pool, i, f))
+
+    def finished(pool, i: int, future: Future) -> None:
+        with changed:
+            remote[i] = future
+            changed.notify_all()
+        submit(pool)
+
+    with process_pool(n_remote) as pool:
+        for _ in range(n_remote):
+            submit(pool)
+        while (i := claim()) is not None:
+            local[i] = solve_start(nlp, starts[i], mount_offset, False, weights)
+        with changed:
+            changed.wait_for(lambda: len(remote) + len(local) == len(starts))
+    solved = []
+    for i in range(len(starts)):
+        if i in local:
+            solved.append(local[i])
+            continue
+        if isinstance(remote[i], BaseException):
+            raise remote[i]
+        row, fields = remote[i].result()
+        if len(fields["x"]) != nlp.n_x:  # a worker rebuilt another NLP than this one
+            raise RuntimeError("a worker's NLP differs from this process's: solve with workers=1")
+        solved.append((Solution(verify(nlp, fields["x"], fields["transit_scales"]), nlp=nlp, **fields), row))
+    return solved
 
 
 def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = True, weights=None, workers: int = 1):

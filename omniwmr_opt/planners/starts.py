@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics import torch_pitch
 from ..errors import ReachError
 from ..model import UrdfArm
-from ..paths.keepout import keepout_clearance
+from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import baseline_plan, knot_times, seam_targets
@@ -123,9 +123,10 @@ def heading_mount(problem: Problem, heading: str, mount) -> np.ndarray:
 
 
 def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection="auto") -> list[Start]:
-    """Every start ``selection`` names (``auto``: the given path and every side and heading; ``single``:
-    the given path if it is feasible, else the best placement; or a list of names), screened and ranked
-    (solvable ones first, lowest static peak first)."""
+    """Every start ``selection`` names (``auto``: the given path and every side and heading, the placement in
+    the given path's basin not solved (:func:`one_start_per_basin`); ``single``: the given path if it is
+    feasible, else the best placement; or a list of names, each solved), screened and ranked (solvable ones
+    first, lowest static peak first)."""
     mount = problem.mount_offset if mount is None else np.asarray(mount, float)
     names = ("given",) + tuple(HEADINGS) if selection in SELECTIONS else tuple(selection)
     if isinstance(problem.model.arm, UrdfArm):  # no automatic placement for it yet: the given path is the start
@@ -144,10 +145,38 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
         first = next((s for s in usable if s.name == "given"), usable[0] if usable else None)
         return [first] if first is not None else ranked
     best = min((s.static_peak for s in ranked if s.feasible), default=np.inf)
-    return [s if not s.feasible or s.name == "given" or s.static_peak <= SCREEN_RATIO * best else
-            replace(s, feasible=False, reason=f"pruned: static joint peak {s.static_peak:.3f} of its limit is over "
-                                              f"{SCREEN_RATIO:g} x the best start's {best:.3f}")
-            for s in ranked]
+    screened = [s if not s.feasible or s.name == "given" or s.static_peak <= SCREEN_RATIO * best else
+                replace(s, feasible=False, reason=f"pruned: static joint peak {s.static_peak:.3f} of its limit is over "
+                                                  f"{SCREEN_RATIO:g} x the best start's {best:.3f}")
+                for s in ranked]
+    return one_start_per_basin(problem, screened) if selection == "auto" else screened
+
+
+def basin_of(problem: Problem, plan: Plan) -> str:
+    """The basin ``"<side> <heading>"`` (a placement start's name) a plan begins in: the workpiece side its
+    first footprint is furthest beyond, and the heading (:data:`.placement.HEADINGS`) nearest its yaw
+    relative to facing that side."""
+    pose = plan.q[0, :3]
+    corners = platform_corners(pose, problem.model.platform.footprint).reshape(-1, 2)
+    edges = workpiece_edges(problem.workpiece)
+    edge = max(edges, key=lambda e: float(np.min(corners @ e.normal)) - e.offset)
+    facing = np.arctan2(-edge.normal[1], -edge.normal[0])
+    heading = min(HEADINGS, key=lambda h: abs(np.angle(np.exp(1j * (pose[2] - facing - HEADINGS[h])))))
+    return f"{edge.name} {heading}"
+
+
+def one_start_per_basin(problem: Problem, starts: list[Start]) -> list[Start]:
+    """``starts`` with the placement in the given path's basin (:func:`basin_of`) not solved, when the
+    given path is solved and the mount is fixed: the side and heading are what separates the optima, and
+    from both starts IPOPT reaches the same one (docs/decisions/0027-whole-command-speed.md). With the
+    mount free the placements start from another mount than the given path, so both are solved."""
+    given = next((s for s in starts if s.name == "given" and s.feasible), None)
+    if given is None or problem.mount_free:
+        return starts
+    basin = basin_of(problem, given.plan)
+    return [replace(s, feasible=False, reason=f"the given platform path starts in this basin ({basin}): solved once, "
+                                              f"from the given path")
+            if s.feasible and s.name == basin else s for s in starts]
 
 
 def closest_miss(found: list[Placement]) -> str:
@@ -195,5 +224,5 @@ def baseline_platform(problem: Problem) -> tuple[Problem, str]:
 
 
 __all__ = ["SCREEN_RATIO", "SELECTIONS", "Start", "arm_base_path", "automatic_platform", "baseline_platform",
-           "candidate_starts", "closest_miss", "given_start", "heading_mount", "placed_start", "require_usable",
-           "rotation", "start_plan"]
+           "basin_of", "candidate_starts", "closest_miss", "given_start", "heading_mount", "one_start_per_basin",
+           "placed_start", "require_usable", "rotation", "start_plan"]

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import rc_context
-from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+from matplotlib.animation import FFMpegWriter, FuncAnimation
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
@@ -282,36 +282,64 @@ def _swatches(width: int, height: int = 8) -> np.ndarray:
     return np.repeat(rgba, -(-width // len(rgba)), axis=0)[:width][None].repeat(height, axis=0)
 
 
-class _GifWriter(PillowWriter):
-    """matplotlib's Pillow writer with one fixed palette for every frame, without dithering.
+def gif_palette(drawn: AnimationFigure) -> Image.Image:
+    """One palette of 255 colours for a whole clip, from its first and last frame (the last one holds the
+    welded seam and the longest torque bars) and every colour drawn (thin bars get few pixels).
 
-    PillowWriter leaves each frame's palette to Pillow, and a 3-D plot's anti-aliasing fills all 256
-    colours: every frame then differs from the last almost everywhere and is stored whole. With one
-    palette of 255 colours, an unchanged pixel keeps its index, and ``optimize`` stores it as the free
-    256th (transparent) index: a frame costs about what moved (docs/decisions/0015-animation-encoding.md).
-    """
+    Each frame's own palette (what Pillow picks) fills all 256 colours with a 3-D plot's anti-aliasing:
+    every frame then differs from the last almost everywhere and is stored whole. With one palette an
+    unchanged pixel keeps its index, and ``optimize`` stores it as the free 256th (transparent) index:
+    a frame costs about what moved (docs/decisions/0015-animation-encoding.md)."""
+    first = _render_rgba(drawn.fig)
+    drawn.update(drawn.n_frames - 1)
+    last = _render_rgba(drawn.fig)
+    drawn.update(0)
+    strip = np.concatenate([first, last, _swatches(first.shape[1])])[..., :3]
+    return Image.fromarray(np.ascontiguousarray(strip), "RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT)
 
-    def __init__(self, fps: float, palette: np.ndarray):
-        super().__init__(fps=fps)
-        self._palette = Image.fromarray(np.ascontiguousarray(palette), "RGB").quantize(
-            colors=255, method=Image.Quantize.MEDIANCUT)
 
-    def grab_frame(self, **savefig_kwargs):
-        super().grab_frame(**savefig_kwargs)
-        # stored as 1 byte a pixel, not 3-4
-        self._frames[-1] = self._frames[-1].convert("RGB").quantize(palette=self._palette, dither=Image.Dither.NONE)
+def rendered_frames(drawn: AnimationFigure):
+    """The clip's frames, (H, W, 4) uint8 each (a view valid until the next one), drawn by blitting: the
+    figure without its moving panels is rendered once, and each frame restores that image and draws only
+    the moving panels on it (what a full redraw gives, without re-rendering the background image)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    def finish(self):
-        self._frames[0].save(self.outfile, save_all=True, append_images=self._frames[1:],
-                             duration=int(round(1000 / self.fps)), loop=0, optimize=True)
+    fig = drawn.fig
+    canvas = FigureCanvasAgg(fig)
+    moving = list(drawn.axes.values())
+    for ax in moving:
+        ax.set_visible(False)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    for ax in moving:
+        ax.set_visible(True)
+    renderer = canvas.get_renderer()
+    for k in range(drawn.n_frames):
+        drawn.update(k)
+        canvas.restore_region(background)
+        for ax in moving:
+            ax.draw(renderer)
+        yield np.asarray(canvas.buffer_rgba())
+
+
+def write_gif(drawn: AnimationFigure, path: Path, fps: float, progress: Callable[[], None] = lambda: None) -> None:
+    """``drawn``'s frames as a GIF at ``fps`` frames/s, in one fixed palette without dithering
+    (:func:`gif_palette`), 1 byte a pixel in memory; ``progress()`` after each frame."""
+    palette = gif_palette(drawn)
+    frames = []
+    for rgba in rendered_frames(drawn):
+        frames.append(Image.fromarray(rgba[..., :3]).quantize(palette=palette, dither=Image.Dither.NONE))
+        progress()
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(round(1000 / fps)), loop=0,
+                   optimize=True)
 
 
 def write_animation(scenes: dict[str, Scene], path: str | Path, fps: float = 10.0, progress: bool = True,
                     title: str = "", panel_size: tuple[float, float] = PANEL_SIZE, dpi: float = DPI) -> Path:
     """Render ``scenes`` side by side (see :func:`animation_figure`) to ``path`` at ``fps`` frames/s:
-    ``.gif`` (Pillow) or ``.mp4`` (H.264 by the ``imageio-ffmpeg`` binary). The scenes' frames are
-    the clip's frames, so sample them for this ``fps`` (:func:`animation_scenes`). A tqdm bar counts
-    the rendered frames unless ``progress`` is False. Returns the path."""
+    ``.gif`` (Pillow, :func:`write_gif`) or ``.mp4`` (H.264 by the ``imageio-ffmpeg`` binary). The scenes'
+    frames are the clip's frames, so sample them for this ``fps`` (:func:`animation_scenes`). A tqdm bar
+    counts the rendered frames unless ``progress`` is False. Returns the path."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
@@ -319,28 +347,19 @@ def write_animation(scenes: dict[str, Scene], path: str | Path, fps: float = 10.
     if fps <= 0:
         raise ValueError(f"fps must be positive, got {fps}")
     drawn = animation_figure(scenes, title=title, fps=fps, panel_size=panel_size, dpi=dpi)
-    rc = {}
-    if suffix == ".gif":
-        # one palette for the whole clip, from the first and the last frame (the last one holds the
-        # welded seam and the longest torque bars) and every colour drawn (thin bars get few pixels)
-        first = _render_rgba(drawn.fig)
-        drawn.update(drawn.n_frames - 1)
-        last = _render_rgba(drawn.fig)
-        drawn.update(0)
-        writer = _GifWriter(fps=fps, palette=np.concatenate([first, last, _swatches(first.shape[1])])[..., :3])
-    else:
-        import imageio_ffmpeg  # only needed for MP4
-
-        # matplotlib looks for "ffmpeg" on PATH; the pip package ships its own binary.
-        rc["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        writer = FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
-    anim = drawn.animation(fps)
     path.parent.mkdir(parents=True, exist_ok=True)
     from tqdm.auto import tqdm
 
-    with tqdm(total=drawn.n_frames, desc=f"rendering {path.name}", unit="frame", disable=not progress) as bar, \
-            rc_context(rc):
-        anim.save(path, writer=writer, dpi=dpi, progress_callback=lambda i, n: bar.update(1))
+    with tqdm(total=drawn.n_frames, desc=f"rendering {path.name}", unit="frame", disable=not progress) as bar:
+        if suffix == ".gif":
+            write_gif(drawn, path, fps, lambda: bar.update(1))
+            return path
+        import imageio_ffmpeg  # only needed for MP4
+
+        # matplotlib looks for "ffmpeg" on PATH; the pip package ships its own binary.
+        writer = FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+        with rc_context({"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()}):
+            drawn.animation(fps).save(path, writer=writer, dpi=dpi, progress_callback=lambda i, n: bar.update(1))
     return path
 
 
