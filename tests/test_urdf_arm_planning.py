@@ -67,20 +67,3 @@ def test_reach_rows_hold_exactly_where_the_reach_measure_clears_the_margin(name,
             rows = ca.Function("rows", [q_sym], [reach_rows(job, tip, q_sym)])
             value = np.asarray(rows(np.concatenate([[0.3, -0.2, 0.4], q_arm]))).ravel()
             assert bool(np.all(value >= 0)) == (factor < 1), (factor, sigma, value)
-
-
-def test_a_weld_job_with_a_urdf_arm_is_refused_in_one_line(tmp_path):
-    """Several seams with a UR5: the transit joint limits are the SCORBOT's five, so the file is refused when
-    it is read, naming the arm's joint count (not a shape error deep in the NLP)."""
-    import yaml
-
-    from omniwmr_opt.errors import ProblemError
-    from omniwmr_opt.problem import load_job
-
-    job = yaml.safe_load((PROBLEMS / "stiffener_both_sides.yaml").read_text())
-    job["robot"] = yaml.safe_load((PROBLEMS / "ur5_zigzag.yaml").read_text())["robot"]
-    job["robot"]["arm"]["urdf"] = str(PROBLEMS / "arms" / "ur5.urdf")
-    path = tmp_path / "ur5_job.yaml"
-    path.write_text(yaml.safe_dump(job))
-    with pytest.raises(ProblemError, match="arm of 6 joints"):
-        load_job(path)

@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ProblemError
+from ..model import UrdfArm
 from ..paths import torch_axis
-from .loader import Limits, Problem, entry_problem, problem_from_dict, read_yaml_mapping, validate_problem_file
+from .loader import (Limits, Problem, check_joint_count, entry_problem, joint_si, problem_from_dict, read_yaml_mapping,
+                     validate_problem_file)
 from .schema import TransitSection
 
 
@@ -26,9 +28,9 @@ class TransitLimits:
     """Kinematic limits of the moves between seams (SI). The baseline's ruckig moves run at them; the
     optimizer holds the speeds and accelerations (not the jerks, which the collocation leaves free)."""
 
-    joint_speed: np.ndarray  # (5,) rad/s
-    joint_acceleration: np.ndarray  # (5,) rad/s²
-    joint_jerk: np.ndarray  # (5,) rad/s³
+    joint_speed: np.ndarray  # (n,) rad/s (m/s if prismatic), n the arm's joints
+    joint_acceleration: np.ndarray  # (n,) rad/s² (m/s²)
+    joint_jerk: np.ndarray  # (n,) rad/s³ (m/s³)
     platform_speed: float  # m/s, per world axis (x, y)
     platform_acceleration: float  # m/s², per world axis
     platform_jerk: float  # m/s³, per world axis
@@ -132,20 +134,65 @@ def transit_endpoints(job: Job) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(retract_point(a, d), approach_point(b, d)) for a, b in zip(job.seams[:-1], job.seams[1:])]
 
 
-def build_transit(spec: TransitSection, limits: Limits, where) -> TransitSpec:
-    """The transit settings in SI (radians), defaults from the problem's limits (the robot model's, with
-    the ``limits`` section's overrides); overrides above those limits are errors naming the key."""
+# The SCORBOT's transit joint limits when the file gives none, q1..q5 [E] (no source gives them).
+SCORBOT_TRANSIT_ACCELERATION_DEG_S2 = (30.0, 30.0, 30.0, 60.0, 60.0)
+SCORBOT_TRANSIT_JERK_DEG_S3 = (150.0, 150.0, 150.0, 300.0, 300.0)
+# Any other arm's, derived from its transit joint speeds [E]: a joint reaches its speed in RISE_TIME and
+# its acceleration in RISE_TIME / 5 (the SCORBOT's jerk-to-acceleration ratio, 5 /s).
+SPEED_RISE_TIME = 1.0  # s
+ACCELERATION_RISE_TIME = 0.2  # s
+
+
+def joint_unit(kind: str, power: int) -> str:
+    """The unit of a joint's position (``power`` 0) or its ``power``-th time derivative in a message:
+    degrees for a revolute or continuous joint, m for a prismatic one."""
+    base = "m" if kind == "prismatic" else "deg"
+    return base if power == 0 else f"{base}/s" if power == 1 else f"{base}/s^{power}"
+
+
+def _transit_joints(values, key: str, model, kinds, where) -> np.ndarray | None:
+    """Per-joint transit limits given under ``transit.limits.<key>`` in SI (None when not given); one a joint."""
+    if values is None:
+        return None
+    try:
+        check_joint_count(values, f"transit.limits.{key}", model)
+    except ProblemError as exc:
+        raise ProblemError(f"{where}: {exc}") from None
+    return joint_si(values, kinds)
+
+
+def default_transit_joint_limits(model, joint_speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint accelerations and jerks (n,) (rad/s², rad/s³; m/s², m/s³ if prismatic) of the transits when the
+    file gives none: the SCORBOT's [E]; an arm from its URDF, derived from its transit ``joint_speed`` (n,)
+    by :data:`SPEED_RISE_TIME` and :data:`ACCELERATION_RISE_TIME` [E]."""
+    if not isinstance(model.arm, UrdfArm):
+        return (np.deg2rad(np.array(SCORBOT_TRANSIT_ACCELERATION_DEG_S2)),
+                np.deg2rad(np.array(SCORBOT_TRANSIT_JERK_DEG_S3)))
+    acceleration = np.asarray(joint_speed, float) / SPEED_RISE_TIME
+    return acceleration, acceleration / ACCELERATION_RISE_TIME
+
+
+def build_transit(spec: TransitSection, limits: Limits, where, model) -> TransitSpec:
+    """The transit settings in SI (radians; m for a prismatic joint), defaults from the problem's limits
+    (the robot ``model``'s, with the ``limits`` section's overrides); a per-joint key with other than one
+    value per arm joint, or a speed above those limits, is an error naming the key."""
     lim = spec.limits
+    kinds = model.arm.joint_kinds
     robot_speed = np.asarray(limits.joint_speed, float)
-    if lim.joint_speed_deg_s is None:
+    joint_speed = _transit_joints(lim.joint_speed_deg_s, "joint_speed_deg_s", model, kinds, where)
+    if joint_speed is None:
         joint_speed = robot_speed.copy()
     else:
-        joint_speed = np.deg2rad(np.array(lim.joint_speed_deg_s, float))
         for j in range(len(joint_speed)):
             if joint_speed[j] > robot_speed[j] * (1 + 1e-12):
+                unit = joint_unit(kinds[j], 1)
+                shown = robot_speed[j] if kinds[j] == "prismatic" else np.rad2deg(robot_speed[j])
                 raise ProblemError(
-                    f"{where}: transit.limits.joint_speed_deg_s[{j}]: {lim.joint_speed_deg_s[j]:g} deg/s exceeds "
-                    f"q{j + 1}'s joint speed limit {np.rad2deg(robot_speed[j]):.4g} deg/s")
+                    f"{where}: transit.limits.joint_speed_deg_s[{j}]: {lim.joint_speed_deg_s[j]:g} {unit} exceeds "
+                    f"q{j + 1}'s joint speed limit {shown:.4g} {unit}")
+    default_acc, default_jerk = default_transit_joint_limits(model, joint_speed)
+    acceleration = _transit_joints(lim.joint_acceleration_deg_s2, "joint_acceleration_deg_s2", model, kinds, where)
+    jerk = _transit_joints(lim.joint_jerk_deg_s3, "joint_jerk_deg_s3", model, kinds, where)
     if lim.wheel_speed is None:
         wheel_speed = float(limits.wheel_speed)
     else:
@@ -158,8 +205,8 @@ def build_transit(spec: TransitSection, limits: Limits, where) -> TransitSpec:
         min_duration=float(spec.min_duration), max_duration=float(spec.max_duration), nodes=int(spec.nodes),
         limits=TransitLimits(
             joint_speed=joint_speed,
-            joint_acceleration=np.deg2rad(np.array(lim.joint_acceleration_deg_s2, float)),
-            joint_jerk=np.deg2rad(np.array(lim.joint_jerk_deg_s3, float)),
+            joint_acceleration=default_acc if acceleration is None else acceleration,
+            joint_jerk=default_jerk if jerk is None else jerk,
             platform_speed=float(lim.platform_speed), platform_acceleration=float(lim.platform_acceleration),
             platform_jerk=float(lim.platform_jerk), yaw_rate=float(np.deg2rad(lim.yaw_rate_deg_s)),
             yaw_acceleration=float(np.deg2rad(lim.yaw_acceleration_deg_s2)),
@@ -212,7 +259,7 @@ def job_from_dict(data: dict, source: str | Path | None = None) -> Job:
         # a job of one seam: that seam's problem, planned as a problem (no transits)
         problem = problem_from_dict(data, source)
         if spec.seams is not None:
-            build_transit(spec.transit or TransitSection(), problem.limits, where)  # its limits still checked
+            build_transit(spec.transit or TransitSection(), problem.limits, where, problem.model)  # still checked
         return Job(name=spec.name, description=spec.description, source=src, seams=(problem,), transit=None,
                    spec=spec)
     n = len(spec.seams)
@@ -221,12 +268,7 @@ def job_from_dict(data: dict, source: str | Path | None = None) -> Job:
         label = f"seam {i} of {n}" + (f": {entry.name}" if entry.name else "")
         description = f"{spec.description} ({label})" if spec.description else label
         seams.append(entry_problem(data, i, source, name=f"{spec.name}.seam{i}", description=description))
-    transit = build_transit(spec.transit or TransitSection(), seams[0].limits, where)
-    n_arm = seams[0].model.arm.n_joints
-    if len(transit.limits.joint_acceleration) != n_arm:  # the schema's transit joint limits are the SCORBOT's five
-        raise ProblemError(f"{where}: a weld job of several seams with an arm of {n_arm} joints: transit.limits' joint "
-                           f"accelerations and jerks are given for 5 joints (the SCORBOT's); jobs are the SCORBOT's "
-                           f"for now, plan this arm's seams one by one")
+    transit = build_transit(spec.transit or TransitSection(), seams[0].limits, where, seams[0].model)
     job = Job(name=spec.name, description=spec.description, source=src, seams=tuple(seams), transit=transit,
               spec=spec)
     check_lift(job, where)

@@ -270,22 +270,36 @@ def build_seam(spec, height: float, base_dir: str | Path | None = None) -> Seam:
     return Seam(tuple(seg for piece in pieces for seg in piece.segments))
 
 
-def _check_joint_count(spec, model: RobotModel) -> None:
-    """Per-joint overrides must give one value per arm joint (the schema allows the SCORBOT's 5)."""
+def check_joint_count(values, key: str, model: RobotModel) -> None:
+    """Raise :class:`ProblemError` unless the per-joint ``values`` given under ``key`` (its full name, e.g.
+    ``limits.joint_speed_deg_s``) are one per arm joint; None (not given) passes."""
     n = model.arm.n_joints
+    if values is not None and len(values) != n:
+        raise ProblemError(f"{key}: {len(values)} values for an arm of {n} joints "
+                           f"({', '.join(model.arm.joint_names)})")
+
+
+def joint_si(values, kinds) -> np.ndarray:
+    """Per-joint values (n,) or (n, 2) written under a ``_deg`` key, in SI: degrees to radians for the revolute
+    and continuous joints of ``kinds`` (the arm's joint kinds); a prismatic joint's are already in m (m/s,
+    m/s², m/s³) and are kept as written."""
+    v = np.array(values, float)
+    prismatic = np.array([k == "prismatic" for k in kinds]).reshape((-1,) + (1,) * (v.ndim - 1))
+    return np.where(prismatic, v, np.deg2rad(v))
+
+
+def _check_joint_count(spec, model: RobotModel) -> None:
+    """Per-joint overrides must give one value per arm joint."""
     for key in ("joint_position_deg", "joint_speed_deg_s", "joint_torque"):
-        value = getattr(spec, key)
-        if value is not None and len(value) != n:
-            raise ProblemError(f"limits.{key}: {len(value)} values for an arm of {n} joints "
-                               f"({', '.join(model.arm.joint_names)})")
+        check_joint_count(getattr(spec, key), f"limits.{key}", model)
 
 
 def build_limits(spec, model: RobotModel) -> Limits:
     _check_joint_count(spec, model)
     arm, plat = model.arm, model.platform
     return Limits(
-        joint_position=np.deg2rad(np.array(spec.joint_position_deg)) if spec.joint_position_deg else arm.position_limits,
-        joint_speed=np.deg2rad(np.array(spec.joint_speed_deg_s)) if spec.joint_speed_deg_s else arm.speed_limits,
+        joint_position=joint_si(spec.joint_position_deg, arm.joint_kinds) if spec.joint_position_deg else arm.position_limits,
+        joint_speed=joint_si(spec.joint_speed_deg_s, arm.joint_kinds) if spec.joint_speed_deg_s else arm.speed_limits,
         joint_torque=np.array(spec.joint_torque) if spec.joint_torque else arm.torque_limits,
         wheel_speed=spec.wheel_speed or plat.wheel_speed_limit,
         wheel_torque=spec.wheel_torque or plat.wheel_torque_limit,

@@ -232,10 +232,13 @@ class LimitsSection(_Section):
     reach_margin: NonNegative | None = Field(None, description="m, wrist centre inside the annulus")
     min_normal_load: float = Field(20.0, description="N, smallest allowed wheel load (tip-over margin)")
     keepout_clearance: NonNegative = Field(0.05, description="m, platform footprint to the workpiece")
-    joint_position_deg: tuple[Interval, Interval, Interval, Interval, Interval] | None = None
-    joint_speed_deg_s: tuple[Positive, Positive, Positive, Positive, Positive] | None = None
-    joint_torque: tuple[Positive, Positive, Positive, Positive, Positive] | None = Field(
-        None, description="N·m, link side")
+    joint_position_deg: list[Interval] | None = Field(
+        None, min_length=1, description="[low, high] per arm joint q1..qn (as many as the arm has): deg; m for a "
+                                        "prismatic joint (not converted)")
+    joint_speed_deg_s: list[Positive] | None = Field(
+        None, min_length=1, description="per arm joint q1..qn: deg/s; m/s for a prismatic joint (not converted)")
+    joint_torque: list[Positive] | None = Field(
+        None, min_length=1, description="per arm joint q1..qn: N·m, link side; N for a prismatic joint")
     wheel_speed: Positive | None = Field(None, description="rad/s")
     wheel_torque: Positive | None = Field(None, description="N·m")
 
@@ -304,18 +307,27 @@ class SeamEntry(_Section):
     platform: PlatformSection = PlatformSection()
 
 
-_Joints5 = tuple[Positive, Positive, Positive, Positive, Positive]
+# Per-joint values of the arm, q1..qn: as many as the arm has joints (checked when the robot is known).
+_Joints = Annotated[list[Positive], Field(min_length=1)]
 
 
 class TransitLimitsSection(_Section):
-    """Kinematic limits of the torch-off moves between seams. [E] marks estimates (no source gives them)."""
+    """Kinematic limits of the torch-off moves between seams. [E] marks estimates (no source gives them).
 
-    joint_speed_deg_s: _Joints5 | None = Field(None, description="deg/s per arm joint q1..q5; default: the "
-                                                                 "robot's joint speed limits (limits section)")
-    joint_acceleration_deg_s2: _Joints5 = Field((30.0, 30.0, 30.0, 60.0, 60.0),
-                                                description="deg/s^2 per arm joint q1..q5 [E]")
-    joint_jerk_deg_s3: _Joints5 = Field((150.0, 150.0, 150.0, 300.0, 300.0),
-                                        description="deg/s^3 per arm joint q1..q5 [E]")
+    The joint keys give one value per arm joint q1..qn (5 for the SCORBOT, an arm from its URDF as many as
+    it has moving joints). Their names say degrees; a prismatic joint's entry is in m/s, m/s², m/s³ (SI,
+    as its URDF limits; not converted)."""
+
+    joint_speed_deg_s: _Joints | None = Field(None, description="deg/s per arm joint q1..qn (m/s if prismatic); "
+                                                                "default: the robot's joint speed limits (limits "
+                                                                "section)")
+    joint_acceleration_deg_s2: _Joints | None = Field(
+        None, description="deg/s^2 per arm joint q1..qn (m/s^2 if prismatic); default: the SCORBOT's "
+                          "30, 30, 30, 60, 60 [E]; an arm from its URDF: its transit joint speed reached in 1 s [E]")
+    joint_jerk_deg_s3: _Joints | None = Field(
+        None, description="deg/s^3 per arm joint q1..qn (m/s^3 if prismatic); default: the SCORBOT's "
+                          "150, 150, 150, 300, 300 [E]; an arm from its URDF: its transit joint acceleration "
+                          "reached in 0.2 s [E] (the SCORBOT's ratio)")
     platform_speed: Positive = Field(0.2, description="m/s per world axis (x, y) [E]")
     platform_acceleration: Positive = Field(0.2, description="m/s^2 per world axis [E]")
     platform_jerk: Positive = Field(1.0, description="m/s^3 per world axis [E]")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -90,20 +91,69 @@ def _lines(ax, t, values, labels, ylabel):
     ax.legend(fontsize=8, loc="best")
 
 
-def plot_joint_angles(plan: Plan, path: Path, title: str = "", model=None) -> Path:
-    """Arm joint angles (the paper's Fig. 3); ``model`` names a URDF arm's joints (:func:`joint_labels`)."""
-    fig, ax = plt.subplots(figsize=(7, 4))
-    _lines(ax, plan.t, np.rad2deg(plan.q[:, 3:]), joint_labels(plan, model), "joint angle [deg]")
-    ax.set_title(title or "arm joint angles")
+def joint_kinds(plan: Plan, model=None) -> tuple[str, ...]:
+    """The kind of each of a plan's joints (``revolute``, ``continuous``, ``prismatic``): its ``model``'s arm's
+    when it has the plan's n joints, else all revolute (the plan table alone does not say)."""
+    if model is not None and model.arm.n_joints == plan.n_joints:
+        return tuple(model.arm.joint_kinds)
+    return ("revolute",) * plan.n_joints
+
+
+@dataclass(frozen=True)
+class JointPanel:
+    """One axes of a per-joint figure: the joints it shows (indices into q1..qn), their legend labels, their
+    values over time in the panel's unit ((N, len(joints))) and the y label with that unit."""
+
+    joints: tuple[int, ...]
+    labels: tuple[str, ...]
+    values: np.ndarray
+    ylabel: str
+
+
+def _panels(values: np.ndarray, labels, kinds, rotary: tuple[str, float], linear: tuple[str, float]) -> list[JointPanel]:
+    """The joints split by kind: the revolute and continuous ones in one panel (``rotary``: its y label and
+    the factor from SI), the prismatic ones in another (``linear``); a panel only for a kind present."""
+    out = []
+    for prismatic, (ylabel, factor) in ((False, rotary), (True, linear)):
+        idx = tuple(j for j, k in enumerate(kinds) if (k == "prismatic") == prismatic)
+        if idx:
+            out.append(JointPanel(idx, tuple(labels[j] for j in idx), values[:, list(idx)] * factor, ylabel))
+    return out
+
+
+def joint_position_panels(plan: Plan, model=None) -> list[JointPanel]:
+    """The arm joints' positions as plotted: a revolute or continuous joint's angle in degrees, a prismatic
+    joint's travel in mm (the plan table holds rad and m)."""
+    return _panels(plan.q[:, 3:], joint_labels(plan, model), joint_kinds(plan, model),
+                   ("joint angle [deg]", float(np.rad2deg(1.0))), ("joint position [mm]", 1e3))
+
+
+def joint_effort_panels(plan: Plan, model=None) -> list[JointPanel]:
+    """The arm joints' efforts as plotted (link side): a revolute or continuous joint's torque in N·m, a
+    prismatic joint's force in N."""
+    return _panels(plan.tau_arm, joint_labels(plan, model), joint_kinds(plan, model),
+                   ("joint torque [N·m]", 1.0), ("joint force [N]", 1.0))
+
+
+def _plot_panels(plan: Plan, panels: list[JointPanel], path: Path, title: str) -> Path:
+    """The panels stacked over a shared time axis (one axes when the arm has one kind of joint)."""
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 4 * len(panels)), sharex=True, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels):
+        _lines(ax, plan.t, panel.values, panel.labels, panel.ylabel)
+    axes[0, 0].set_title(title)
     return save_figure(fig, path)
+
+
+def plot_joint_angles(plan: Plan, path: Path, title: str = "", model=None) -> Path:
+    """Arm joint positions (the paper's Fig. 3): angles in degrees, a prismatic joint's travel in mm
+    (:func:`joint_position_panels`); ``model`` names a URDF arm's joints and gives their kinds."""
+    return _plot_panels(plan, joint_position_panels(plan, model), path, title or "arm joint angles")
 
 
 def plot_joint_torques(plan: Plan, path: Path, title: str = "", model=None) -> Path:
-    """Arm joint torques (the paper's Figs. 4, 5, 7); ``model`` names a URDF arm's joints (:func:`joint_labels`)."""
-    fig, ax = plt.subplots(figsize=(7, 4))
-    _lines(ax, plan.t, plan.tau_arm, joint_labels(plan, model), "joint torque [N·m]")
-    ax.set_title(title or "arm joint torques (link side)")
-    return save_figure(fig, path)
+    """Arm joint torques (the paper's Figs. 4, 5, 7), a prismatic joint's force in N
+    (:func:`joint_effort_panels`); ``model`` names a URDF arm's joints and gives their kinds."""
+    return _plot_panels(plan, joint_effort_panels(plan, model), path, title or "arm joint torques (link side)")
 
 
 def plot_wheels(plan: Plan, path: Path, title: str = "") -> Path:
