@@ -34,14 +34,14 @@ class Trapezoidal:
         return np.arange(n_nodes)
 
     def defects(self, h, q, v, a):
-        """Defect expressions (each row a constraint = 0). q, v, a are (8, points) matrices, h (1, N)."""
+        """Defect expressions (each row a constraint = 0). q, v, a are (3 + n, points) matrices, h (1, N)."""
         q0, q1, v0, v1, a0, a1 = q[:, :-1], q[:, 1:], v[:, :-1], v[:, 1:], a[:, :-1], a[:, 1:]
         hh = ca.repmat(h, q.shape[0], 1)
         # q: exact integral of the piecewise-quadratic v (the trapezoid rule on v plus its curvature term)
         return [q1 - q0 - hh / 2 * (v0 + v1) + hh**2 / 12 * (a1 - a0), v1 - v0 - hh / 2 * (a0 + a1)]
 
     def interpolate(self, nodes, q, v, a, t):
-        """Evaluate the transcription's own interpolant at times t: arrays (len(t), 8)."""
+        """Evaluate the transcription's own interpolant at times t: arrays (len(t), 3 + n)."""
         k, tau, h = _locate(nodes, t)
         a0, a1 = a[k], a[k + 1]
         acc = a0 + (a1 - a0) * (tau / h)[:, None]
@@ -82,7 +82,7 @@ class HermiteSimpson:
 
     def interpolate(self, nodes, q, v, a, t):
         """q and v: cubic Hermite on each interval (q from q, v at its ends; v from v, a); a: quadratic
-        through the interval's three points. Arrays (len(t), 8)."""
+        through the interval's three points. Arrays (len(t), 3 + n)."""
         k, tau, h = _locate(nodes, t)
         i0, im, i1 = 2 * k, 2 * k + 1, 2 * k + 2
         s = (tau / h)[:, None]

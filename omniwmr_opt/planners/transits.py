@@ -10,7 +10,7 @@ A transit from seam i to seam i + 1 is
 * **move**: the platform along straight legs from seam i's last pose to seam i + 1's first (one leg when
   the straight line keeps the keep-out clearance; else it backs off the workpiece, drives round the
   workpiece's expanded corners and comes in again), the arm in joint space from the retract posture to
-  the approach posture of seam i + 1, each leg one synchronized move over all eight coordinates;
+  the approach posture of seam i + 1, each leg one synchronized move over all 3 + n coordinates (n arm joints);
 * **approach**: the mirror of the retract onto seam i + 1's first posture.
 
 Every move is ruckig's time-optimal, phase-synchronized profile from rest to rest (state to state, no
@@ -26,6 +26,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
 from ..errors import ReachError
+from ..model import UrdfArm
 from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
 from ..plan import PhasedPlan, PhaseSpan, Plan
 from ..problem import Problem
@@ -92,11 +93,12 @@ def posture_at(problem: Problem, pose, tip, axis, mount, q_ref=None) -> np.ndarr
                           margin=problem.limits.reach_margin, check_limits=True)[0]
 
 
-def reachable_pose(problem: Problem, pose, tip, axis, mount) -> tuple[np.ndarray, np.ndarray]:
+def reachable_pose(problem: Problem, pose, tip, axis, mount, q_ref=None) -> tuple[np.ndarray, np.ndarray]:
     """The platform pose nearest ``pose`` along the outward normal of the workpiece side it stands beyond
     (backing off in BACK_OFF_STEP steps) from which the arm reaches ``tip`` within its joint limits and
-    reach margin, and that posture. Retracting a torch that leans toward the platform folds the elbow
-    past its stop: the platform then backs off as the torch lifts."""
+    reach margin, and that posture (an arm from its URDF: the one nearest ``q_ref``, rad). Retracting a torch
+    that leans toward the platform folds the elbow past its stop: the platform then backs off as the torch
+    lifts."""
     pose = np.asarray(pose, float)
     corners = platform_corners(pose, problem.model.platform.footprint)[0]
     edge = max(workpiece_edges(problem.workpiece), key=lambda e: np.min(corners @ e.normal) - e.offset)
@@ -105,7 +107,7 @@ def reachable_pose(problem: Problem, pose, tip, axis, mount) -> tuple[np.ndarray
         moved = pose.copy()
         moved[:2] += step * edge.normal
         try:
-            return moved, posture_at(problem, moved, tip, axis, mount)
+            return moved, posture_at(problem, moved, tip, axis, mount, q_ref)
         except ReachError as exc:
             last = exc
     raise ReachError(f"{problem.source or problem.name}: the torch cannot reach the transit point "
@@ -182,7 +184,8 @@ def platform_route(problem: Problem, pose_a, pose_b) -> list[np.ndarray]:
 
 
 def _move_limits(job: Job) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Speed, acceleration and jerk limits (8,) of a transit move: platform x, y, yaw, then the joints."""
+    """Speed, acceleration and jerk limits (3 + n,) of a transit move: platform x, y, yaw, then the n arm
+    joints (SI: rad or, for a prismatic joint, m)."""
     lim = job.transit.limits
     return (np.concatenate([[lim.platform_speed] * 2, [lim.yaw_rate], lim.joint_speed]),
             np.concatenate([[lim.platform_acceleration] * 2, [lim.yaw_acceleration], lim.joint_acceleration]),
@@ -191,7 +194,7 @@ def _move_limits(job: Job) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _sampled(moves: list[tuple[np.ndarray, Move]], t0: float = 0.0):
     """Consecutive moves (each with its start state) sampled at SAMPLE_RATE: t (job time), q, qd, qdd
-    (N, 8), and the end time."""
+    (N, 3 + n), and the end time."""
     ts, qs, vs, accs = [], [], [], []
     offset = t0
     for k, (_, move) in enumerate(moves):
@@ -241,11 +244,14 @@ def transit_moves(job: Job, i: int, before: tuple[Problem, Plan], after: tuple[P
     pose_a, pose_b = plan_a.q[-1, :3], plan_b.q[0, :3]
     tip_r, axis_a = transit_point(prob_a, d, end=True)
     tip_p, axis_b = transit_point(prob_b, d, end=False)
-    pose_r, q_retract = reachable_pose(prob_a, pose_a, tip_r, axis_a, mount)
-    pose_p, q_approach = reachable_pose(prob_b, pose_b, tip_p, axis_b, mount)
-    # the base joint: keep the retract and approach on the same branch as the welding postures
-    q_retract[0] += 2 * np.pi * np.round((plan_a.q[-1, 3] - q_retract[0]) / (2 * np.pi))
-    q_approach[0] += 2 * np.pi * np.round((plan_b.q[0, 3] - q_approach[0]) / (2 * np.pi))
+    # an arm from its URDF: the retract and approach postures nearest the welding postures they join (its
+    # numerical IK would otherwise pick the one nearest the middle of its limits, maybe on another branch)
+    pose_r, q_retract = reachable_pose(prob_a, pose_a, tip_r, axis_a, mount, q_ref=plan_a.q[-1, 3:])
+    pose_p, q_approach = reachable_pose(prob_b, pose_b, tip_p, axis_b, mount, q_ref=plan_b.q[0, 3:])
+    if not isinstance(job.model.arm, UrdfArm):
+        # the SCORBOT's closed-form base angle wraps at ±π: keep it on the welding postures' turn
+        q_retract[0] += 2 * np.pi * np.round((plan_a.q[-1, 3] - q_retract[0]) / (2 * np.pi))
+        q_approach[0] += 2 * np.pi * np.round((plan_b.q[0, 3] - q_approach[0]) / (2 * np.pi))
     full = _move_limits(job)
     retract = ruckig_move(plan_a.q[-1], np.concatenate([pose_r, q_retract]), *full)
     approach = ruckig_move(np.concatenate([pose_p, q_approach]), plan_b.q[0], *full)

@@ -4,52 +4,59 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics import reach_margin, torch_pitch, world_to_mount, world_torch_ik, wrist_reach
+from ..dynamics import reach_margin, torch_pitch, world_to_mount, wrist_reach
 from ..errors import ReachError
 from ..model import UrdfArm
 from ..paths.keepout import keepout_clearance
-from ..planners.baseline import baseline_plan, seam_targets
+from ..planners.baseline import baseline_plan, seam_targets, torch_postures
 from ..planners.starts import automatic_platform, candidate_starts, require_usable
 from ..problem import Job, Problem
-from ..problem.job import transit_endpoints
+from ..problem.job import joint_unit, transit_endpoints
 
 
 URDF_SAMPLES = 41  # a URDF arm's reach needs its numerical IK at each sample (~0.1 s a target)
-IK_TOLERANCE = 1e-6  # m, a tip the IK leaves farther from its target is out of reach
 
 
 def reach_along_seam(problem: Problem, samples: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times (s), arclengths (m) and the reach margin along the seam, with the platform on the given path:
     the DH arm's wrist inside its annulus (m, 401 samples); a URDF arm's reach measure (m/rad,
-    :func:`~omniwmr_opt.dynamics.reach_margin`) at its IK solution (``URDF_SAMPLES`` samples; -inf where the
-    IK does not reach the tip)."""
+    :func:`~omniwmr_opt.dynamics.reach_margin`) at the postures of :func:`seam_postures` (``URDF_SAMPLES``
+    samples; -inf where no posture reaches the tip)."""
     urdf = isinstance(problem.model.arm, UrdfArm)
     t = np.linspace(0.0, problem.duration, samples or (URDF_SAMPLES if urdf else 401))
+    if urdf:
+        q = seam_postures(problem, t)
+        reached = ~np.isnan(q).any(axis=1)
+        reach = np.full(len(t), -np.inf)
+        if reached.any():
+            reach[reached] = reach_margin(problem.model, q[reached])
+        return t, seam_targets(problem, t)[2], reach
     tip, axis, s = seam_targets(problem, t)
     pose, _, _ = problem.platform.pose(t)
-    if urdf:
-        return t, s, _urdf_reach(problem, pose, tip, axis)
     tip_m = world_to_mount(problem.model, pose, problem.mount_offset, tip)
     return t, s, wrist_reach(problem.model, tip_m, torch_pitch(axis))
 
 
-def _urdf_reach(problem: Problem, pose, tip, axis) -> np.ndarray:
-    """A URDF arm's reach measure at its IK solution of each target; -inf where none reaches it (the
-    targets then solved one by one, to tell which)."""
-    model, mount = problem.model, problem.mount_offset
+def seam_postures(problem: Problem, t) -> np.ndarray:
+    """A URDF arm's postures (n,) at the seam points of times ``t`` (s, increasing) with the platform on the
+    given path, by the baseline's continuous IK (:func:`~omniwmr_opt.planners.baseline.torch_postures` with
+    ``continuous``: each posture the one nearest the posture before, so a branch jump shows as a jump,
+    not as two unrelated solutions). A target no posture reaches gets a NaN row, and the next continues
+    from the last posture reached. The reach margin is not applied: the check reports the measure."""
+    tip, axis, _ = seam_targets(problem, np.asarray(t, float))
+    pose, _, _ = problem.platform.pose(np.asarray(t, float))
     try:
-        sol = world_torch_ik(model, pose, mount, tip, axis)
-        return np.where(sol.tip_error <= IK_TOLERANCE, reach_margin(model, sol.q), -np.inf)
+        return torch_postures(problem, pose, tip, axis, continuous=True)
     except ReachError:
-        out = np.full(len(tip), -np.inf)
-        for k in range(len(tip)):
-            try:
-                sol = world_torch_ik(model, pose[k:k + 1], mount, tip[k:k + 1], axis[k:k + 1])
-            except ReachError:
-                continue
-            if sol.tip_error[0] <= IK_TOLERANCE:
-                out[k] = reach_margin(model, sol.q)[0]
-        return out
+        pass  # some target is out of reach: walk the seam target by target to tell which
+    out, previous = np.full((len(tip), problem.model.arm.n_joints), np.nan), None
+    for k in range(len(tip)):
+        try:
+            out[k] = previous = torch_postures(problem, pose[k:k + 1], tip[k:k + 1], axis[k:k + 1], q_ref=previous,
+                                               continuous=True)[0]
+        except ReachError:
+            continue
+    return out
 
 
 def describe_problem(problem: Problem) -> str:
@@ -105,6 +112,16 @@ def describe_problem(problem: Problem) -> str:
     return "\n".join(lines)
 
 
+def per_joint(values, kinds, power: int) -> str:
+    """Per-joint SI values (rad or, prismatic, m, ``power``-th time derivative) as shown: in degrees for
+    revolute and continuous joints, in m for prismatic ones; ``[a, b] deg/s`` when all joints are rotary,
+    else each with its unit."""
+    shown = [float(v) if k == "prismatic" else float(np.rad2deg(v)) for v, k in zip(values, kinds)]
+    if not any(k == "prismatic" for k in kinds):
+        return f"[{', '.join(f'{x:.4g}' for x in shown)}] {joint_unit('revolute', power)}"
+    return "[" + ", ".join(f"{x:.4g} {joint_unit(k, power)}" for x, k in zip(shown, kinds)) + "]"
+
+
 def describe_job(job: Job) -> str:
     """What a job describes: for a job of one seam exactly :func:`describe_problem` of it; else one block
     per seam (``seam i (name):``) and the transit settings with each transit's straight-line distance."""
@@ -119,15 +136,15 @@ def describe_job(job: Job) -> str:
         lines.extend("  " + line for line in describe_problem(problem).splitlines())
     tr = job.transit
     lim = tr.limits
-    deg = lambda v: ", ".join(f"{x:.4g}" for x in np.rad2deg(v))  # noqa: E731
+    kinds = job.model.arm.joint_kinds
     lines += [
         "transits:",
         f"  lift height {tr.lift_height * 1e3:.1f} mm above the workpiece top, retract/approach "
         f"{tr.retract_distance * 1e3:.1f} mm along the torch axis",
         f"  duration free in [{tr.min_duration:g}, {tr.max_duration:g}] s, {tr.nodes} collocation intervals each; "
         f"cycle-time weight {job.solver.weights.time:g} 1/s",
-        f"  joint speed [{deg(lim.joint_speed)}] deg/s, acceleration [{deg(lim.joint_acceleration)}] deg/s^2, "
-        f"jerk [{deg(lim.joint_jerk)}] deg/s^3",
+        f"  joint speed {per_joint(lim.joint_speed, kinds, 1)}, acceleration {per_joint(lim.joint_acceleration, kinds, 2)}, "
+        f"jerk {per_joint(lim.joint_jerk, kinds, 3)}",
         f"  platform speed {lim.platform_speed:g} m/s, acceleration {lim.platform_acceleration:g} m/s^2, "
         f"jerk {lim.platform_jerk:g} m/s^3 per world axis; yaw rate {np.rad2deg(lim.yaw_rate):.4g} deg/s, "
         f"acceleration {np.rad2deg(lim.yaw_acceleration):.4g} deg/s^2, jerk {np.rad2deg(lim.yaw_jerk):.4g} deg/s^3; "
