@@ -213,3 +213,22 @@ def test_a_prismatic_joint_is_plotted_in_mm_and_n(prismatic_problem, tmp_path):
     assert plot_joint_angles(plan, tmp_path / "angles.png", model=problem.model).stat().st_size > 0
     text = per_joint(problem.limits.joint_speed, problem.model.arm.joint_kinds, 1)
     assert text == "[90 deg/s, 0.2 m/s, 90 deg/s, 90 deg/s]"
+
+
+def test_a_prismatic_joints_violations_are_in_m_m_s_and_n(prismatic_problem):
+    """The slide run past its stop (0.15 m) and its speed limit (0.2 m/s): the violations give its position
+    in m and its speed in m/s, the rotary joints' in deg and rad/s."""
+    from omniwmr_opt.planners.evaluation import evaluate_motion, limit_violations
+
+    problem = prismatic_problem
+    t = np.linspace(0.0, 1.0, 11)
+    q_arm = np.column_stack([2.0 * t, 0.3 * t, 0.0 * t, 0.0 * t])  # 2 rad/s on q1 (limit 90 deg/s), 0.3 m/s
+    q = np.column_stack([np.zeros((len(t), 3)), q_arm])
+    qd = np.column_stack([np.zeros((len(t), 3)), np.tile([2.0, 0.3, 0.0, 0.0], (len(t), 1))])
+    plan = evaluate_motion(problem, t, q, qd, np.zeros_like(q), problem.mount_offset)
+    found = {(v.limit, v.where): v for v in limit_violations(plan, problem.limits)}
+    slide_speed, base_speed = found[("joint speed", "q2")], found[("joint speed", "q1")]
+    assert slide_speed.unit == "m/s" and slide_speed.value == pytest.approx(0.3) and slide_speed.bound == 0.2
+    assert base_speed.unit == "rad/s" and base_speed.value == pytest.approx(2.0)
+    stop = found[("joint position", "q2")]
+    assert stop.unit == "m" and stop.value == pytest.approx(0.3) and stop.bound == pytest.approx(0.15)

@@ -110,15 +110,26 @@ class Violation:
 
 
 def worst_violations(limit, names, values, bounds, t, unit, upper=True) -> list[Violation]:
-    """Violations of values (N, k) against bounds (k,): upper bounds (|v| <= b) or lower (v >= b)."""
+    """Violations of values (N, k) against bounds (k,): upper bounds (|v| <= b) or lower (v >= b); ``unit``
+    one for all columns or one per column."""
     out = []
     bounds = np.broadcast_to(np.asarray(bounds, float), (values.shape[1],))
+    units = (unit,) * len(names) if isinstance(unit, str) else tuple(unit)
     excess = (np.abs(values) - bounds) if upper else (bounds - values)
     for j, name in enumerate(names):
         k = int(np.argmax(excess[:, j]))
         if excess[k, j] > 1e-9 * max(1.0, abs(bounds[j])):
-            out.append(Violation(limit, name, float(values[k, j]), float(bounds[j]), float(t[k]), unit))
+            out.append(Violation(limit, name, float(values[k, j]), float(bounds[j]), float(t[k]), units[j]))
     return out
+
+
+def joint_units(kinds, n: int, power: int) -> tuple[str, ...]:
+    """Units (n,) of the arm joints' SI ``power``-th time derivative (0: position, 1: speed; -1: effort):
+    rad / rad/s / N·m for a revolute or continuous joint, m / m/s / N for a prismatic one; ``kinds`` the
+    arm's joint kinds (() or None: all revolute)."""
+    kinds = tuple(kinds or ()) or ("revolute",) * n
+    rotary, linear = {0: ("rad", "m"), 1: ("rad/s", "m/s"), 2: ("rad/s^2", "m/s^2"), -1: ("N·m", "N")}[power]
+    return tuple(linear if k == "prismatic" else rotary for k in kinds)
 
 
 def limit_violations(plan: Plan, limits: Limits) -> list[Violation]:
@@ -128,15 +139,18 @@ def limit_violations(plan: Plan, limits: Limits) -> list[Violation]:
     q_arm = plan.q[:, 3:]
     joints = plan.joint_names
     v = []
+    kinds = limits.joint_kinds
     lo, hi = limits.joint_position[:, 0], limits.joint_position[:, 1]
-    for j, name in enumerate(joints):
+    for j, (name, si) in enumerate(zip(joints, joint_units(kinds, len(joints), 0))):
+        # an angle shown in degrees, a prismatic joint's position in m
+        shown, unit = (float, "m") if si == "m" else (np.rad2deg, "deg")
         k_hi, k_lo = int(np.argmax(q_arm[:, j] - hi[j])), int(np.argmax(lo[j] - q_arm[:, j]))
         if q_arm[k_hi, j] > hi[j] + 1e-9:
-            v.append(Violation("joint position", name, np.rad2deg(q_arm[k_hi, j]), np.rad2deg(hi[j]), t[k_hi], "deg"))
+            v.append(Violation("joint position", name, shown(q_arm[k_hi, j]), shown(hi[j]), t[k_hi], unit))
         if q_arm[k_lo, j] < lo[j] - 1e-9:
-            v.append(Violation("joint position", name, np.rad2deg(q_arm[k_lo, j]), np.rad2deg(lo[j]), t[k_lo], "deg"))
-    v += worst_violations("joint speed", joints, plan.qd[:, 3:], limits.joint_speed, t, "rad/s")
-    v += worst_violations("joint torque", joints, plan.tau_arm, limits.joint_torque, t, "N·m")
+            v.append(Violation("joint position", name, shown(q_arm[k_lo, j]), shown(lo[j]), t[k_lo], unit))
+    v += worst_violations("joint speed", joints, plan.qd[:, 3:], limits.joint_speed, t, joint_units(kinds, len(joints), 1))
+    v += worst_violations("joint torque", joints, plan.tau_arm, limits.joint_torque, t, joint_units(kinds, len(joints), -1))
     v += worst_violations("wheel speed", WHEELS, plan.omega_wheel, limits.wheel_speed, t, "rad/s")
     v += worst_violations("wheel torque", WHEELS, plan.tau_wheel, limits.wheel_torque, t, "N·m")
     v += worst_violations("normal load", WHEELS, plan.normal_loads, limits.min_normal_load, t, "N", upper=False)

@@ -35,6 +35,7 @@ class Limits:
     reach_margin: float  # m
     min_normal_load: float  # N
     keepout_clearance: float  # m
+    joint_kinds: tuple[str, ...] = ()  # the arm's, chain order (revolute / continuous / prismatic); () all revolute
 
 
 @dataclass(frozen=True, eq=False)
@@ -306,6 +307,7 @@ def build_limits(spec, model: RobotModel) -> Limits:
         reach_margin=arm.reach_margin if spec.reach_margin is None else spec.reach_margin,
         min_normal_load=spec.min_normal_load,
         keepout_clearance=spec.keepout_clearance,
+        joint_kinds=tuple(arm.joint_kinds),
     )
 
 

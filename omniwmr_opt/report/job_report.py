@@ -14,6 +14,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from ..plan import STAGES, PhasedPlan, Plan
+from ..planners.evaluation import joint_units
 from .summary import plan_summary, time_integral, time_rms, worst_violations
 
 # extras defined only while welding (NaN elsewhere): measured per seam, not over the whole plan
@@ -141,8 +142,11 @@ def transit_limit_violations(job_plan: PhasedPlan, job) -> list[dict]:
         return []
     t = plan.t[mask]
     joints = plan.joint_names
-    found = (worst_violations("transit joint speed", joints, plan.qd[mask, 3:], lim.joint_speed, t, "rad/s")
-             + worst_violations("transit joint acceleration", joints, plan.qdd[mask, 3:], lim.joint_acceleration, t, "rad/s^2")
+    kinds, n = job.model.arm.joint_kinds, len(joints)
+    found = (worst_violations("transit joint speed", joints, plan.qd[mask, 3:], lim.joint_speed, t,
+                              joint_units(kinds, n, 1))
+             + worst_violations("transit joint acceleration", joints, plan.qdd[mask, 3:], lim.joint_acceleration, t,
+                                joint_units(kinds, n, 2))
              + worst_violations("transit platform speed", ("x", "y"), plan.qd[mask, :2], lim.platform_speed, t, "m/s")
              + worst_violations("transit platform acceleration", ("x", "y"), plan.qdd[mask, :2], lim.platform_acceleration, t,
                       "m/s^2")
