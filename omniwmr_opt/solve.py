@@ -253,9 +253,11 @@ class _Rendering:
     def abandon(self) -> None:
         """Wait for it to end (an error in it as well) and remove what it wrote: the results it belonged to
         were not written."""
-        with contextlib.suppress(BaseException):
-            self.future.result()
-        self.tmp.unlink(missing_ok=True)
+        try:
+            with contextlib.suppress(Exception):
+                self.future.result()
+        finally:
+            self.tmp.unlink(missing_ok=True)
 
 
 def finish_animation(rendering: _Rendering) -> Path:

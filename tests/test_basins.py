@@ -196,27 +196,52 @@ def test_every_placement_is_in_the_basin_it_is_named_after():
 
 
 def test_the_given_paths_basin_is_solved_once_and_from_both_starts_ipopt_ends_alike():
-    """With the mount fixed, the placement in the basin the given path starts in is listed and not solved:
-    from it and from the given path IPOPT reaches the same optimum (case 2 as shipped, 60 intervals:
+    """With the mount fixed, the multi-start sets aside the placement in the basin the given path starts
+    in: from it and from the given path IPOPT reaches the same optimum (case 2 as shipped, 60 intervals:
     objectives within 1e-5, IPOPT's tolerance on this flat optimum), which is why one solve serves both.
-    With the mount free, or with the starts named, both are solved."""
+    With the mount free both are solved."""
     from omniwmr_opt.planners.baseline import baseline_plan
     from omniwmr_opt.planners.multistart import solve_start
+    from omniwmr_opt.planners.starts import one_start_per_basin
 
     problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
     assert problem.solver.nodes == 60
     given = baseline_plan(problem)
-    starts = candidate_starts(problem, given)
-    twin = next(s for s in starts if s.name == "x- front")
-    assert not twin.feasible and "given platform path starts in this basin" in twin.reason
-    assert next(s for s in starts if s.name == "given").feasible
+    screened = candidate_starts(problem, given)
+    starts = one_start_per_basin(problem, screened)
+    twin = next(s for s in screened if s.name == "x- front")
+    assert twin.feasible and "given platform path starts in this basin" in next(
+        s for s in starts if s.name == "x- front").reason
+    assert [s.name for s in screened if s.feasible and s.name != "x- front"] == [s.name for s in starts if s.feasible]
     nlp = build_nlp(problem)
-    solved = {}
-    for st in (next(s for s in starts if s.name == "given"), replace(twin, feasible=True, reason="")):
-        solved[st.name] = solve_start(nlp, st, None, False)[0]
+    solved = {st.name: solve_start(nlp, st, None, False)[0] for st in (next(s for s in starts if s.name == "given"), twin)}
     assert all(s.success for s in solved.values())
     assert solved["x- front"].objective == pytest.approx(solved["given"].objective, rel=1e-5)
     free = load_problem(PROBLEMS / "case2_zigzag_free_mount.yaml")
-    assert all(s.feasible for s in candidate_starts(free, baseline_plan(free)) if s.name in ("given", "x- front"))
-    named = candidate_starts(problem, given, selection=["given", "front"])
-    assert all(s.feasible for s in named if s.name in ("given", "x- front"))
+    assert all(s.feasible for s in one_start_per_basin(free, candidate_starts(free, baseline_plan(free)))
+               if s.name in ("given", "x- front"))
+
+
+def test_when_the_given_paths_solve_fails_its_basins_placement_is_solved_after_all(monkeypatch):
+    """The placement set aside for the given path's basin is solved when the given path's solve does not
+    converge, and chosen if it is the best (here: the given path's solve made to fail)."""
+    from dataclasses import replace as replaced
+
+    from omniwmr_opt.planners import multistart
+    from omniwmr_opt.planners.baseline import baseline_plan
+
+    problem = problem_from_dict(problem_data("case2_zigzag_offset", {"solver.nodes": 16}))
+    real = multistart.solve_start
+
+    def failing_given(nlp, st, *args, **kw):
+        sol, row = real(nlp, st, *args, **kw)
+        if st.name == "given":
+            sol, row = replaced(sol, success=False, status="Maximum_Iterations_Exceeded"), {**row, "success": False}
+        return sol, row
+
+    monkeypatch.setattr(multistart, "solve_start", failing_given)
+    sol = multistart.multistart(problem, build_nlp(problem), baseline_plan(problem), progress=False)
+    rows = {r["start"]: r for r in sol.starts}
+    assert rows["x- front"]["objective"] is not None and "solved after all" in rows["x- front"]["reason"]
+    chosen = [name for name, r in rows.items() if r.get("chosen")]
+    assert chosen == ["x- front"] and sol.success

@@ -22,3 +22,36 @@ def test_starts_in_two_processes_give_the_plan_of_one(tmp_path, monkeypatch):
                (b["start"], b.get("status"), b.get("iterations"), b.get("objective"), b.get("chosen"))
     for field in ("q", "qd", "qdd", "tau_arm", "tau_wheel"):
         np.testing.assert_array_equal(getattr(serial.plan, field), getattr(pooled.plan, field))
+
+
+def test_an_iteration_budget_drops_only_lagging_starts_and_keeps_the_plan(tmp_path, monkeypatch):
+    """Case 1a on a coarse grid, every basin: with a first iteration budget that some starts need more
+    than, the starts that converge within it are what an unbudgeted solve gives, a start dropped at it is
+    above the best converged objective by more than the margin, every other one is re-solved to the
+    unbudgeted solve's objective exactly, and the chosen plan is the same to the last bit."""
+    from omniwmr_opt.planners import multistart
+
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "cache"))
+    problem = problem_from_dict(problem_data("case1_straight_440", {"solver.nodes": 20}))
+    monkeypatch.setattr(multistart, "START_BUDGET", 10_000)
+    free = plan_problem(problem, "optimized", progress=False)["optimized"]
+    rows = {r["start"]: r for r in free.summary["starts"] if r.get("objective") is not None}
+    needed = sorted(r["iterations"] for r in rows.values())
+    budget = needed[0] + 1  # the quickest converges within it, the slower ones do not
+    assert budget < needed[-1]
+    monkeypatch.setattr(multistart, "START_BUDGET", budget)
+    budgeted = plan_problem(problem, "optimized", progress=False)["optimized"]
+    got = {r["start"]: r for r in budgeted.summary["starts"] if r["start"] in rows}
+    leader = min(r["objective"] for name, r in got.items() if r["status"] != "pruned" and rows[name]["iterations"] <= budget)
+    for name, row in got.items():
+        if rows[name]["iterations"] <= budget:  # converged within the budget: untouched
+            assert (row["objective"], row["iterations"]) == (rows[name]["objective"], rows[name]["iterations"])
+        elif row["status"] == "pruned":
+            assert row["objective"] > leader * (1 + multistart.PRUNE_MARGIN)
+        else:  # re-solved from its start: IPOPT's unbudgeted path, the budget's iterations added
+            assert row["objective"] == rows[name]["objective"]
+            assert row["iterations"] == rows[name]["iterations"] + budget
+    statuses = {row["status"] for row in got.values()}
+    assert "pruned" in statuses and any(r["iterations"] > rows[n]["iterations"] for n, r in got.items())  # both paths
+    for field in ("q", "qd", "qdd", "tau_arm", "tau_wheel"):
+        np.testing.assert_array_equal(getattr(free.plan, field), getattr(budgeted.plan, field))

@@ -20,7 +20,7 @@ from .baseline import baseline_plan
 from .evaluation import limit_violations
 from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
 from .solving import Solution, diagnose, initial_guess, solve_nlp, start_transit_scales, verify
-from .starts import Start, candidate_starts, require_usable, start_plan
+from .starts import Start, candidate_starts, one_start_per_basin, require_usable, start_plan
 from .transits import continued_heading, job_with_transits
 
 # factors on the regularizer's weight σ tried in turn when the chosen optimum's torques come out above the
@@ -28,6 +28,11 @@ from .transits import continued_heading, job_with_transits
 # by ~1e-9) (see lighter_regularizer)
 CONTINUATION = (0.1, 0.01)
 CONTINUATION_TOLERANCE = 1e-3
+# a start's first iteration budget, and by how much a start still running after it must be above the best
+# converged one to be dropped (every shipped problem's starts converge in at most 70); why:
+# docs/decisions/0027-whole-command-speed.md
+START_BUDGET = 100
+PRUNE_MARGIN = 0.05
 
 
 def solution_key(sol) -> tuple:
@@ -36,17 +41,19 @@ def solution_key(sol) -> tuple:
     return (not sol.success, len(limit_violations(sol.plan, sol.nlp.problem.limits)) > 0, sol.objective)
 
 
-def solve_start(nlp, st: Start, mount_offset=None, progress: bool = True, weights=None) -> tuple[Solution, dict]:
+def solve_start(nlp, st: Start, mount_offset=None, progress: bool = True, weights=None,
+                max_iter: int | None = None) -> tuple[Solution, dict]:
     """One feasible start solved on ``nlp`` and its report row. ``mount_offset`` fixes the mount (None: the
     NLP's problem decides). With the mount free, the start is solved with its mount fixed first and then
     freed, warm (from a free start IPOPT can move a side-mounted arm back to the front and end worse:
-    docs/decisions/0009-multi-start-screen.md)."""
+    docs/decisions/0009-multi-start-screen.md). ``max_iter``: the first solve's iteration budget (None:
+    ``solver.max_iter``)."""
     polish = mount_offset is None and nlp.problem.mount_free
     lim = nlp.problem.limits
     row = st.report()
     x0 = initial_guess(nlp, start_plan(nlp.problem, st), st.mount_offset)
     fixed = st.mount_offset if polish else mount_offset
-    sol = solve_nlp(nlp, x0, fixed, progress=progress, label=f"start {st.name}", weights=weights)
+    sol = solve_nlp(nlp, x0, fixed, progress=progress, label=f"start {st.name}", weights=weights, max_iter=max_iter)
     iterations = sol.iterations
     if polish and sol.success:
         row["objective_at_start_mount"] = sol.objective
@@ -76,14 +83,15 @@ def nlp_source(nlp) -> tuple:
 def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
     """A worker's :func:`solve_start`: the NLP rebuilt from its source, the start solved; the report row and
     the solution's fields (:data:`SOLUTION_FIELDS`)."""
-    source, st, mount_offset, weights = task
+    source, st, mount_offset, weights, max_iter = task
     problem, n_intervals, method = source
     nlp = build_nlp(problem, n_intervals, method)
-    sol, row = solve_start(nlp, st, mount_offset, False, weights)
+    sol, row = solve_start(nlp, st, mount_offset, False, weights, max_iter)
     return row, {k: getattr(sol, k) for k in SOLUTION_FIELDS}
 
 
-def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers: int) -> list[tuple[Solution, dict]]:
+def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers: int,
+                       max_iter: int | None = None) -> list[tuple[Solution, dict]]:
     """:func:`solve_start` of every start, ``workers`` at once: this process (which has ``nlp`` already) and
     ``workers`` - 1 spawned ones (the NLP loaded there from the disk cache) each take the next unsolved
     start as they come free. Every solution is verified here on ``nlp``, so it is the one a serial solve
@@ -95,16 +103,18 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
     local: dict[int, tuple[Solution, dict]] = {}
     changed = threading.Condition()
 
+    stopping = threading.Event()  # this process's own solve failed: no worker takes another start
+
     def claim() -> int | None:
         with changed:
-            return next(pending, None)
+            return None if stopping.is_set() else next(pending, None)
 
     def submit(pool) -> None:  # a worker's next start as soon as it is free (called from the pool's thread)
         i = claim()
         if i is None:
             return
         try:
-            future = pool.submit(_solve_start_remotely, (source, starts[i], mount_offset, weights))
+            future = pool.submit(_solve_start_remotely, (source, starts[i], mount_offset, weights, max_iter))
         except BaseException as exc:  # a broken pool: reported below, not left waiting
             with changed:
                 remote[i] = exc
@@ -118,13 +128,19 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
             changed.notify_all()
         submit(pool)
 
-    with process_pool(n_remote) as pool:
+    pool = process_pool(n_remote)
+    try:
         for _ in range(n_remote):
             submit(pool)
         while (i := claim()) is not None:
-            local[i] = solve_start(nlp, starts[i], mount_offset, False, weights)
+            local[i] = solve_start(nlp, starts[i], mount_offset, False, weights, max_iter)
         with changed:
             changed.wait_for(lambda: len(remote) + len(local) == len(starts))
+    except BaseException:
+        stopping.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     solved = []
     for i in range(len(starts)):
         if i in local:
@@ -139,21 +155,60 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
     return solved
 
 
+def solve_each(nlp, starts: list[Start], mount_offset, progress: bool, weights, workers: int,
+               max_iter: int | None = None) -> list[tuple[Solution, dict]]:
+    """:func:`solve_start` of each of ``starts`` (all feasible), in up to ``workers`` processes at once
+    (:func:`solve_in_processes`: the same solutions), in order."""
+    if workers > 1 and len(starts) > 1:
+        return solve_in_processes(nlp, starts, mount_offset, weights, workers, max_iter)
+    return [solve_start(nlp, st, mount_offset, progress, weights, max_iter) for st in starts]
+
+
+def budget_exhausted(sol: Solution, budget: int) -> bool:
+    """Whether ``sol`` stopped at the iteration budget (not converged, not failed for another reason)."""
+    return sol.status == "Maximum_Iterations_Exceeded" and sol.iterations >= budget
+
+
 def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = True, weights=None, workers: int = 1):
     """Solve every feasible start on ``nlp`` (:func:`solve_start`; with ``workers`` > 1 in up to that many
-    processes at once: the same solutions); returns (best Solution or None, one report per start)."""
+    processes at once: the same solutions); returns (best Solution or None, one report per start).
+
+    Each start first gets :data:`START_BUDGET` iterations. One that converges is done (on every shipped
+    problem every start converges well within it, so nothing changes there). One that is still running
+    then is dropped if its objective is above the best converged start's by more than
+    :data:`PRUNE_MARGIN` (it has spent the budget and is not close: docs/decisions/0027-whole-command-speed.md),
+    and otherwise solved again from its start with the full ``solver.max_iter`` (IPOPT repeats its path,
+    so the solution is the one an unbudgeted solve gives)."""
     feasible = [st for st in starts if st.feasible]
-    if workers > 1 and len(feasible) > 1:
-        solved = iter(solve_in_processes(nlp, feasible, mount_offset, weights, workers))
-    else:
-        solved = (solve_start(nlp, st, mount_offset, progress, weights) for st in feasible)
+    max_iter = nlp.problem.solver.max_iter
+    budget = START_BUDGET if max_iter > START_BUDGET else None
+    solved = solve_each(nlp, feasible, mount_offset, progress, weights, workers, budget)
+    if budget is not None:
+        converged = [sol.objective for sol, _ in solved if sol.success]
+        leader = min(converged, default=np.inf)
+        again, pruned = [], []
+        for i, (sol, _row) in enumerate(solved):
+            if not budget_exhausted(sol, budget):
+                continue
+            (pruned if sol.objective > leader * (1 + PRUNE_MARGIN) else again).append(i)
+        for i in pruned:
+            sol, row = solved[i]
+            row.update(status="pruned", success=False,
+                       reason=f"pruned after {sol.iterations} iterations: objective {sol.objective:.5g}, over the best "
+                              f"converged start's {leader:.5g} by more than {PRUNE_MARGIN:.0%}")
+        for i, done in zip(again, solve_each(nlp, [feasible[i] for i in again], mount_offset, progress, weights,
+                                             workers)):
+            sol, row = done
+            row["iterations"] += solved[i][1]["iterations"]  # the budgeted attempt's too: what it cost
+            solved[i] = (sol, row)
+    solved = iter(solved)
     best, reports = None, []
     for st in starts:
         if not st.feasible:
             reports.append(st.report())
             continue
         sol, row = next(solved)
-        if best is None or solution_key(sol) < solution_key(best[0]):
+        if row["status"] != "pruned" and (best is None or solution_key(sol) < solution_key(best[0])):
             best = (sol, len(reports))
         reports.append(row)
     if best is None:
@@ -161,6 +216,25 @@ def solve_starts(nlp, starts: list[Start], mount_offset=None, progress: bool = T
     for i, row in enumerate(reports):
         row["chosen"] = i == best[1]
     return best[0], reports
+
+
+def solve_twin(nlp, screened: list[Start], starts: list[Start], best: Solution, reports: list[dict],
+               progress: bool = True) -> Solution:
+    """When the given path's solve failed, the placement in its basin that :func:`.starts.one_start_per_basin`
+    set aside (``screened`` before, ``starts`` after it), solved after all: its report replaces the
+    set-aside one in ``reports`` (in place) and it is chosen if it is better. Returns the best solution."""
+    for i, (before, after) in enumerate(zip(screened, starts)):
+        if before.feasible and not after.feasible:
+            sol, row = solve_start(nlp, before, None, progress)
+            row["reason"] = "solved after all: the given path's solve did not converge"
+            reports[i] = row
+            if solution_key(sol) < solution_key(best):
+                best = sol
+                for r in reports:
+                    r["chosen"] = r is row
+            else:
+                row["chosen"] = False
+    return best
 
 
 def lighter_regularizer(nlp, sol, reference: float, progress: bool = True):
@@ -196,8 +270,11 @@ def multistart(problem: Problem, nlp, given: Plan | None, progress: bool = True,
     """The optimizer over the basins ``problem.solver.starts`` selects; returns the best Solution, with
     every start's report in its ``starts``. Raises InfeasibleError when none converges (with the
     diagnosis of the one that came closest) or when no start can reach the seam."""
-    starts = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
+    screened = require_usable(problem, candidate_starts(problem, given, selection=problem.solver.starts))
+    starts = one_start_per_basin(problem, screened) if problem.solver.starts == "auto" else screened
     sol, reports = solve_starts(nlp, starts, progress=progress, workers=workers)
+    if not next((r["success"] for r in reports if r["start"] == "given" and "success" in r), True):
+        sol = solve_twin(nlp, screened, starts, sol, reports, progress)
     own = next((s for s in starts if s.name == "given" and s.feasible), None)
     if sol.success and own is not None and not limit_violations(own.plan, problem.limits):
         sol, steps = lighter_regularizer(nlp, sol, torque_objective(own.plan, problem.limits, sol.weights), progress)

@@ -34,6 +34,7 @@ from .placement import HEADINGS, Placement, placements, static_postures
 # path always is); why: docs/decisions/0009-multi-start-screen.md
 SCREEN_RATIO = 1.25
 SELECTIONS = ("auto", "single")  # or a list of start names: "given" and any of HEADINGS
+TWIN_REASON = "the given platform path starts in this basin"  # a placement not solved: one_start_per_basin
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,10 +124,9 @@ def heading_mount(problem: Problem, heading: str, mount) -> np.ndarray:
 
 
 def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection="auto") -> list[Start]:
-    """Every start ``selection`` names (``auto``: the given path and every side and heading, the placement in
-    the given path's basin not solved (:func:`one_start_per_basin`); ``single``: the given path if it is
-    feasible, else the best placement; or a list of names, each solved), screened and ranked (solvable ones
-    first, lowest static peak first)."""
+    """Every start ``selection`` names (``auto``: the given path and every side and heading; ``single``:
+    the given path if it is feasible, else the best placement; or a list of names), screened and ranked
+    (solvable ones first, lowest static peak first)."""
     mount = problem.mount_offset if mount is None else np.asarray(mount, float)
     names = ("given",) + tuple(HEADINGS) if selection in SELECTIONS else tuple(selection)
     if isinstance(problem.model.arm, UrdfArm):  # no automatic placement for it yet: the given path is the start
@@ -145,11 +145,10 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
         first = next((s for s in usable if s.name == "given"), usable[0] if usable else None)
         return [first] if first is not None else ranked
     best = min((s.static_peak for s in ranked if s.feasible), default=np.inf)
-    screened = [s if not s.feasible or s.name == "given" or s.static_peak <= SCREEN_RATIO * best else
+    return [s if not s.feasible or s.name == "given" or s.static_peak <= SCREEN_RATIO * best else
                 replace(s, feasible=False, reason=f"pruned: static joint peak {s.static_peak:.3f} of its limit is over "
                                                   f"{SCREEN_RATIO:g} x the best start's {best:.3f}")
                 for s in ranked]
-    return one_start_per_basin(problem, screened) if selection == "auto" else screened
 
 
 def basin_of(problem: Problem, plan: Plan) -> str:
@@ -166,16 +165,16 @@ def basin_of(problem: Problem, plan: Plan) -> str:
 
 
 def one_start_per_basin(problem: Problem, starts: list[Start]) -> list[Start]:
-    """``starts`` with the placement in the given path's basin (:func:`basin_of`) not solved, when the
-    given path is solved and the mount is fixed: the side and heading are what separates the optima, and
-    from both starts IPOPT reaches the same one (docs/decisions/0027-whole-command-speed.md). With the
-    mount free the placements start from another mount than the given path, so both are solved."""
+    """``starts`` with the placement in the given path's basin (:func:`basin_of`) marked not to be solved,
+    when the given path is solved and the mount is fixed: the side and heading are what separates the
+    optima, and from both starts IPOPT reaches the same one (docs/decisions/0027-whole-command-speed.md).
+    With the mount free the placements start from another mount than the given path, so both are solved.
+    The multi-start solves it after all when the given path's solve fails."""
     given = next((s for s in starts if s.name == "given" and s.feasible), None)
     if given is None or problem.mount_free:
         return starts
     basin = basin_of(problem, given.plan)
-    return [replace(s, feasible=False, reason=f"the given platform path starts in this basin ({basin}): solved once, "
-                                              f"from the given path")
+    return [replace(s, feasible=False, reason=f"{TWIN_REASON} ({basin}): solved once, from the given path")
             if s.feasible and s.name == basin else s for s in starts]
 
 

@@ -248,10 +248,12 @@ def transit_moves(job: Job, i: int, before: tuple[Problem, Plan], after: tuple[P
     # numerical IK would otherwise pick the one nearest the middle of its limits, maybe on another branch)
     pose_r, q_retract = reachable_pose(prob_a, pose_a, tip_r, axis_a, mount, q_ref=plan_a.q[-1, 3:])
     pose_p, q_approach = reachable_pose(prob_b, pose_b, tip_p, axis_b, mount, q_ref=plan_b.q[0, 3:])
-    if not isinstance(job.model.arm, UrdfArm):
-        # the SCORBOT's closed-form base angle wraps at ±π: keep it on the welding postures' turn
-        q_retract[0] += 2 * np.pi * np.round((plan_a.q[-1, 3] - q_retract[0]) / (2 * np.pi))
-        q_approach[0] += 2 * np.pi * np.round((plan_b.q[0, 3] - q_approach[0]) / (2 * np.pi))
+    # the SCORBOT's closed-form base angle and a URDF arm's continuous joints come out of the IK wrapped
+    # into (-π, π]: keep each on the turn of the welding posture it joins, not a revolution away
+    wrapped = (np.array([k == "continuous" for k in job.model.arm.joint_kinds]) if isinstance(job.model.arm, UrdfArm)
+               else np.arange(job.model.arm.n_joints) == 0)
+    q_retract[wrapped] += 2 * np.pi * np.round((plan_a.q[-1, 3:][wrapped] - q_retract[wrapped]) / (2 * np.pi))
+    q_approach[wrapped] += 2 * np.pi * np.round((plan_b.q[0, 3:][wrapped] - q_approach[wrapped]) / (2 * np.pi))
     full = _move_limits(job)
     retract = ruckig_move(plan_a.q[-1], np.concatenate([pose_r, q_retract]), *full)
     approach = ruckig_move(np.concatenate([pose_p, q_approach]), plan_b.q[0], *full)

@@ -193,6 +193,9 @@ def build_transit(spec: TransitSection, limits: Limits, where, model) -> Transit
     default_acc, default_jerk = default_transit_joint_limits(model, joint_speed)
     acceleration = _transit_joints(lim.joint_acceleration_deg_s2, "joint_acceleration_deg_s2", model, kinds, where)
     jerk = _transit_joints(lim.joint_jerk_deg_s3, "joint_jerk_deg_s3", model, kinds, where)
+    acceleration = default_acc if acceleration is None else acceleration
+    if jerk is None:  # an arm from its URDF: reached in the rise time from the acceleration in force
+        jerk = default_jerk if not isinstance(model.arm, UrdfArm) else acceleration / ACCELERATION_RISE_TIME
     if lim.wheel_speed is None:
         wheel_speed = float(limits.wheel_speed)
     else:
@@ -205,8 +208,8 @@ def build_transit(spec: TransitSection, limits: Limits, where, model) -> Transit
         min_duration=float(spec.min_duration), max_duration=float(spec.max_duration), nodes=int(spec.nodes),
         limits=TransitLimits(
             joint_speed=joint_speed,
-            joint_acceleration=default_acc if acceleration is None else acceleration,
-            joint_jerk=default_jerk if jerk is None else jerk,
+            joint_acceleration=acceleration,
+            joint_jerk=jerk,
             platform_speed=float(lim.platform_speed), platform_acceleration=float(lim.platform_acceleration),
             platform_jerk=float(lim.platform_jerk), yaw_rate=float(np.deg2rad(lim.yaw_rate_deg_s)),
             yaw_acceleration=float(np.deg2rad(lim.yaw_acceleration_deg_s2)),

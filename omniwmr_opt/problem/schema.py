@@ -277,8 +277,9 @@ class SolverSection(_Section):
     starts: Literal["auto", "single"] | list[Literal["given", "front", "left", "right", "rear"]] = Field(
         "auto", description="basins the optimizer starts from: 'auto' = the given platform path and an automatic "
                             "placement for every side of the workpiece and heading (front, left, right, rear facing "
-                            "the work), screened by their static torques; 'single' = the given path only (else the "
-                            "best placement); or a list of those names")
+                            "the work), screened by their static torques, the placement in the given path's own "
+                            "basin not solved when the mount is fixed; 'single' = the given path only (else the "
+                            "best placement); or a list of those names, each solved")
 
 
 class OutputSection(_Section):
