@@ -40,6 +40,7 @@ from .rigid_body import tool_pose
 SEEDS = 16  # starts per target: the reference, then a fixed pseudo-random spread over the limits
 MAX_ITER = 100
 TOL = 1e-12  # m and unit-vector components: the task residual to stop at
+ROW_BLOCK = 32  # the batched kinematics evaluates a multiple of this many rows
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,13 @@ def _task_function(model: RobotModel) -> ca.Function:
 
 def _task(model: RobotModel, q: np.ndarray):
     """Tip (S, 3), axis (S, 3) and the task Jacobian (S, 6, n) of postures (S, n)."""
-    n = q.shape[1]
-    tip, axis, jt, ja = batch_call(_task_function(model), q, compiled=False)
+    n, rows = q.shape[1], len(q)
+    # rows padded to a multiple of ROW_BLOCK: batch_call maps the function once per row count (a new map costs
+    # about as much as evaluating a few hundred rows), and LM batches shrink by a few rows at every step
+    padded = -(-rows // ROW_BLOCK) * ROW_BLOCK
+    if padded > rows:
+        q = np.concatenate([q, np.broadcast_to(q[-1], (padded - rows, n))])
+    tip, axis, jt, ja = (a[:rows] for a in batch_call(_task_function(model), q, compiled=False))
     # vec() is column-major: entry (r, c) of a 3 x n matrix sits at c * 3 + r
     jac = np.concatenate([jt.reshape(-1, n, 3), ja.reshape(-1, n, 3)], axis=2).transpose(0, 2, 1)
     return tip, axis, jac
@@ -103,6 +109,11 @@ def _seeds(model: RobotModel, q_ref: np.ndarray, count: int) -> np.ndarray:
     return np.vstack([q_ref, rng.uniform(lo, hi, (count - 1, len(q_ref)))])
 
 
+def ik_seeds(model: RobotModel, q_ref, count: int) -> np.ndarray:
+    """(count, n) cold starts: ``q_ref``, then the fixed pseudo-random spread :func:`torch_ik` uses."""
+    return _seeds(model, np.asarray(q_ref, float), count)
+
+
 def _wrap(model: RobotModel, q: np.ndarray) -> np.ndarray:
     """Continuous joints into (-pi, pi]."""
     cont = np.array([k == "continuous" for k in model.arm.joint_kinds])
@@ -111,9 +122,11 @@ def _wrap(model: RobotModel, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _levenberg_marquardt(model, q0, tip_t, axis_t, q_ref, null_gain=0.2):
+def _levenberg_marquardt(model, q0, tip_t, axis_t, q_ref, null_gain=0.2, max_iter=MAX_ITER, give_up=None, tol=TOL):
     """Projected LM for S rows at once (each row a start and its target); returns q (S, n) and the
-    residual norms of the tip (S,) and of the axis (S,)."""
+    residual norms of the tip (S,) and of the axis (S,). ``give_up`` = (steps, residual): a row whose
+    residual norm is still above ``residual`` after ``steps`` steps stops there (a warm start that far
+    off after a few steps is not converging)."""
     lo, hi = _bounds(model)
     n = q0.shape[1]
     eye = np.eye(n)
@@ -125,21 +138,24 @@ def _levenberg_marquardt(model, q0, tip_t, axis_t, q_ref, null_gain=0.2):
     q = q0.copy()
     lam = np.full(len(q), 1e-3)
     r, jac = residual(q)
-    for _ in range(MAX_ITER):
+    for it in range(max_iter):
+        if give_up is not None and it == give_up[0]:
+            lam[np.linalg.norm(r, axis=1) > give_up[1]] = np.inf
         # rows still working: not converged, damping not blown up (a start stuck at a limit or a local minimum)
-        active = np.flatnonzero(((np.linalg.norm(r[:, :3], axis=1) >= TOL) | (np.linalg.norm(r[:, 3:], axis=1) >= TOL))
+        active = np.flatnonzero(((np.linalg.norm(r[:, :3], axis=1) >= tol) | (np.linalg.norm(r[:, 3:], axis=1) >= tol))
                                 & (lam <= 1e8))
         if active.size == 0:
             break
         qa, ra, ja, la = q[active], r[active], jac[active], lam[active]
         jt = ja.transpose(0, 2, 1)
         step = -np.linalg.solve(jt @ ja + la[:, None, None] * eye, jt @ ra[:, :, None])[:, :, 0]
-        # a step toward the reference inside the task's null space (rank from the singular values)
-        _, sv, vt = np.linalg.svd(ja)
-        rank_rows = sv > 1e-9 * np.maximum(sv[:, :1], 1e-300)
-        v_range = vt[:, : sv.shape[1], :] * rank_rows[:, :, None]
-        null = eye - v_range.transpose(0, 2, 1) @ v_range
-        step += null_gain * (null @ (q_ref[active] - qa)[:, :, None])[:, :, 0]
+        if null_gain:
+            # a step toward the reference inside the task's null space (rank from the singular values)
+            _, sv, vt = np.linalg.svd(ja)
+            rank_rows = sv > 1e-9 * np.maximum(sv[:, :1], 1e-300)
+            v_range = vt[:, : sv.shape[1], :] * rank_rows[:, :, None]
+            null = eye - v_range.transpose(0, 2, 1) @ v_range
+            step += null_gain * (null @ (q_ref[active] - qa)[:, :, None])[:, :, 0]
         trial = np.clip(qa + step, lo, hi)
         r_trial, jac_trial = residual(trial, active)
         better = np.einsum("ij,ij->i", r_trial, r_trial) <= np.einsum("ij,ij->i", ra, ra)
@@ -191,6 +207,39 @@ def world_torch_ik(model: RobotModel, pose, mount_offset, tip_w, axis_w, q_ref=N
     axis_w = np.broadcast_to(np.atleast_2d(np.asarray(axis_w, float)), tip_w.shape)
     return torch_ik(model, world_to_mount(model, pose, mount_offset, tip_w), world_to_mount_directions(pose, axis_w),
                     q_ref, **kw)
+
+
+def refine_torch_ik(model: RobotModel, tip_m, axis_m, q0, q_ref=None, max_iter: int = MAX_ITER,
+                    null_gain: float = 0.2, give_up: tuple[int, float] | None = None, tol: float = TOL
+                    ) -> IKSolution:
+    """The torch task of :func:`torch_ik` solved from one given start per target: ``q0`` (N, n) for tips
+    (N, 3, m) and axes (N, 3; normalized here) in the mount frame, at most ``max_iter`` LM steps. Never
+    raises: the residuals say which targets it reached (tip m, axis unit-vector components). For a grid of
+    nearby targets warm-started from a neighbour's posture, where 16 cold seeds per target would cost
+    16 times the rows and several times the steps; ``q_ref`` (default ``q0``) as in :func:`torch_ik`, its
+    null-space pull ``null_gain`` (0: none, and no SVD per step; damped steps are near minimum-norm, so a
+    warm start stays near its neighbour's posture without it) and ``give_up`` = (steps, residual): stop a
+    target still that far off (m and unit-vector components) after that many steps; ``tol`` the residual
+    to stop at (default ``TOL``)."""
+    tip_m = np.atleast_2d(np.asarray(tip_m, float))
+    axis_m = np.broadcast_to(np.atleast_2d(np.asarray(axis_m, float)), tip_m.shape)
+    axis_m = axis_m / np.linalg.norm(axis_m, axis=1, keepdims=True)
+    q0 = np.broadcast_to(np.atleast_2d(np.asarray(q0, float)), (len(tip_m), model.arm.n_joints)).copy()
+    q_ref = q0 if q_ref is None else np.broadcast_to(np.asarray(q_ref, float), q0.shape)
+    if len(tip_m) == 0:
+        return IKSolution(q0, np.zeros(0), np.zeros(0))
+    q, e_tip, e_axis = _levenberg_marquardt(model, q0, tip_m, axis_m, q_ref, null_gain, max_iter, give_up, tol)
+    return IKSolution(_wrap(model, q), e_tip, e_axis)
+
+
+def task_pose(model: RobotModel, q_arm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Torch tip (N, 3, m, mount frame), torch axis (N, 3) and reach measure (N, m/rad, as
+    :func:`reach_margin`) of postures (N, n), in one batched call."""
+    q_arm = np.atleast_2d(np.asarray(q_arm, float))
+    if len(q_arm) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    tip, axis, jac = _task(model, q_arm)
+    return tip, axis, np.linalg.svd(jac[:, :3, :], compute_uv=False)[:, -1]
 
 
 def reach_margin(model: RobotModel, q_arm) -> np.ndarray:

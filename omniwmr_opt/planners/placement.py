@@ -21,13 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from ..dynamics import evaluate_coupled, reach_margin, torch_pitch, world_to_mount, wrist_reach
-from ..errors import ReachError
+from ..dynamics import evaluate_coupled, torch_pitch, world_to_mount, wrist_reach
 from ..model import UrdfArm
-from ..dynamics.kinematics import arm_ik, joint_limit_excess
+from ..dynamics.kinematics import arm_ik, joint_limit_excess, world_to_mount_directions
+from ..dynamics.numerical_ik import MAX_ITER, default_reference, ik_seeds, refine_torch_ik, task_pose
 from ..paths.keepout import WorkpieceEdge, keepout_clearance, platform_corners, workpiece_edges
 from ..problem import Problem
-from .baseline import knot_times, output_grid, seam_targets, torch_postures
+from .baseline import knot_times, output_grid, seam_targets
 
 # heading -> platform yaw relative to the direction from the platform to the work (rad)
 HEADINGS = {"front": 0.0, "left": -np.pi / 2, "right": np.pi / 2, "rear": np.pi}
@@ -85,6 +85,7 @@ class Placement:
     miss: float = 0.0  # m the wrist is out of reach at the worst knot of the best standoff (infeasible)
     motion: PlacedPlatformMotion | None = None
     path_cost: float = np.inf  # the DP's total: static costs summed over knots plus standoff changes
+    postures: np.ndarray | None = None  # (K, n) an arm from its URDF: the IK postures at the knots the DP chose
 
     @property
     def name(self) -> str:
@@ -116,8 +117,9 @@ def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tu
     margin (N,) m and the static cost (N,): the largest gravity joint torque as a share of its limit,
     plus ``JOINT_LIMIT_COST`` per rad outside the joints' travel; inf where the wrist is out of reach
     or, given the requested ``axis`` (N, 3), where the arm cannot hold it within the angle tolerance.
-    An arm from its URDF (``axis`` required): its numerical IK, continuous along the targets, and its reach
-    measure (m/rad); inf from the first target it cannot reach."""
+    An arm from its URDF (``axis`` required): its numerical IK continued along the targets
+    (:func:`urdf_grid_postures`), its reach measure (m/rad; minus the tip's miss, m, where it does not reach)
+    and the torque share; inf only where that target is not reached."""
     model, lim = problem.model, problem.limits
     mount = np.asarray(mount, float)
     if isinstance(model.arm, UrdfArm):
@@ -139,20 +141,174 @@ def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tu
     return reach, cost
 
 
+@dataclass(frozen=True, eq=False)
+class GridPostures:
+    """IK postures of an arm from its URDF on a grid of platform poses and torch targets (shape S, any):
+    ``q`` (S + (n,)) rad or m, the tip's residual ``tip_miss`` (S) m, the axis's ``axis_angle`` (S) rad
+    off the requested one, the reach measure ``reach`` (S) m/rad (NaN where the tip is not reached) and
+    ``reached`` (S): tip within ``GRID_TIP_TOL`` and axis within the angle tolerance."""
+
+    q: np.ndarray
+    tip_miss: np.ndarray
+    axis_angle: np.ndarray
+    reach: np.ndarray
+    reached: np.ndarray
+
+
+GRID_TIP_TOL = 1e-9  # m: the tip residual a grid posture must reach (the IK's own tolerance)
+GRID_WARM_ITER = 8  # LM steps from a neighbouring cell's posture: it converges in a few, or the cell is out of reach
+# a warm start still 1 mm (or 1e-3 in the axis's components) off after 3 steps is not converging: from a
+# neighbour 2 cm away a reachable cell is within 1e-6 by then (quadratic convergence)
+GRID_GIVE_UP = (3, 1e-3)
+RESCUE_SEEDS = 6  # cold seeds per cell at a knot the continuation left blocked (a branch no neighbour is on)
+RESCUE_ITER = 40  # LM steps of a rescue: a cold seed that converges does so within them
+RESCUES = 3  # rounds of rescue per grid (each: every tilt's first blocked knot not yet rescued)
+
+
+def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -> GridPostures:
+    """The torch IK of an arm from its URDF at every cell of a grid (G, K, L): platform poses (G, K, L, 3),
+    world tips (G, K, L, 3, m) and torch axes (G, K, L, 3), the arm at ``mount`` (m, platform frame); K is
+    the direction of continuation (knots along the seam), G independent (tilts), L a second neighbourhood
+    (standoffs).
+
+    Continuation, batched: the first knot's cells from the default reference posture (as the baseline's
+    first knot, :func:`.baseline.knot_ik`), each next knot from the last reached posture before it (nearest
+    it: the baseline's continuity rule), then unreached cells from a reached neighbour along K or L, until
+    no more are reached. A warm start converges in a few LM steps; 16 cold seeds per cell would cost about
+    16 x the rows and 5 x the steps. Where a knot stays blocked for a tilt (no standoff reached: e.g. the
+    seam starts at its far end, out of the reference's basin), that knot's cells are *rescued* from
+    ``RESCUE_SEEDS`` cold seeds and the continuation carried on from what they reach (only in a group,
+    ``groups`` (G,) labels, default one: the tilts of one placement, where no tilt serves every knot: the
+    screen ranks feasible placements, and a rescue costs a cold solve of a whole knot). A cell no neighbour's
+    posture and no rescue reaches is unreached, never an error."""
+    model = problem.model
+    tol_axis = np.deg2rad(problem.solver.angle_tolerance_deg)
+    shape = np.shape(poses)[:-1]
+    n = model.arm.n_joints
+    flat = lambda a: np.reshape(np.broadcast_to(a, shape + (3,)), (-1, 3))  # noqa: E731
+    tip_m = world_to_mount(model, flat(poses), mount, flat(tip)).reshape(shape + (3,))
+    axis_m = world_to_mount_directions(flat(poses), flat(axis)).reshape(shape + (3,))
+    ref = default_reference(model)
+    q = np.broadcast_to(ref, shape + (n,)).copy()
+    miss, angle = np.full(shape, np.inf), np.full(shape, np.pi)
+    reached = np.zeros(shape, bool)
+
+    # no null-space pull toward the reference but at the first knot: it costs an SVD per row and step (it
+    # took a third of the screen), and damped steps from a neighbour stay near it without it
+    def solve(cells, q0, max_iter=GRID_WARM_ITER, null_gain=0.0, seeds=1):
+        """Solve the cells (a boolean mask) from q0 (one row per cell and seed, seed-minor); keep per cell
+        the reached solution nearest the reference (else the closest miss); the mask of cells reached."""
+        count = int(cells.sum())
+        rep = lambda a: np.repeat(a, seeds, axis=0)  # noqa: E731
+        sol = refine_torch_ik(model, rep(tip_m[cells]), rep(axis_m[cells]), q0, ref if seeds > 1 else None,
+                              max_iter=max_iter, null_gain=null_gain,
+                              give_up=GRID_GIVE_UP if max_iter == GRID_WARM_ITER else None, tol=0.1 * GRID_TIP_TOL)
+        ang = (2.0 * np.arcsin(np.clip(sol.axis_error / 2.0, 0.0, 1.0))).reshape(count, seeds)  # chord -> angle
+        e_tip = sol.tip_error.reshape(count, seeds)
+        ok = (e_tip <= GRID_TIP_TOL) & (ang <= tol_axis)
+        dist = np.linalg.norm(sol.q.reshape(count, seeds, n) - ref, axis=2)
+        pick = np.argmin(np.where(ok, dist, np.inf + e_tip), axis=1) if seeds > 1 else np.zeros(count, int)
+        rows = np.arange(count)
+        ok, e_tip, ang = ok[rows, pick], e_tip[rows, pick], ang[rows, pick]
+        better = ok | (e_tip < miss[cells])
+        idx = tuple(c[better] for c in np.nonzero(cells))
+        q[idx], miss[idx], angle[idx] = sol.q.reshape(count, seeds, n)[rows, pick][better], e_tip[better], ang[better]
+        reached[idx] |= ok[better]
+        out = np.zeros(shape, bool)
+        out[tuple(c[ok] for c in np.nonzero(cells))] = True
+        return out
+
+    def fill(fresh, skip=()):
+        """Carry postures from the ``fresh`` cells into unreached neighbours along K and L, pass by pass."""
+        for _ in range(shape[1] + shape[2]):
+            new = np.zeros(shape, bool)
+            for ax, step in ((1, 1), (1, -1), (2, 1), (2, -1)):
+                if (ax, step) in skip:
+                    continue
+                src = np.roll(fresh, step, axis=ax)
+                first_row = [slice(None)] * 3
+                first_row[ax] = slice(0, 1) if step == 1 else slice(-1, None)
+                src[tuple(first_row)] = False  # no wrap-around
+                cells = src & ~reached
+                if cells.any():
+                    idx = list(np.nonzero(cells))
+                    idx[ax] = idx[ax] - step  # each cell's fresh neighbour
+                    new |= solve(cells, q[tuple(idx)])
+            if not new.any():
+                return
+            fresh, skip = new, ()
+
+    first = np.zeros(shape, bool)
+    first[:, 0] = True
+    # cold from the reference and pulled toward it, as torch_ik: which branch the whole grid continues on
+    solve(first, np.tile(ref, (shape[0] * shape[2], 1)), MAX_ITER, 0.2)
+    carry = np.where(reached[:, 0, :, None], q[:, 0], np.nan)  # (G, L, n): the last reached posture so far
+    for k in range(1, shape[1]):
+        # cells no earlier knot reached wait for the fill (from the reference they seldom converge)
+        cells = np.zeros(shape, bool)
+        cells[:, k] = np.isfinite(carry[..., 0])
+        if cells.any():
+            # secant predictor where the two knots before are reached: the LM then starts a second-order
+            # step off, a step or two fewer than from the last posture
+            both = reached[:, k - 1] & (reached[:, k - 2] if k > 1 else False)
+            guess = np.where(both[..., None], 2.0 * q[:, k - 1] - q[:, max(k - 2, 0)], carry)
+            guess = np.clip(guess, *model.arm.position_limits.T)
+            solve(cells, guess[cells[:, k]])
+        carry = np.where(reached[:, k, :, None], q[:, k], carry)
+    fill(reached.copy(), skip=((1, 1),))  # the sweep tried every cell from its reached predecessor already
+    rescued = np.zeros(shape[:2], bool)
+    groups = np.zeros(shape[0], int) if groups is None else np.asarray(groups)
+    for _ in range(RESCUES):
+        blocked = ~reached.any(axis=2)  # (G, K)
+        # a group with a tilt that serves every knot is feasible without (a rescue costs a cold solve)
+        served = np.isin(groups, groups[~blocked.any(axis=1)])
+        blocked &= ~rescued & ~served[:, None]
+        tilts = np.flatnonzero(blocked.any(axis=1))
+        if tilts.size == 0:
+            break
+        cells = np.zeros(shape, bool)
+        cells[tilts, np.argmax(blocked[tilts], axis=1)] = True
+        rescued |= cells.any(axis=2)
+        cells &= ~reached
+        seeds = np.concatenate([_rescue_seeds(model, ref) for _ in range(int(cells.sum()))])
+        new = solve(cells, seeds, RESCUE_ITER, 0.0, RESCUE_SEEDS)
+        if not new.any():
+            break  # nothing there is reachable: the knot is out of reach at every standoff and tilt
+        fill(new)
+    reach = np.full(shape, np.nan)
+    reach[reached] = task_pose(model, q[reached])[2]
+    return GridPostures(q, miss, angle, reach, reached)
+
+
+def _rescue_seeds(model, ref: np.ndarray) -> np.ndarray:
+    """``RESCUE_SEEDS`` cold starts (the reference, then the IK's fixed spread over the limits)."""
+    return ik_seeds(model, ref, RESCUE_SEEDS)
+
+
 def _urdf_static_postures(problem: Problem, poses, mount, tip, axis) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`static_postures` of an arm from its URDF on targets (N) along a path: the reach measure (N,
+    m/rad; minus the tip's miss, m, where its IK does not reach it) and the static cost (N,)."""
+    grid = urdf_grid_postures(problem, np.asarray(poses, float)[None, :, None], mount, np.asarray(tip, float)[None, :, None],
+                              np.asarray(axis, float)[None, :, None])
+    reach, cost = grid_static_cost(problem, grid, poses=np.asarray(poses, float)[None, :, None], mount=mount)
+    return reach[0, :, 0], cost[0, :, 0]
+
+
+def grid_static_cost(problem: Problem, grid: GridPostures, poses, mount) -> tuple[np.ndarray, np.ndarray]:
+    """Reach (shape S: the reach measure, m/rad, where the IK reached the tip with the axis held; minus the
+    tip's miss, m, where it did not) and static cost (S): the largest |gravity joint torque| as a share of
+    its limit (the SCORBOT's definition; the IK keeps the joints within their travel), inf where the tip or
+    the axis is not reached or the reach measure is below ``limits.reach_margin``."""
     model, lim = problem.model, problem.limits
-    reach, cost = np.zeros(len(poses)), np.full(len(poses), np.inf)
-    try:
-        q_arm = torch_postures(problem, poses, tip, axis, mount, continuous=True)
-    except ReachError as exc:
-        reach[exc.index:] = -abs(exc.distance) if np.isfinite(exc.distance) else -np.inf
-        return reach, cost
-    reach[:] = reach_margin(model, q_arm)
-    q = np.column_stack([poses, q_arm])
-    zero = np.zeros_like(q)
-    tau = evaluate_coupled(model, q, zero, zero, mount)["tau_arm"]
-    ok = reach >= lim.reach_margin
-    cost[ok] = np.max(np.abs(tau[ok]) / lim.joint_torque, axis=1)
+    reach = np.where(grid.reached, grid.reach, -grid.tip_miss)
+    cost = np.full(grid.reached.shape, np.inf)
+    ok = grid.reached & (grid.reach >= lim.reach_margin)
+    if ok.any():
+        q = np.column_stack([np.reshape(np.broadcast_to(poses, grid.reached.shape + (3,)), (-1, 3))[ok.ravel()],
+                             grid.q[ok]])
+        zero = np.zeros_like(q)
+        tau = evaluate_coupled(model, q, zero, zero, mount)["tau_arm"]
+        cost[ok] = np.max(np.abs(tau) / lim.joint_torque, axis=1)
     return reach, cost
 
 
@@ -184,6 +340,8 @@ def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount, t
     ``HEADING_TILTS`` about the heading."""
     mount = np.asarray(mount, float)
     targets = targets or _Targets.of(problem)
+    if isinstance(problem.model.arm, UrdfArm):
+        return _place_urdf(problem, [(edge, heading)], mount, targets)[0]
     facing = float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading])
     grids = [_standoff_grid(problem, edge, facing + tilt, mount, targets) for tilt in HEADING_TILTS]
     # every tilt's postures in one batch: the static costs are per posture, and one call in place of
@@ -197,6 +355,31 @@ def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount, t
                             c.reshape(-1, n_lv))
              for tilt, (levels, _), r, c in zip(HEADING_TILTS, grids, np.split(reach, n_tilts), np.split(cost, n_tilts))]
     return min(tried, key=lambda p: (not p.feasible, p.path_cost, p.miss))
+
+
+def _place_urdf(problem: Problem, pairs, mount: np.ndarray, targets: _Targets) -> list[Placement]:
+    """:func:`place_platform` for an arm from its URDF, for every (edge, heading) of ``pairs`` at once: all
+    their tilts' (knot, standoff) grids solved by :func:`urdf_grid_postures` in one batch (pairs x tilts x
+    knots x levels, continued along the knots; one batch in place of one per pair divides the LM's
+    per-step overhead by the pairs)."""
+    k, n_lv, n_t = len(targets.knots), STANDOFF_LEVELS, len(HEADING_TILTS)
+    facings = [float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading]) for edge, heading in pairs]
+    grids = [_standoff_grid(problem, edge, facing + tilt, mount, targets)
+             for (edge, _), facing in zip(pairs, facings) for tilt in HEADING_TILTS]
+    poses = np.stack([g[1].reshape(k, n_lv, 3) for g in grids])  # (P·T, K, L, 3)
+    tip = np.broadcast_to(targets.tip[None, :, None], poses.shape)
+    axis = np.broadcast_to(targets.axis[None, :, None], poses.shape)
+    grid = urdf_grid_postures(problem, poses, mount, tip, axis, groups=np.repeat(np.arange(len(pairs)), n_t))
+    reach, cost = grid_static_cost(problem, grid, poses, mount)
+    found = []
+    for i, ((edge, heading), facing) in enumerate(zip(pairs, facings)):
+        rows = range(i * n_t, (i + 1) * n_t)
+        tried = [_place_on_grid(problem, edge, heading, facing + tilt, mount, targets, grids[g][0], reach[g], cost[g],
+                                GridPostures(*(getattr(grid, f)[g] for f in ("q", "tip_miss", "axis_angle", "reach",
+                                                                                "reached"))))
+                 for g, tilt in zip(rows, HEADING_TILTS)]
+        found.append(min(tried, key=lambda p: (not p.feasible, p.path_cost, p.miss)))
+    return found
 
 
 def _standoff_grid(problem: Problem, edge: WorkpieceEdge, yaw: float, mount: np.ndarray, targets: _Targets
@@ -217,9 +400,10 @@ def _standoff_grid(problem: Problem, edge: WorkpieceEdge, yaw: float, mount: np.
 
 
 def _place_on_grid(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: float, mount: np.ndarray,
-                   targets: _Targets, levels: np.ndarray, reach: np.ndarray, cost: np.ndarray) -> Placement:
+                   targets: _Targets, levels: np.ndarray, reach: np.ndarray, cost: np.ndarray,
+                   urdf: GridPostures | None = None) -> Placement:
     """The placement at heading ``yaw`` from the reach margins and static costs (K, L) on its standoff
-    grid (:func:`_standoff_grid`)."""
+    grid (:func:`_standoff_grid`); for an arm from its URDF, ``urdf`` its IK postures there (K, L)."""
     knots, tip, s = targets.knots, targets.tip, targets.s
     n = edge.normal
     e = np.array([-n[1], n[0]])
@@ -229,6 +413,8 @@ def _place_on_grid(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: flo
     blocked = ~np.isfinite(cost).any(axis=1)
     if blocked.any():
         i = int(np.argmax(blocked))
+        if urdf is not None:
+            return _urdf_blocked(problem, edge, heading, mount, targets, i, urdf)
         if reach[i].max() >= problem.limits.reach_margin:
             return Placement(edge, heading, mount, False, np.inf,
                              f"beyond the {edge.name} side with heading {heading}, the arm cannot hold the torch axis "
@@ -273,15 +459,44 @@ def _place_on_grid(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: flo
     xy = (tip_f[:, :2] @ e)[:, None] * e + w[:, None] * n - r_mount
     pose = np.column_stack([xy, np.full(len(t), yaw)])
     motion = PlacedPlatformMotion(edge, heading, yaw, mount, CubicSpline(t, pose, axis=0, bc_type="clamped"))
-    return Placement(edge, heading, mount, True, static_peak, motion=motion, path_cost=float(value.min()))
+    postures = None if urdf is None else urdf.q[np.arange(k), path]
+    return Placement(edge, heading, mount, True, static_peak, motion=motion, path_cost=float(value.min()),
+                     postures=postures)
+
+
+def _urdf_blocked(problem: Problem, edge: WorkpieceEdge, heading: str, mount: np.ndarray, targets: _Targets,
+                  i: int, urdf: GridPostures) -> Placement:
+    """The infeasible placement of an arm from its URDF whose knot ``i`` no standoff serves, naming why at
+    the standoff that came closest: the tip out of reach (its miss, m, is the placement's ``miss``), the
+    torch axis not held, or the posture too near a singularity (reach measure below the margin)."""
+    s, tip, lim = targets.s[i], targets.tip[i], problem.limits
+    where = (f"beyond the {edge.name} side with heading {heading}, the seam point at s = {s * 1e3:.1f} mm "
+             f"(world {np.round(tip, 3).tolist()} m)")
+    if urdf.reached[i].any():
+        return Placement(edge, heading, mount, False, np.inf,
+                         f"{where} is reached only too near full stretch: reach measure at most "
+                         f"{np.nanmax(urdf.reach[i]):.3g} m/rad, margin {lim.reach_margin:g} m/rad", 0.0)
+    tip_ok = urdf.tip_miss[i] <= GRID_TIP_TOL
+    if tip_ok.any():
+        return Placement(edge, heading, mount, False, np.inf,
+                         f"{where}: the arm cannot hold the torch axis there (at best "
+                         f"{np.rad2deg(urdf.axis_angle[i][tip_ok].min()):.1f} deg off, tolerance "
+                         f"{problem.solver.angle_tolerance_deg:g} deg)", 0.0)
+    miss = float(urdf.tip_miss[i].min())
+    return Placement(edge, heading, mount, False, np.inf,
+                     f"{where} is out of reach: the closest IK posture over the standoffs misses it by "
+                     f"{miss * 1e3:.1f} mm", miss)
 
 
 def placements(problem: Problem, mount, headings=tuple(HEADINGS)) -> list[Placement]:
     """Every (side, heading) placement for an arm bolted at ``mount``, feasible ones first by static
     peak; infeasible ones keep the reason."""
     targets = _Targets.of(problem)  # the same for every side and heading: computed once
-    found = [place_platform(problem, edge, h, mount, targets) for edge in workpiece_edges(problem.workpiece)
-             for h in headings]
+    pairs = [(edge, h) for edge in workpiece_edges(problem.workpiece) for h in headings]
+    if isinstance(problem.model.arm, UrdfArm):
+        found = _place_urdf(problem, pairs, np.asarray(mount, float), targets)
+    else:
+        found = [place_platform(problem, edge, h, mount, targets) for edge, h in pairs]
     return sorted(found, key=lambda p: (not p.feasible, p.static_peak, p.miss))
 
 
@@ -292,5 +507,5 @@ def placement_clearance(problem: Problem, motion) -> float:
     return float(keepout_clearance(pose, problem.model.platform.footprint, wp.x, wp.y).min())
 
 
-__all__ = ["HEADINGS", "PlacedPlatformMotion", "Placement", "place_platform", "placement_clearance", "placements",
-           "axis_error", "static_postures"]
+__all__ = ["HEADINGS", "GridPostures", "PlacedPlatformMotion", "Placement", "axis_error", "grid_static_cost",
+           "place_platform", "placement_clearance", "placements", "static_postures", "urdf_grid_postures"]

@@ -88,7 +88,8 @@ def given_start(problem: Problem, given: Plan, mount=None) -> Start:
     reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis), axis if urdf else None)
     if not np.isfinite(cost).all():
         i = int(np.argmin(reach))
-        short = (f"by {(lim.reach_margin - reach[i]) * 1e3:.1f} mm" if not isinstance(problem.model.arm, UrdfArm)
+        short = (f"by {(lim.reach_margin - reach[i]) * 1e3:.1f} mm" if not urdf
+                 else f"by {-reach[i] * 1e3:.1f} mm" if reach[i] < 0  # its IK misses the tip: minus the miss, m
                  else f"(reach measure {reach[i]:.3g} m/rad, margin {lim.reach_margin:g} m/rad)")
         return Start("given", mount, np.inf, plan, False,
                      f"from the given platform path the seam point at t = {t[i]:.2f} s is out of reach {short}")
@@ -128,16 +129,20 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
     (solvable ones first, lowest static peak first)."""
     mount = problem.mount_offset if mount is None else np.asarray(mount, float)
     names = ("given",) + tuple(HEADINGS) if selection in SELECTIONS else tuple(selection)
-    if isinstance(problem.model.arm, UrdfArm):  # no automatic placement for it yet: the given path is the start
-        require_platform_path(problem)
-        names = tuple(n for n in names if n == "given")
     unknown = [n for n in names if n != "given" and n not in HEADINGS]
     if unknown:
         raise ValueError(f"solver.starts: unknown start(s) {unknown}; choose from auto, single, given, "
                          f"{', '.join(HEADINGS)}")
     starts = [given_start(problem, given, mount)] if given is not None and "given" in names else []
-    for heading in (n for n in names if n in HEADINGS):
-        starts += [placed_start(p) for p in placements(problem, heading_mount(problem, heading, mount), (heading,))]
+    headings = tuple(n for n in names if n in HEADINGS)
+    if isinstance(problem.model.arm, UrdfArm) and not problem.mount_free and headings:
+        # one mount for every heading: its placements in one batch (the IK's per-step overhead once), each
+        # heading's in the order placements() gives it alone
+        found = placements(problem, heading_mount(problem, headings[0], mount), headings)
+        starts += [placed_start(p) for h in headings for p in found if p.heading == h]
+    else:
+        for heading in headings:
+            starts += [placed_start(p) for p in placements(problem, heading_mount(problem, heading, mount), (heading,))]
     ranked = sorted(starts, key=lambda s: (not s.feasible, s.static_peak))
     if selection == "single":
         usable = [s for s in ranked if s.feasible]
@@ -166,19 +171,9 @@ def require_usable(problem: Problem, starts: list[Start]) -> list[Start]:
     return starts
 
 
-def require_platform_path(problem: Problem) -> None:
-    """A :class:`ReachError` unless the problem gives its platform path: automatic placement (and with it the
-    basins' starts) is the SCORBOT's only, for now (its closed-form IK makes the search's many postures cheap)."""
-    if problem.platform is None:
-        raise ReachError(f"{problem.source or problem.name}: automatic platform placement is available for the SCORBOT "
-                         f"only; give this arm's problem a platform path (the platform: section)")
-
-
 def automatic_platform(problem: Problem) -> Placement:
     """The best feasible placement (lowest static peak, any side and heading) for the problem's own mount;
     a :class:`ReachError` naming the closest miss when there is none."""
-    if isinstance(problem.model.arm, UrdfArm):
-        require_platform_path(problem)
     found = placements(problem, problem.mount_offset)
     if not found[0].feasible:
         raise ReachError(f"{problem.source or problem.name}: {closest_miss(found)}")
