@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ReachError
 from ..model import RobotModel
 from .batch import batch_call
+from .chain import arm_chain
 from .kinematics import world_to_mount, world_to_mount_directions
 from .rigid_body import tool_pose
 
@@ -240,6 +241,19 @@ def task_pose(model: RobotModel, q_arm) -> tuple[np.ndarray, np.ndarray, np.ndar
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     tip, axis, jac = _task(model, q_arm)
     return tip, axis, np.linalg.svd(jac[:, :3, :], compute_uv=False)[:, -1]
+
+
+def reach_bound(model: RobotModel) -> tuple[np.ndarray, float]:
+    """A ball in the mount frame M no torch tip leaves: its centre (3,), m, the first joint's origin (on its
+    axis, fixed in M), and its radius, m: the distances between consecutive joint origins (constant for a
+    revolute joint, whose origin is fixed in both links it joins), from the last joint to the tip, and the
+    travel of every prismatic joint, summed (the triangle inequality along the chain). A target outside it
+    is out of reach by at least its distance beyond the radius, whatever the posture."""
+    chain = arm_chain(model)
+    lim = model.arm.position_limits
+    links = sum(float(np.linalg.norm(p.translation)) for p in chain.placements[1:])
+    slides = sum(float(np.max(np.abs(lim[i]))) for i, slide in enumerate(chain.prismatic) if slide)
+    return np.asarray(chain.placements[0].translation, float), links + float(np.linalg.norm(chain.tool.translation)) + slides
 
 
 def reach_margin(model: RobotModel, q_arm) -> np.ndarray:

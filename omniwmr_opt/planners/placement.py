@@ -24,7 +24,7 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 from ..dynamics import evaluate_coupled, torch_pitch, world_to_mount, wrist_reach
 from ..model import UrdfArm
 from ..dynamics.kinematics import arm_ik, joint_limit_excess, world_to_mount_directions
-from ..dynamics.numerical_ik import MAX_ITER, default_reference, ik_seeds, refine_torch_ik, task_pose
+from ..dynamics.numerical_ik import MAX_ITER, default_reference, ik_seeds, reach_bound, refine_torch_ik, task_pose
 from ..paths.keepout import WorkpieceEdge, keepout_clearance, platform_corners, workpiece_edges
 from ..problem import Problem
 from .baseline import knot_times, output_grid, seam_targets
@@ -190,15 +190,25 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
     axis_m = world_to_mount_directions(flat(poses), flat(axis)).reshape(shape + (3,))
     ref = default_reference(model)
     q = np.broadcast_to(ref, shape + (n,)).copy()
-    miss, angle = np.full(shape, np.inf), np.full(shape, np.pi)
+    angle = np.full(shape, np.pi)
     reached = np.zeros(shape, bool)
+    # cells outside the ball no tip leaves are never solved: out of reach by at least their distance beyond it
+    centre, radius = reach_bound(model)
+    beyond = np.linalg.norm(tip_m - centre, axis=-1) - radius
+    possible = beyond <= 0.0
+    miss = np.where(possible, np.inf, beyond)
 
     # no null-space pull toward the reference but at the first knot: it costs an SVD per row and step (it
     # took a third of the screen), and damped steps from a neighbour stay near it without it
     def solve(cells, q0, max_iter=GRID_WARM_ITER, null_gain=0.0, seeds=1):
         """Solve the cells (a boolean mask) from q0 (one row per cell and seed, seed-minor); keep per cell
         the reached solution nearest the reference (else the closest miss); the mask of cells reached."""
+        keep = possible[cells]
+        if not keep.all():
+            q0, cells = q0[np.repeat(keep, seeds)], cells & possible
         count = int(cells.sum())
+        if count == 0:
+            return np.zeros(shape, bool)
         rep = lambda a: np.repeat(a, seeds, axis=0)  # noqa: E731
         sol = refine_torch_ik(model, rep(tip_m[cells]), rep(axis_m[cells]), q0, ref if seeds > 1 else None,
                               max_iter=max_iter, null_gain=null_gain,
@@ -484,8 +494,8 @@ def _urdf_blocked(problem: Problem, edge: WorkpieceEdge, heading: str, mount: np
                          f"{problem.solver.angle_tolerance_deg:g} deg)", 0.0)
     miss = float(urdf.tip_miss[i].min())
     return Placement(edge, heading, mount, False, np.inf,
-                     f"{where} is out of reach: the closest IK posture over the standoffs misses it by "
-                     f"{miss * 1e3:.1f} mm", miss)
+                     f"{where} is out of reach at every standoff the keep-out allows (the closest the torch "
+                     f"came: {miss * 1e3:.1f} mm)", miss)
 
 
 def placements(problem: Problem, mount, headings=tuple(HEADINGS)) -> list[Placement]:
