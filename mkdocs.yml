@@ -74,6 +74,7 @@ nav:
       - decisions/0023-compiled-derivatives-and-solvers.md
       - decisions/0024-one-pipeline.md
       - decisions/0025-wheel-peak-either-sign.md
+      - decisions/0026-urdf-arm-placement.md
   - API reference:
       - reference/index.md
       - reference/model.md

@@ -77,6 +77,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("problem")
     parser.add_argument("--start", default=None, help="the placement to branch (default: the screen's best)")
+    parser.add_argument("--max-branches", type=int, default=8, help="solve at most this many (first found first)")
     args = parser.parse_args()
     problem = load_problem(args.problem)
     starts = [s for s in candidate_starts(problem, None) if s.feasible]
@@ -90,7 +91,7 @@ def main() -> None:
           f"postures at the first knot")
     nlp = build_nlp(problem)
     lim = problem.limits
-    for b, q0 in enumerate(found):
+    for b, q0 in enumerate(found[:args.max_branches]):
         q_knots = continued(placed, pose, base.mount_offset, tip, axis, q0)
         label = f"branch {b}: q0 = {np.round(np.angle(np.exp(1j * q0)), 2).tolist()}"
         if q_knots is None:

@@ -20,7 +20,7 @@ def coarse(name: str, nodes: int = 36):
     """The shipped problem on a coarse grid (CI), its path given as the only start."""
     path = PROBLEMS / f"{name}.yaml"
     data = read_yaml_mapping(path)
-    data.setdefault("solver", {}).update(nodes=nodes)
+    data.setdefault("solver", {}).update(nodes=nodes, starts=["given"])  # placements: test_urdf_arm_placement.py
     data["baseline"] = {"knots": 21}
     data["output"] = {"plots": False}
     return problem_from_dict(data, path)

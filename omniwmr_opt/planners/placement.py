@@ -11,6 +11,11 @@ keep-out clearance are excluded. Peers place mobile-manipulator bases the same w
 inverse-reachability graph searched by DP along the path, arXiv 2603.07003), with reachability where we
 use torque.
 
+An arm from its URDF has no closed-form IK: its grid's postures come from the numerical torch IK by
+continuation over the whole grid at once (:func:`urdf_grid_postures`); a posture counts where the tip is
+reached, the torch axis held within the angle tolerance and the reach measure (m/rad) above its margin;
+the static cost is defined as the SCORBOT's (docs/decisions/0026-urdf-arm-placement.md).
+
 Frames: world x-y (m); the standoff ``w`` is the arm base's coordinate along the edge's outward normal.
 """
 
@@ -179,8 +184,10 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
     seam starts at its far end, out of the reference's basin), that knot's cells are *rescued* from
     ``RESCUE_SEEDS`` cold seeds and the continuation carried on from what they reach (only in a group,
     ``groups`` (G,) labels, default one: the tilts of one placement, where no tilt serves every knot: the
-    screen ranks feasible placements, and a rescue costs a cold solve of a whole knot). A cell no neighbour's
-    posture and no rescue reaches is unreached, never an error."""
+    screen ranks feasible placements, and a rescue costs a cold solve of a whole knot). A target outside the
+    ball of :func:`.numerical_ik.reach_bound` is not solved (its miss is its distance beyond it). A cell no
+    neighbour's posture and no rescue reaches is unreached, never an error.
+    """
     model = problem.model
     tol_axis = np.deg2rad(problem.solver.angle_tolerance_deg)
     shape = np.shape(poses)[:-1]
