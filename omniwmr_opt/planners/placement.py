@@ -207,7 +207,7 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
 
     # no null-space pull toward the reference but at the first knot: it costs an SVD per row and step (it
     # took a third of the screen), and damped steps from a neighbour stay near it without it
-    def solve(cells, q0, max_iter=GRID_WARM_ITER, null_gain=0.0, seeds=1):
+    def solve(cells, q0, max_iter=GRID_WARM_ITER, null_gain=0.0, seeds=1, give_up=GRID_GIVE_UP):
         """Solve the cells (a boolean mask) from q0 (one row per cell and seed, seed-minor); keep per cell
         the reached solution nearest the reference (else the closest miss); the mask of cells reached."""
         keep = possible[cells]
@@ -219,12 +219,12 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
         rep = lambda a: np.repeat(a, seeds, axis=0)  # noqa: E731
         sol = refine_torch_ik(model, rep(tip_m[cells]), rep(axis_m[cells]), q0, ref if seeds > 1 else None,
                               max_iter=max_iter, null_gain=null_gain,
-                              give_up=GRID_GIVE_UP if max_iter == GRID_WARM_ITER else None, tol=0.1 * GRID_TIP_TOL)
+                              give_up=give_up, tol=0.1 * GRID_TIP_TOL)
         ang = (2.0 * np.arcsin(np.clip(sol.axis_error / 2.0, 0.0, 1.0))).reshape(count, seeds)  # chord -> angle
         e_tip = sol.tip_error.reshape(count, seeds)
         ok = (e_tip <= GRID_TIP_TOL) & (ang <= tol_axis)
         dist = np.linalg.norm(sol.q.reshape(count, seeds, n) - ref, axis=2)
-        pick = np.argmin(np.where(ok, dist, np.inf + e_tip), axis=1) if seeds > 1 else np.zeros(count, int)
+        pick = np.where(ok.any(axis=1), np.argmin(np.where(ok, dist, np.inf), axis=1), np.argmin(e_tip, axis=1))
         rows = np.arange(count)
         ok, e_tip, ang = ok[rows, pick], e_tip[rows, pick], ang[rows, pick]
         better = ok | (e_tip < miss[cells])
@@ -258,19 +258,14 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
     first = np.zeros(shape, bool)
     first[:, 0] = True
     # cold from the reference and pulled toward it, as torch_ik: which branch the whole grid continues on
-    solve(first, np.tile(ref, (shape[0] * shape[2], 1)), MAX_ITER, 0.2)
+    solve(first, np.tile(ref, (shape[0] * shape[2], 1)), MAX_ITER, 0.2, give_up=None)
     carry = np.where(reached[:, 0, :, None], q[:, 0], np.nan)  # (G, L, n): the last reached posture so far
     for k in range(1, shape[1]):
         # cells no earlier knot reached wait for the fill (from the reference they seldom converge)
         cells = np.zeros(shape, bool)
         cells[:, k] = np.isfinite(carry[..., 0])
         if cells.any():
-            # secant predictor where the two knots before are reached: the LM then starts a second-order
-            # step off, a step or two fewer than from the last posture
-            both = reached[:, k - 1] & (reached[:, k - 2] if k > 1 else False)
-            guess = np.where(both[..., None], 2.0 * q[:, k - 1] - q[:, max(k - 2, 0)], carry)
-            guess = np.clip(guess, *model.arm.position_limits.T)
-            solve(cells, guess[cells[:, k]])
+            solve(cells, carry[cells[:, k]])
         carry = np.where(reached[:, k, :, None], q[:, k], carry)
     fill(reached.copy(), skip=((1, 1),))  # the sweep tried every cell from its reached predecessor already
     rescued = np.zeros(shape[:2], bool)
@@ -287,19 +282,14 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
         cells[tilts, np.argmax(blocked[tilts], axis=1)] = True
         rescued |= cells.any(axis=2)
         cells &= ~reached
-        seeds = np.concatenate([_rescue_seeds(model, ref) for _ in range(int(cells.sum()))])
-        new = solve(cells, seeds, RESCUE_ITER, 0.0, RESCUE_SEEDS)
+        seeds = np.tile(ik_seeds(model, ref, RESCUE_SEEDS), (int(cells.sum()), 1))  # torch_ik's own spread
+        new = solve(cells, seeds, RESCUE_ITER, 0.0, RESCUE_SEEDS, give_up=None)
         if not new.any():
             break  # nothing there is reachable: the knot is out of reach at every standoff and tilt
         fill(new)
     reach = np.full(shape, np.nan)
     reach[reached] = task_pose(model, q[reached])[2]
     return GridPostures(q, miss, angle, reach, reached)
-
-
-def _rescue_seeds(model, ref: np.ndarray) -> np.ndarray:
-    """``RESCUE_SEEDS`` cold starts (the reference, then the IK's fixed spread over the limits)."""
-    return ik_seeds(model, ref, RESCUE_SEEDS)
 
 
 def _urdf_static_postures(problem: Problem, poses, mount, tip, axis) -> tuple[np.ndarray, np.ndarray]:
