@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from omniwmr_opt.dynamics import reach_margin
+from omniwmr_opt.dynamics.numerical_ik import reach_bound, task_pose
 from omniwmr_opt.dynamics.rigid_body import potential_energy, tool_pose
 from omniwmr_opt.errors import ReachError
 from omniwmr_opt.paths.keepout import workpiece_edges
@@ -128,3 +129,16 @@ def test_candidate_starts_offer_every_side_for_a_urdf_arm_and_the_baseline_runs_
     knots = plan.extras["is_knot"] > 0.5
     assert np.max(plan.extras["seam_error"][knots]) < 1e-6
     assert placement_clearance(ur5, starts[0].placement.motion) >= ur5.limits.keepout_clearance
+
+
+@pytest.mark.parametrize("name", ["ur5_placed", "panda_zigzag"])
+def test_no_posture_puts_the_tip_outside_the_reach_ball(name, rng):
+    """The ball the placement skips targets outside of: 5000 random postures within the limits, by the
+    dynamics' own forward kinematics, all put the tip inside it; and it is not loose by more than the arm's
+    joint offsets (the farthest tip is within 35 % of its radius)."""
+    model = placed_problem(name).model
+    centre, radius = reach_bound(model)
+    lim = np.clip(model.arm.position_limits, -np.pi, np.pi)
+    tip, _, _ = task_pose(model, rng.uniform(lim[:, 0], lim[:, 1], (5000, model.arm.n_joints)))
+    distance = np.linalg.norm(tip - centre, axis=1)
+    assert distance.max() <= radius and distance.max() > 0.65 * radius
