@@ -5,7 +5,10 @@ steps: the **side** of the workpiece the platform stands beyond (the keep-out co
 there) and the platform's **heading** relative to the work (front, left, right or rear facing it: to
 swap them the platform would have to turn through the workpiece's clearance, and the arm's base joint
 through its stops). The elbow branch is a third such choice; it is the problem's ``torch.elbow``
-setting (an elbow-down SCORBOT cannot weld a plate below its shoulder, so it is not explored).
+setting (an elbow-down SCORBOT cannot weld a plate below its shoulder, so it is not explored). An arm
+from its URDF keeps the IK branch nearest the middle of its joint limits: its other branches are separate
+optima, but none measured better than by 1 %, and no screen on the start ranks them
+(docs/decisions/0026-urdf-arm-placement.md).
 
 A *start* is one basin's initial plan: the user's own platform path (``given``) or an automatic
 placement (:mod:`.placement`) for a side and heading. Starts are screened cheaply before IPOPT runs —
