@@ -75,6 +75,7 @@ nav:
       - decisions/0024-one-pipeline.md
       - decisions/0025-wheel-peak-either-sign.md
       - decisions/0026-urdf-arm-placement.md
+      - decisions/0027-whole-command-speed.md
   - API reference:
       - reference/index.md
       - reference/model.md
