@@ -142,3 +142,135 @@ def test_no_posture_puts_the_tip_outside_the_reach_ball(name, rng):
     tip, _, _ = task_pose(model, rng.uniform(lim[:, 0], lim[:, 1], (5000, model.arm.n_joints)))
     distance = np.linalg.norm(tip - centre, axis=1)
     assert distance.max() <= radius and distance.max() > 0.65 * radius
+
+
+def unreachable_below(problem, placement, tip, pose, k):
+    """``tip`` with target ``k`` moved inside the reach ball but out of the arm's reach: 0.9 of its radius
+    straight below the ball's centre (the UR5 misses it by about 0.2 m)."""
+    from omniwmr_opt.dynamics import world_to_mount
+
+    centre, radius = reach_bound(problem.model)
+    yaw = pose[k, 2]
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    tip_m = world_to_mount(problem.model, pose[k:k + 1], placement.mount_offset, tip[k:k + 1])[0]
+    moved = tip.copy()
+    moved[k] = tip[k] + rot @ (centre + 0.9 * radius * np.array([0.0, 0.0, -1.0]) - tip_m)
+    return moved
+
+
+def test_an_unreachable_first_target_leaves_the_later_ones_solved(ur5, front):
+    """Review fix: the first target inside the reach ball but out of reach; the later ones are still solved
+    (cold from the reference when no earlier one was reached): reach and cost finite there, as without it."""
+    t = knot_times(ur5)
+    tip, axis, _ = seam_targets(ur5, t)
+    pose, _, _ = front[0].motion.pose(t)
+    mount = front[0].mount_offset
+    reach0, cost0 = static_postures(ur5, pose, mount, tip, np.zeros(len(t)), axis)
+    reach, cost = static_postures(ur5, pose, mount, unreachable_below(ur5, front[0], tip, pose, 0), np.zeros(len(t)),
+                                  axis)
+    assert not np.isfinite(cost[0]) and -1.0 < reach[0] < -0.05
+    assert np.all(np.isfinite(cost[1:])) and np.all(reach[1:] >= ur5.limits.reach_margin)
+    assert cost[1:] == pytest.approx(cost0[1:], rel=1e-6)
+
+
+def test_the_given_start_names_its_first_unreachable_knot_with_its_miss(ur5, front):
+    """Review fix: a given platform path whose first knot puts the seam out of reach is named at t = 0 with a
+    finite miss in mm (the first unserved knot, not the argmin of a reach that was -inf where unsolved)."""
+    from dataclasses import replace
+
+    from omniwmr_opt.planners.baseline import baseline_plan
+    from omniwmr_opt.planners.starts import given_start
+
+    best = front[0]
+    given = baseline_plan(replace(ur5, platform=best.motion, mount_offset=best.mount_offset))
+    assert given_start(ur5, given).feasible
+    tip = seam_targets(ur5, given.t[:1])[0][0]
+    away = given.q[0, :2] - tip[:2]
+    q = given.q.copy()
+    q[0, :2] += 0.85 * away / np.linalg.norm(away)  # the first sample (knot 0) only, away from the work
+    start = given_start(ur5, replace(given, q=q))
+    assert not start.feasible
+    assert "seam point at t = 0.00 s is out of reach by " in start.reason and "inf" not in start.reason, start.reason
+
+
+def test_the_start_plan_is_made_from_the_ranked_postures(ur5):
+    """Review fix: a URDF arm's placement start begins from the postures its static peak was ranked on (the
+    placement's own, splined as the baseline's), not from a second IK that may land on another branch."""
+    starts = candidate_starts(ur5, None, selection=["front"])
+    best = starts[0]
+    plan = start_plan(ur5, best)
+    knots = plan.extras["is_knot"] > 0.5
+    assert np.allclose(plan.q[knots, 3:], best.placement.postures, rtol=0.0, atol=1e-12)
+    shares = [np.max(np.abs(gravity_torque(ur5.model, q[:3], q[3:], best.mount_offset)) / ur5.limits.joint_torque)
+              for q in plan.q[knots]]
+    assert best.static_peak == pytest.approx(max(shares), rel=1e-9)
+
+
+def test_a_start_whose_plan_cannot_be_made_is_skipped_with_its_reason(ur5, monkeypatch):
+    """Review fix: a placement start whose plan cannot be made (a ReachError) is a skipped start with the
+    error's reason when the starts are screened, never an exception in the multi-start."""
+    import omniwmr_opt.planners.starts as starts_module
+
+    def refuse(problem, knots, q_knots):
+        raise ReachError("seam point at s = 0.000 m: refused by the test", 0, 0.1)
+
+    for maker in ("knot_plan", "baseline_plan"):  # however the plan is made
+        monkeypatch.setattr(starts_module, maker, lambda problem, *args: refuse(problem, None, None), raising=False)
+    starts = candidate_starts(ur5, None, selection=["front"])
+    assert starts and not any(s.feasible for s in starts)
+    assert all(s.report()["status"] == "skipped" for s in starts)
+    assert any("no start plan: seam point at s = 0.000 m: refused by the test" in s.reason for s in starts)
+
+
+def test_a_tilt_reached_only_below_the_reach_margin_does_not_spare_its_group_a_rescue(ur5, front, monkeypatch):
+    """Review fix: two tilts of one placement; the first reaches every knot but only below the reach margin
+    (not feasible), the second has a knot no continuation reaches: that knot is rescued from cold seeds (the
+    first tilt does not serve the placement)."""
+    import omniwmr_opt.planners.placement as placement_module
+
+    problem = placed_problem(knots=7, reach_margin=0.5)  # above every posture's measure (about 0.25-0.3 m/rad)
+    t = knot_times(problem)
+    tip, axis, _ = seam_targets(problem, t)
+    pose, _, _ = front[0].motion.pose(t)
+    tips = np.stack([tip, unreachable_below(problem, front[0], tip, pose, 3)])[:, :, None]
+    rescues = []
+    original = placement_module.refine_torch_ik
+
+    def spy(model, tip_m, axis_m, q0, q_ref, *args, **kwargs):
+        rescues.append(q_ref is not None)
+        return original(model, tip_m, axis_m, q0, q_ref, *args, **kwargs)
+
+    monkeypatch.setattr(placement_module, "refine_torch_ik", spy)
+    grid = urdf_grid_postures(problem, np.broadcast_to(pose[None, :, None], (2, len(t), 1, 3)), front[0].mount_offset,
+                              tips, np.broadcast_to(axis[None, :, None], (2, len(t), 1, 3)), groups=np.zeros(2, int))
+    assert grid.reached[0].all() and not grid.reached[1, 3].any()
+    assert any(rescues)
+
+
+def test_the_given_start_says_when_the_tip_is_reached_but_not_the_torch_axis(ur5, front, monkeypatch):
+    """Review fix: where the IK puts the tip on the seam point but cannot hold the torch axis (here the
+    grid's result at knot 2 made so: tip residual 1e-12 m, axis 5 deg off), the given start says so, not
+    "out of reach by 0.0 mm"."""
+    from dataclasses import replace
+
+    import omniwmr_opt.planners.placement as placement_module
+    from omniwmr_opt.planners.baseline import baseline_plan
+    from omniwmr_opt.planners.placement import GridPostures
+    from omniwmr_opt.planners.starts import given_start
+
+    original = placement_module.urdf_grid_postures
+
+    def axis_not_held(*args, **kwargs):
+        grid = original(*args, **kwargs)
+        fields = {f: getattr(grid, f).copy() for f in ("q", "tip_miss", "axis_angle", "reach", "reached")}
+        fields["reached"][:, 2], fields["reach"][:, 2] = False, np.nan
+        fields["tip_miss"][:, 2], fields["axis_angle"][:, 2] = 1e-12, np.deg2rad(5.0)
+        return GridPostures(**fields)
+
+    given = baseline_plan(replace(ur5, platform=front[0].motion, mount_offset=front[0].mount_offset))
+    monkeypatch.setattr(placement_module, "urdf_grid_postures", axis_not_held)
+    start = given_start(ur5, given)
+    t = knot_times(ur5)
+    assert not start.feasible
+    assert f"seam point at t = {t[2]:.2f} s is reached, but the arm cannot hold the torch axis there (5.0 deg off" \
+        in start.reason, start.reason

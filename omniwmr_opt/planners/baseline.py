@@ -106,7 +106,12 @@ def output_grid(knots: np.ndarray, factor: int = FINE_FACTOR) -> np.ndarray:
 def baseline_plan(problem: Problem) -> Plan:
     """Plan ``problem`` the paper's way; the returned plan is sampled 10× finer than the knots."""
     knots = knot_times(problem)
-    q_knots = knot_ik(problem, knots)
+    return knot_plan(problem, knots, knot_ik(problem, knots))
+
+
+def knot_plan(problem: Problem, knots: np.ndarray, q_knots: np.ndarray) -> Plan:
+    """The baseline's plan from arm postures ``q_knots`` (K, n) at the ``knots`` (K,) s: a clamped cubic
+    spline per joint through them on the problem's platform path, sampled 10× finer than the knots."""
     # clamped: the arm starts and ends at rest, as the weld does
     spline = CubicSpline(knots, q_knots, axis=0, bc_type="clamped")
     t = output_grid(knots)

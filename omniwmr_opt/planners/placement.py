@@ -123,8 +123,9 @@ def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tu
     plus ``JOINT_LIMIT_COST`` per rad outside the joints' travel; inf where the wrist is out of reach
     or, given the requested ``axis`` (N, 3), where the arm cannot hold it within the angle tolerance.
     An arm from its URDF (``axis`` required): its numerical IK continued along the targets
-    (:func:`urdf_grid_postures`), its reach measure (m/rad; minus the tip's miss, m, where it does not reach)
-    and the torque share; inf only where that target is not reached."""
+    (:func:`path_postures`: every target is solved, past any it cannot reach), its reach measure (m/rad;
+    minus the tip's miss, m, where the tip or the axis is not reached) and the torque share; inf only where
+    that target is not reached (tip or axis) or its reach measure is below ``limits.reach_margin``."""
     model, lim = problem.model, problem.limits
     mount = np.asarray(mount, float)
     if isinstance(model.arm, UrdfArm):
@@ -170,7 +171,7 @@ RESCUE_ITER = 40  # LM steps of a rescue: a cold seed that converges does so wit
 RESCUES = 3  # rounds of rescue per grid (each: every tilt's first blocked knot not yet rescued)
 
 
-def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -> GridPostures:
+def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None, every_knot: bool = False) -> GridPostures:
     """The torch IK of an arm from its URDF at every cell of a grid (G, K, L): platform poses (G, K, L, 3),
     world tips (G, K, L, 3, m) and torch axes (G, K, L, 3), the arm at ``mount`` (m, platform frame); K is
     the direction of continuation (knots along the seam), G independent (tilts), L a second neighbourhood
@@ -178,7 +179,9 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
 
     Continuation, batched: the first knot's cells from the default reference posture (as the baseline's
     first knot, :func:`.baseline.knot_ik`), each next knot from the last reached posture before it (nearest
-    it: the baseline's continuity rule), then unreached cells from a reached neighbour along K or L, until
+    it: the baseline's continuity rule; with ``every_knot``, a tilt with no earlier knot reached at any
+    standoff: cold from the reference, as the first, so that one unreachable knot leaves none after it
+    unsolved), then unreached cells from a reached neighbour along K or L, until
     no more are reached. A warm start converges in a few LM steps; 16 cold seeds per cell would cost about
     16 x the rows and 5 x the steps. Where a knot stays blocked for a tilt (no standoff reached: e.g. the
     seam starts at its far end, out of the reference's basin), that knot's cells are *rescued* from
@@ -187,6 +190,11 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
     screen ranks feasible placements, and a rescue costs a cold solve of a whole knot). A target outside the
     ball of :func:`.numerical_ik.reach_bound` is not solved (its miss is its distance beyond it). A cell no
     neighbour's posture and no rescue reaches is unreached, never an error.
+
+    ``every_knot`` is for a path, where every target's result is reported (:func:`path_postures`). A
+    placement's grid goes without: a knot no standoff reaches makes the placement infeasible whatever the
+    knots after it (it names that knot), and cold solves of the knots after it at every standoff tripled
+    the screen of ``problems/ur5_placed.yaml`` (41 knots: 10 s to 32 s), its placements unchanged.
     """
     model = problem.model
     tol_axis = np.deg2rad(problem.solver.angle_tolerance_deg)
@@ -261,19 +269,35 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
     solve(first, np.tile(ref, (shape[0] * shape[2], 1)), MAX_ITER, 0.2, give_up=None)
     carry = np.where(reached[:, 0, :, None], q[:, 0], np.nan)  # (G, L, n): the last reached posture so far
     for k in range(1, shape[1]):
-        # cells no earlier knot reached wait for the fill (from the reference they seldom converge)
+        # a standoff no earlier knot reached waits for the fill from a neighbouring standoff (from the
+        # reference a later knot seldom converges); a tilt no earlier knot reached at any standoff has no
+        # neighbour to wait for: with every_knot its knot starts cold from the reference, as the first (else
+        # one unreachable first knot would leave every later one unsolved)
         cells = np.zeros(shape, bool)
         cells[:, k] = np.isfinite(carry[..., 0])
         if cells.any():
             solve(cells, carry[cells[:, k]])
+        cold = np.zeros(shape, bool)
+        cold[:, k] = every_knot & ~cells[:, k].any(axis=1, keepdims=True)
+        if cold.any():
+            solve(cold, np.tile(ref, (int(cold.sum()), 1)), MAX_ITER, 0.2, give_up=None)
         carry = np.where(reached[:, k, :, None], q[:, k], carry)
     fill(reached.copy(), skip=((1, 1),))  # the sweep tried every cell from its reached predecessor already
     rescued = np.zeros(shape[:2], bool)
     groups = np.zeros(shape[0], int) if groups is None else np.asarray(groups)
+    reach = np.full(shape, np.nan)  # the reach measure of the reached cells (a reached cell's posture stays)
+
+    def measure():
+        new = reached & np.isnan(reach)
+        if new.any():
+            reach[new] = task_pose(model, q[new])[2]
+
     for _ in range(RESCUES):
         blocked = ~reached.any(axis=2)  # (G, K)
-        # a group with a tilt that serves every knot is feasible without (a rescue costs a cold solve)
-        served = np.isin(groups, groups[~blocked.any(axis=1)])
+        # a group with a tilt that serves every knot (a cell reached with the reach margin, as
+        # grid_static_cost counts it feasible) is feasible without (a rescue costs a cold solve)
+        measure()
+        served = np.isin(groups, groups[(reach >= problem.limits.reach_margin).any(axis=2).all(axis=1)])
         blocked &= ~rescued & ~served[:, None]
         tilts = np.flatnonzero(blocked.any(axis=1))
         if tilts.size == 0:
@@ -287,18 +311,36 @@ def urdf_grid_postures(problem: Problem, poses, mount, tip, axis, groups=None) -
         if not new.any():
             break  # nothing there is reachable: the knot is out of reach at every standoff and tilt
         fill(new)
-    reach = np.full(shape, np.nan)
-    reach[reached] = task_pose(model, q[reached])[2]
+    measure()
     return GridPostures(q, miss, angle, reach, reached)
+
+
+def path_postures(problem: Problem, poses, mount, tip, axis) -> GridPostures:
+    """:func:`urdf_grid_postures` on targets (N) along a path: platform poses (N, 3), tips (N, 3), torch axes
+    (N, 3); its fields of shape (N) (``q`` (N, n)), continued along the path."""
+    grid = urdf_grid_postures(problem, np.asarray(poses, float)[None, :, None], mount, np.asarray(tip, float)[None, :, None],
+                              np.asarray(axis, float)[None, :, None], every_knot=True)
+    return GridPostures(*(getattr(grid, f)[0, :, 0] for f in ("q", "tip_miss", "axis_angle", "reach", "reached")))
+
+
+def path_miss(problem: Problem, grid: GridPostures, i: int) -> tuple[str, float]:
+    """Why target ``i`` of :func:`path_postures` is not served, completing "the seam point ... ", and the
+    tip's miss (m; 0 where the tip is reached): out of reach, the torch axis not held, or too near full
+    stretch."""
+    if grid.reached[i]:
+        return (f"is reached only too near full stretch (reach measure {grid.reach[i]:.3g} m/rad, margin "
+                f"{problem.limits.reach_margin:g} m/rad)", 0.0)
+    if grid.tip_miss[i] <= GRID_TIP_TOL:
+        return (f"is reached, but the arm cannot hold the torch axis there ({np.rad2deg(grid.axis_angle[i]):.1f} deg "
+                f"off, tolerance {problem.solver.angle_tolerance_deg:g} deg)", 0.0)
+    return f"is out of reach by {grid.tip_miss[i] * 1e3:.1f} mm", float(grid.tip_miss[i])
 
 
 def _urdf_static_postures(problem: Problem, poses, mount, tip, axis) -> tuple[np.ndarray, np.ndarray]:
     """:func:`static_postures` of an arm from its URDF on targets (N) along a path: the reach measure (N,
     m/rad; minus the tip's miss, m, where its IK does not reach it) and the static cost (N,)."""
-    grid = urdf_grid_postures(problem, np.asarray(poses, float)[None, :, None], mount, np.asarray(tip, float)[None, :, None],
-                              np.asarray(axis, float)[None, :, None])
-    reach, cost = grid_static_cost(problem, grid, poses=np.asarray(poses, float)[None, :, None], mount=mount)
-    return reach[0, :, 0], cost[0, :, 0]
+    return grid_static_cost(problem, path_postures(problem, poses, mount, tip, axis), poses=np.asarray(poses, float),
+                            mount=mount)
 
 
 def grid_static_cost(problem: Problem, grid: GridPostures, poses, mount) -> tuple[np.ndarray, np.ndarray]:
@@ -515,4 +557,5 @@ def placement_clearance(problem: Problem, motion) -> float:
 
 
 __all__ = ["HEADINGS", "GridPostures", "PlacedPlatformMotion", "Placement", "axis_error", "grid_static_cost",
-           "place_platform", "placement_clearance", "placements", "static_postures", "urdf_grid_postures"]
+           "path_miss", "path_postures", "place_platform", "placement_clearance", "placements", "static_postures",
+           "urdf_grid_postures"]

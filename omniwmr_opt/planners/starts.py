@@ -30,8 +30,8 @@ from ..model import UrdfArm
 from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
 from ..plan import Plan
 from ..problem import Problem
-from .baseline import baseline_plan, knot_times, seam_targets
-from .placement import HEADINGS, Placement, placements, static_postures
+from .baseline import baseline_plan, knot_plan, knot_times, seam_targets
+from .placement import HEADINGS, Placement, grid_static_cost, path_miss, path_postures, placements, static_postures
 
 # a placement whose static joint peak exceeds this times the best start's is not solved (the given
 # path always is); why: docs/decisions/0009-multi-start-screen.md
@@ -88,20 +88,27 @@ def given_start(problem: Problem, given: Plan, mount=None) -> Start:
     poses = np.column_stack([np.interp(t, plan.t, q[:, j]) for j in range(3)])
     # the axis: an arm from its URDF solves its IK for it; the SCORBOT's given path is not screened on it (its
     # IK holds only the axis's pitch, and IPOPT brings the rest within the angle tolerance)
-    urdf = isinstance(problem.model.arm, UrdfArm)
-    reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis), axis if urdf else None)
+    if isinstance(problem.model.arm, UrdfArm):
+        # every knot solved (past any unreachable one); the first not served named, with why
+        grid = path_postures(problem, poses, mount, tip, axis)
+        _, cost = grid_static_cost(problem, grid, poses, mount)
+        if not np.isfinite(cost).all():
+            i = int(np.argmax(~np.isfinite(cost)))
+            return Start("given", mount, np.inf, plan, False, f"from the given platform path the seam point at "
+                                                              f"t = {t[i]:.2f} s {path_miss(problem, grid, i)[0]}")
+        return Start("given", mount, float(cost.max()), plan)
+    reach, cost = static_postures(problem, poses, mount, tip, torch_pitch(axis))
     if not np.isfinite(cost).all():
         i = int(np.argmin(reach))
-        short = (f"by {(lim.reach_margin - reach[i]) * 1e3:.1f} mm" if not urdf
-                 else f"by {-reach[i] * 1e3:.1f} mm" if reach[i] < 0  # its IK misses the tip: minus the miss, m
-                 else f"(reach measure {reach[i]:.3g} m/rad, margin {lim.reach_margin:g} m/rad)")
         return Start("given", mount, np.inf, plan, False,
-                     f"from the given platform path the seam point at t = {t[i]:.2f} s is out of reach {short}")
+                     f"from the given platform path the seam point at t = {t[i]:.2f} s is out of reach "
+                     f"by {(lim.reach_margin - reach[i]) * 1e3:.1f} mm")
     return Start("given", mount, float(cost.max()), plan)
 
 
 def placed_start(placement: Placement) -> Start:
-    """A start on an automatic placement; its plan is made when it is solved (:func:`start_plan`)."""
+    """A start on an automatic placement; its plan is made when it is solved (:func:`start_plan`; an arm
+    from its URDF's when it is screened, :func:`candidate_starts`)."""
     if not placement.feasible:
         return Start(placement.name, placement.mount_offset, np.inf, None, False, placement.reason, placement)
     return Start(placement.name, placement.mount_offset, placement.static_peak, None, True, "", placement)
@@ -109,10 +116,27 @@ def placed_start(placement: Placement) -> Start:
 
 def start_plan(problem: Problem, start: Start) -> Plan:
     """The plan a start begins from: the given one, or the paper's method (IK at the knots, cubic splines)
-    on the placed path (the placement reached every knot with the reach margin, so the IK does too)."""
+    on the placed path (the placement reached every knot with the reach margin, so the IK does too). For an
+    arm from its URDF the knots' postures are the placement's own (:attr:`.placement.Placement.postures`,
+    the ones its static peak was ranked on; a second IK could land on another branch), splined as the
+    baseline's (:func:`.baseline.knot_plan`); :func:`candidate_starts` makes that plan when it screens."""
     if start.plan is not None:
         return start.plan
-    return baseline_plan(replace(problem, platform=start.placement.motion, mount_offset=start.mount_offset))
+    placed = replace(problem, platform=start.placement.motion, mount_offset=start.mount_offset)
+    if start.placement.postures is not None:
+        return knot_plan(placed, knot_times(problem), start.placement.postures)
+    return baseline_plan(placed)
+
+
+def planned(problem: Problem, start: Start) -> Start:
+    """A feasible placement start with its plan (:func:`start_plan`) made; a start whose plan cannot be made
+    is skipped, its reason the :class:`ReachError`'s (never an exception: the multi-start solves the rest)."""
+    if not start.feasible or start.plan is not None:
+        return start
+    try:
+        return replace(start, plan=start_plan(problem, start))
+    except ReachError as exc:
+        return replace(start, feasible=False, static_peak=np.inf, reason=f"no start plan: {exc}")
 
 
 def heading_mount(problem: Problem, heading: str, mount) -> np.ndarray:
@@ -147,6 +171,10 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
     else:
         for heading in headings:
             starts += [placed_start(p) for p in placements(problem, heading_mount(problem, heading, mount), (heading,))]
+    if isinstance(problem.model.arm, UrdfArm):
+        # its plans from the placements' postures, made now (a spline: cheap), so that one that cannot be made
+        # is a skipped start, not an error in the multi-start (the SCORBOT's baseline plans stay made lazily)
+        starts = [planned(problem, s) for s in starts]
     ranked = sorted(starts, key=lambda s: (not s.feasible, s.static_peak))
     if selection == "single":
         usable = [s for s in ranked if s.feasible]
@@ -222,4 +250,4 @@ def baseline_platform(problem: Problem) -> tuple[Problem, str]:
 
 __all__ = ["SCREEN_RATIO", "SELECTIONS", "Start", "arm_base_path", "automatic_platform", "baseline_platform",
            "basin_of", "candidate_starts", "closest_miss", "given_start", "heading_mount", "one_start_per_basin",
-           "placed_start", "require_usable", "rotation", "start_plan"]
+           "placed_start", "planned", "require_usable", "rotation", "start_plan"]
