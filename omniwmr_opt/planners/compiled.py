@@ -208,9 +208,14 @@ def _stale(lock: Path) -> bool:
 
 
 if __name__ == "__main__":  # the background compile: python -m omniwmr_opt.planners.compiled FOLDER CC
-    if hasattr(os, "nice"):  # lowest priority: the solve it runs beside (and its workers) keep the cores
+    # lowest priority: the solve it runs beside (and its workers) keep the cores. Its own session is its own
+    # scheduling group where Linux groups by session (autogroup), and a group's nice is what weighs it
+    # against the solve's group: the process's nice alone would leave it half the machine
+    if hasattr(os, "nice"):
         with contextlib.suppress(OSError):
             os.nice(19)
+    with contextlib.suppress(OSError):
+        Path("/proc/self/autogroup").write_text("19")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         compile_entry(Path(sys.argv[1]), sys.argv[2])
