@@ -2,7 +2,6 @@
 design study must satisfy."""
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
