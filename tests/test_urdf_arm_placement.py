@@ -274,3 +274,36 @@ def test_the_given_start_says_when_the_tip_is_reached_but_not_the_torch_axis(ur5
     assert not start.feasible
     assert f"seam point at t = {t[2]:.2f} s is reached, but the arm cannot hold the torch axis there (5.0 deg off" \
         in start.reason, start.reason
+
+
+def test_branches_are_starts_of_their_own_with_the_torch_on_the_seam():
+    """With ``solver.branches: 16`` every screened placement of the UR5 brings up to 15 more starts, each on
+    another IK branch at the first knot (farther than ``DISTINCT`` rad, wrapped, from the placement's own
+    posture there and from each other), on the placement's platform path and mount, with the torch tip on
+    the seam at every knot by the dynamics' own forward kinematics (a branch continued from the wrong
+    posture, or splined on another path, leaves it)."""
+    from dataclasses import replace
+
+    from omniwmr_opt.planners.branches import DISTINCT
+
+    problem = placed_problem(knots=5)
+    problem = replace(problem, solver=problem.solver.model_copy(update={"branches": 16}))
+    starts = candidate_starts(problem, None, selection=["front"])
+    placed = [s for s in starts if s.feasible and " branch " not in s.name]
+    extra = [s for s in starts if " branch " in s.name]
+    assert placed and extra
+    for st in extra:
+        parent = next(s for s in placed if st.name.startswith(s.name + " branch "))
+        assert st.placement is parent.placement and np.array_equal(st.mount_offset, parent.mount_offset)
+        knots = knot_times(problem)
+        tips, axes, _ = seam_targets(problem, knots)
+        rows = [int(np.argmin(np.abs(st.plan.t - k))) for k in knots]
+        siblings = [start_plan(problem, parent)] + [s.plan for s in extra if s.name.startswith(parent.name + " ")]
+        first = [p.q[rows[0], 3:] for p in siblings]
+        for i, a in enumerate(first):
+            for b in first[i + 1:]:
+                assert np.linalg.norm(np.angle(np.exp(1j * (a[:-1] - b[:-1])))) > DISTINCT
+        for row, tip in zip(rows, tips):
+            got, _ = world_tool(problem.model, st.plan.q[row, :3], st.plan.q[row, 3:], st.mount_offset)
+            assert np.linalg.norm(got - tip) < 1e-6
+        np.testing.assert_allclose(st.plan.q[:, :3], start_plan(problem, parent).q[:, :3], atol=1e-12)

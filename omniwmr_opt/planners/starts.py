@@ -31,6 +31,7 @@ from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import baseline_plan, knot_plan, knot_times, seam_targets
+from .branches import branch_plans, branch_problem
 from .placement import HEADINGS, Placement, grid_static_cost, path_miss, path_postures, placements, static_postures
 
 # a placement whose static joint peak exceeds this times the best start's is not solved (the given
@@ -181,10 +182,23 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
         first = next((s for s in usable if s.name == "given"), usable[0] if usable else None)
         return [first] if first is not None else ranked
     best = min((s.static_peak for s in ranked if s.feasible), default=np.inf)
-    return [s if not s.feasible or s.name == "given" or s.static_peak <= SCREEN_RATIO * best else
+    screened = [s if not s.feasible or s.name == "given" or s.static_peak <= SCREEN_RATIO * best else
                 replace(s, feasible=False, reason=f"pruned: static joint peak {s.static_peak:.3f} of its limit is over "
                                                   f"{SCREEN_RATIO:g} x the best start's {best:.3f}")
                 for s in ranked]
+    if isinstance(problem.model.arm, UrdfArm) and problem.solver.branches > 1:
+        # not screened: the static peak does not rank an arm's branches (docs/decisions/0026-urdf-arm-placement.md)
+        screened += [b for s in screened if s.feasible and s.placement is not None for b in branch_starts(problem, s)]
+    return screened
+
+
+def branch_starts(problem: Problem, start: Start) -> list[Start]:
+    """The other IK branches of a placement ``start`` (up to ``solver.branches`` - 1), each a start of its own
+    named ``"<side> <heading> branch <i>"`` on the same platform path and mount (:mod:`.branches`)."""
+    placed = branch_problem(problem, start.placement.motion, start.mount_offset)
+    own = start_plan(problem, start).q[0, 3:]  # the knots' first is the plan's first sample
+    return [Start(f"{start.name} branch {i}", start.mount_offset, peak, plan, placement=start.placement)
+            for i, (_, plan, peak) in enumerate(branch_plans(placed, problem.solver.branches - 1, own), 1)]
 
 
 def basin_of(problem: Problem, plan: Plan) -> str:
@@ -249,5 +263,5 @@ def baseline_platform(problem: Problem) -> tuple[Problem, str]:
 
 
 __all__ = ["SCREEN_RATIO", "SELECTIONS", "Start", "arm_base_path", "automatic_platform", "baseline_platform",
-           "basin_of", "candidate_starts", "closest_miss", "given_start", "heading_mount", "one_start_per_basin",
+           "basin_of", "branch_starts", "candidate_starts", "closest_miss", "given_start", "heading_mount", "one_start_per_basin",
            "placed_start", "planned", "require_usable", "rotation", "start_plan"]

@@ -280,6 +280,12 @@ class SolverSection(_Section):
                             "the work), screened by their static torques, the placement in the given path's own "
                             "basin not solved when the mount is fixed; 'single' = the given path only (else the "
                             "best placement); or a list of those names, each solved")
+    branches: int = Field(1, ge=1, le=16, description="an arm from its URDF: IK branches tried per automatic "
+                                                       "placement; 1 = the branch nearest the reference posture (the "
+                                                       "one the screen ranks); more = each further distinct branch at "
+                                                       "the first knot, continued along the seam, is a start of its "
+                                                       "own, all solved (docs/decisions/0026-urdf-arm-placement.md). "
+                                                       "The SCORBOT's branch is torch.elbow")
 
 
 class OutputSection(_Section):
