@@ -203,8 +203,8 @@ def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path
 def write_results(results: dict[str, PlannerResult], problem: Problem | Job, root: Path,
                   export_rate: float | None = None, progress: bool = False) -> Path:
     """Write each planner's folder and, with both, ``comparison.md`` and ``comparison.png``; a job's
-    ``timeline.png`` of every plan; the 3-D views (:func:`write_3d_views`). The animation is rendered beside
-    (:func:`.pool.beside`) while the rest is written."""
+    ``timeline.png`` of every plan; the 3-D views (``animation.gif``, :func:`start_animation`, rendered beside
+    (:func:`.pool.beside`) while the rest is written; ``viewer.html``, :func:`write_viewer`)."""
     job = as_job(problem)
     plots = job.seams[0].plots
     root.mkdir(parents=True, exist_ok=True)
@@ -223,51 +223,54 @@ def write_results(results: dict[str, PlannerResult], problem: Problem | Job, roo
         plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
         if plots and plans and not job.single:
             atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
-        write_3d_views(results, job, root, progress, animation=False)
+        write_viewer(results, job, root)
     except BaseException:
         if animation is not None:
-            animation.abandon()
+            abandon_animation(animation)
         raise
     if animation is not None:
         finish_animation(animation)
     return root
 
 
-@dataclass(eq=False)
+@dataclass(frozen=True, eq=False)
 class _Rendering:
-    """An animation being rendered beside this process into ``tmp``, then renamed to ``path``."""
+    """An animation being rendered beside this process into ``tmp``, to be renamed to ``path``."""
 
     future: object
     tmp: Path
     path: Path
 
-    def finish(self) -> Path:
-        """Wait for it; in place once it succeeded (else the temporary file is removed and the error raised)."""
-        try:
-            self.future.result()
-            self.tmp.replace(self.path)
-        finally:
-            self.tmp.unlink(missing_ok=True)
-        return self.path
-
-    def abandon(self) -> None:
-        """Wait for it to end (an error in it as well) and remove what it wrote: the results it belonged to
-        were not written."""
-        try:
-            with contextlib.suppress(Exception):
-                self.future.result()
-        finally:
-            self.tmp.unlink(missing_ok=True)
-
 
 def finish_animation(rendering: _Rendering) -> Path:
-    """Wait for an animation started by :func:`start_animation` and put it in place; its path."""
-    return rendering.finish()
+    """Wait for an animation started by :func:`start_animation` and put it in place (its error raised, its
+    temporary file removed, if it failed); its path."""
+    try:
+        rendering.future.result()
+        rendering.tmp.replace(rendering.path)
+    finally:
+        rendering.tmp.unlink(missing_ok=True)
+    return rendering.path
+
+
+def abandon_animation(rendering: _Rendering) -> None:
+    """Wait for an animation to end (an error in it as well) and remove what it wrote: the results it
+    belonged to were not written."""
+    try:
+        with contextlib.suppress(Exception):
+            rendering.future.result()
+    finally:
+        rendering.tmp.unlink(missing_ok=True)
 
 
 def _views_folder(results: dict[str, PlannerResult], root: Path) -> Path:
     """Where the 3-D views go: ``root`` when several planners ran, else the one planner's folder."""
     return root if len(results) > 1 else root / next(iter(results))
+
+
+def _scene(job: Job) -> Problem | Job:
+    """What the 3-D views draw around the plans: a single seam's problem; a job, with all its seams."""
+    return job.seams[0] if job.single else job
 
 
 def start_animation(results: dict[str, PlannerResult], job: Job, root: Path, progress: bool = False) -> _Rendering | None:
@@ -280,7 +283,7 @@ def start_animation(results: dict[str, PlannerResult], job: Job, root: Path, pro
         return None
     from .report.animation import animation_scenes, write_animation
 
-    scene = job.seams[0] if job.single else job  # a job's scene draws all its seams
+    scene = _scene(job)
     scenes = animation_scenes(plans, job.model, scene, fps=settings.animation_fps, speed=settings.animation_speed)
     fd, tmp = tempfile.mkstemp(prefix=".animation.", suffix=".gif", dir=root)
     os.close(fd)
@@ -288,25 +291,16 @@ def start_animation(results: dict[str, PlannerResult], job: Job, root: Path, pro
     return _Rendering(future, Path(tmp), _views_folder(results, root) / "animation.gif")
 
 
-def write_3d_views(results: dict[str, PlannerResult], problem: Problem | Job, root: Path,
-                   progress: bool = False, animation: bool = True) -> list[Path]:
-    """``animation.gif`` (with plots and ``output.animation``; unless ``animation`` is False) and
-    ``viewer.html`` (with ``output.viewer``) of every plan that exists, side by side: in ``root`` when
+def write_viewer(results: dict[str, PlannerResult], job: Job, root: Path) -> Path | None:
+    """``viewer.html`` (with ``output.viewer``) of every plan that exists, side by side: in ``root`` when
     several planners ran, else in the one planner's folder."""
-    job = as_job(problem)
     plans = {name: res.plan for name, res in results.items() if res.plan is not None}
-    if not plans:
-        return []
-    out = []
-    if animation and (rendering := start_animation(results, job, root, progress)) is not None:
-        out.append(finish_animation(rendering))
-    if job.seams[0].spec.output.viewer:
-        from .report.viewer import write_plan_viewer  # plotly: imported only when a viewer is written
+    if not plans or not job.seams[0].spec.output.viewer:
+        return None
+    from .report.viewer import write_plan_viewer  # plotly: imported only when a viewer is written
 
-        scene = job.seams[0] if job.single else job
-        out.append(write_plan_viewer(plans, job.model, _views_folder(results, root) / "viewer.html", problem=scene,
-                                     title=job.name))
-    return out
+    return write_plan_viewer(plans, job.model, _views_folder(results, root) / "viewer.html", problem=_scene(job),
+                             title=job.name)
 
 
 def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None = None, write: bool = True,

@@ -38,6 +38,14 @@ def platform_corners(pose, footprint) -> np.ndarray:
     return pose[:, None, :2] + np.einsum("nij,kj->nki", rot, local)
 
 
+def furthest_edges(poses, footprint, workpiece) -> np.ndarray:
+    """(N,) the index into :func:`workpiece_edges` of the side each platform footprint at ``poses`` (N, 3)
+    = (x, y, yaw) is furthest beyond (the largest gap between its corners and the side's line)."""
+    corners = platform_corners(poses, footprint)  # (N, 4, 2)
+    gaps = np.stack([np.min(corners @ e.normal, axis=1) - e.offset for e in workpiece_edges(workpiece)], axis=1)
+    return np.argmax(gaps, axis=1)
+
+
 def _box_corners(x, y) -> np.ndarray:
     return np.array([[x[1], y[1]], [x[0], y[1]], [x[0], y[0]], [x[1], y[0]]], float)
 

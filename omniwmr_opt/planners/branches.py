@@ -9,16 +9,14 @@ are all solved (docs/decisions/0026-urdf-arm-placement.md). Frames: world (targe
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from ..dynamics import evaluate_coupled
 from ..dynamics.kinematics import world_to_mount, world_to_mount_directions
 from ..dynamics.numerical_ik import ik_seeds, refine_torch_ik, task_pose, torch_ik
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import knot_plan, knot_times, seam_targets
+from .evaluation import static_joint_share
 
 BRANCH_SEEDS = 256  # cold LM starts at the first knot: every branch of a 6- or 7-axis arm is hit many times
 DISTINCT = 0.3  # rad (joint space, wrapped, the last joint's free roll left out): farther apart is another branch
@@ -87,17 +85,10 @@ def branch_plans(problem: Problem, count: int, own: np.ndarray) -> list[tuple[np
         q_knots = continued_postures(problem, poses, mount, tips, axes, q0)
         if q_knots is None:
             continue
-        q = np.column_stack([poses, q_knots])
-        zero = np.zeros_like(q)
-        tau = evaluate_coupled(problem.model, q, zero, zero, mount)["tau_arm"]
-        out.append((q0, knot_plan(problem, knots, q_knots), float(np.max(np.abs(tau) / problem.limits.joint_torque))))
+        peak = float(static_joint_share(problem, np.column_stack([poses, q_knots]), mount).max())
+        out.append((q0, knot_plan(problem, knots, q_knots), peak))
     return out
 
 
-def branch_problem(problem: Problem, motion, mount) -> Problem:
-    """``problem`` on a placement's platform ``motion`` with the arm bolted at ``mount``."""
-    return replace(problem, platform=motion, mount_offset=np.asarray(mount, float))
-
-
-__all__ = ["BRANCH_SEEDS", "DISTINCT", "branch_plans", "branch_problem", "continued_postures", "ik_branches",
+__all__ = ["BRANCH_SEEDS", "DISTINCT", "branch_plans", "continued_postures", "ik_branches",
            "other_branch"]

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics import reach_margin, tool_poses, world_to_mount, wrist_reach
+from ..dynamics import evaluate_coupled, reach_margin, tool_poses, world_to_mount, wrist_reach
 from ..dynamics.kinematics import torch_pitch
 from ..paths import seam_distance, torch_angles
 from ..paths.keepout import keepout_clearance
@@ -18,6 +18,15 @@ from ..plan import SAMPLED, STAGES, WHEELS, PhasedPlan, PhaseSpan, Plan, joint_n
 from ..problem import Limits, Problem
 
 JOINTS = joint_names(5)  # the SCORBOT's; a plan's own: plan.joint_names
+
+
+def static_joint_share(problem: Problem, q, mount) -> np.ndarray:
+    """(N,) the largest |joint torque| holding postures ``q`` (N, 3 + n) at rest (gravity alone) as a share of
+    its limit, the arm bolted at ``mount`` (2, m, platform frame): the screen's static cost."""
+    q = np.asarray(q, float)
+    zero = np.zeros_like(q)
+    tau = evaluate_coupled(problem.model, q, zero, zero, mount)["tau_arm"]
+    return np.max(np.abs(tau) / problem.limits.joint_torque, axis=1)
 
 
 def reach_column(model, q, mount, tip, axis) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..dynamics import default_reference
 from ..model import UrdfArm
-from ..paths.keepout import platform_corners, workpiece_edges
+from ..paths.keepout import furthest_edges, workpiece_edges
 from ..problem import Problem
 from ..problem.job import Job
 from .baseline import seam_targets
@@ -255,9 +255,8 @@ def keepout_edges(job: Job, poses: np.ndarray, per_point: bool = True) -> np.nda
     every point (a single seam is welded from the one side its start is beyond)."""
     edges = workpiece_edges(job.workpiece)
     poses = np.asarray(poses, float)
-    corners = platform_corners((poses if per_point else poses[:, :1]).T, job.model.platform.footprint)  # (P, 4, 2)
-    gaps = np.stack([np.min(corners @ e.normal, axis=1) - e.offset for e in edges], axis=1)
-    best = np.broadcast_to(np.argmax(gaps, axis=1), (poses.shape[1],))
+    best = np.broadcast_to(furthest_edges((poses if per_point else poses[:, :1]).T, job.model.platform.footprint,
+                                          job.workpiece), (poses.shape[1],))
     return np.array([[edges[b].normal[0], edges[b].normal[1], edges[b].offset] for b in best]).T
 
 

@@ -26,13 +26,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from ..dynamics import evaluate_coupled, torch_pitch, world_to_mount, wrist_reach
+from ..dynamics import torch_pitch, world_to_mount, wrist_reach
 from ..model import UrdfArm
 from ..dynamics.kinematics import arm_ik, joint_limit_excess, world_to_mount_directions
 from ..dynamics.numerical_ik import MAX_ITER, default_reference, ik_seeds, reach_bound, refine_torch_ik, task_pose
 from ..paths.keepout import WorkpieceEdge, keepout_clearance, platform_corners, workpiece_edges
 from ..problem import Problem
 from .baseline import knot_times, output_grid, seam_targets
+from .evaluation import static_joint_share
 
 # heading -> platform yaw relative to the direction from the platform to the work (rad)
 HEADINGS = {"front": 0.0, "left": -np.pi / 2, "right": np.pi / 2, "rear": np.pi}
@@ -97,6 +98,11 @@ class Placement:
         return f"{self.edge.name} {self.heading}"
 
 
+def heading_yaw(edge: WorkpieceEdge, heading: str) -> float:
+    """The platform yaw (rad) with ``heading`` (:data:`HEADINGS`) toward the work beyond ``edge``."""
+    return float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading])
+
+
 def _rotation(yaw: float) -> np.ndarray:
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s], [s, c]])
@@ -139,11 +145,8 @@ def static_postures(problem: Problem, poses, mount, tip, pitch, axis=None) -> tu
     if ok.any():
         q_arm = arm_ik(model, tcp_m[ok], pitch[ok], problem.torch.roll, problem.torch.elbow, margin=0.0,
                        check_limits=False)
-        q = np.column_stack([poses[ok], q_arm])
-        zero = np.zeros_like(q)
-        tau = evaluate_coupled(model, q, zero, zero, mount)["tau_arm"]
         excess = np.maximum(joint_limit_excess(model, q_arm), 0.0).sum(1)
-        cost[ok] = np.max(np.abs(tau) / lim.joint_torque, axis=1) + JOINT_LIMIT_COST * excess
+        cost[ok] = static_joint_share(problem, np.column_stack([poses[ok], q_arm]), mount) + JOINT_LIMIT_COST * excess
     return reach, cost
 
 
@@ -348,16 +351,14 @@ def grid_static_cost(problem: Problem, grid: GridPostures, poses, mount) -> tupl
     tip's miss, m, where it did not) and static cost (S): the largest |gravity joint torque| as a share of
     its limit (the SCORBOT's definition; the IK keeps the joints within their travel), inf where the tip or
     the axis is not reached or the reach measure is below ``limits.reach_margin``."""
-    model, lim = problem.model, problem.limits
+    lim = problem.limits
     reach = np.where(grid.reached, grid.reach, -grid.tip_miss)
     cost = np.full(grid.reached.shape, np.inf)
     ok = grid.reached & (grid.reach >= lim.reach_margin)
     if ok.any():
         q = np.column_stack([np.reshape(np.broadcast_to(poses, grid.reached.shape + (3,)), (-1, 3))[ok.ravel()],
                              grid.q[ok]])
-        zero = np.zeros_like(q)
-        tau = evaluate_coupled(model, q, zero, zero, mount)["tau_arm"]
-        cost[ok] = np.max(np.abs(tau) / lim.joint_torque, axis=1)
+        cost[ok] = static_joint_share(problem, q, mount)
     return reach, cost
 
 
@@ -391,7 +392,7 @@ def place_platform(problem: Problem, edge: WorkpieceEdge, heading: str, mount, t
     targets = targets or _Targets.of(problem)
     if isinstance(problem.model.arm, UrdfArm):
         return _place_urdf(problem, [(edge, heading)], mount, targets)[0]
-    facing = float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading])
+    facing = heading_yaw(edge, heading)
     grids = [_standoff_grid(problem, edge, facing + tilt, mount, targets) for tilt in HEADING_TILTS]
     # every tilt's postures in one batch: the static costs are per posture, and one call in place of
     # one per tilt halves the screen of a study point (it is mostly per-call overhead)
@@ -412,7 +413,7 @@ def _place_urdf(problem: Problem, pairs, mount: np.ndarray, targets: _Targets) -
     knots x levels, continued along the knots; one batch in place of one per pair divides the LM's
     per-step overhead by the pairs)."""
     k, n_lv, n_t = len(targets.knots), STANDOFF_LEVELS, len(HEADING_TILTS)
-    facings = [float(np.arctan2(-edge.normal[1], -edge.normal[0]) + HEADINGS[heading]) for edge, heading in pairs]
+    facings = [heading_yaw(edge, heading) for edge, heading in pairs]
     grids = [_standoff_grid(problem, edge, facing + tilt, mount, targets)
              for (edge, _), facing in zip(pairs, facings) for tilt in HEADING_TILTS]
     poses = np.stack([g[1].reshape(k, n_lv, 3) for g in grids])  # (P·T, K, L, 3)
@@ -556,6 +557,6 @@ def placement_clearance(problem: Problem, motion) -> float:
     return float(keepout_clearance(pose, problem.model.platform.footprint, wp.x, wp.y).min())
 
 
-__all__ = ["HEADINGS", "GridPostures", "PlacedPlatformMotion", "Placement", "axis_error", "grid_static_cost",
+__all__ = ["HEADINGS", "heading_yaw", "GridPostures", "PlacedPlatformMotion", "Placement", "axis_error", "grid_static_cost",
            "path_miss", "path_postures", "place_platform", "placement_clearance", "placements", "static_postures",
            "urdf_grid_postures"]

@@ -27,12 +27,12 @@ import numpy as np
 from ..dynamics import torch_pitch
 from ..errors import ReachError
 from ..model import UrdfArm
-from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
+from ..paths.keepout import furthest_edges, keepout_clearance, workpiece_edges
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import baseline_plan, knot_plan, knot_times, seam_targets
-from .branches import branch_plans, branch_problem
-from .placement import HEADINGS, Placement, grid_static_cost, path_miss, path_postures, placements, static_postures
+from .branches import branch_plans
+from .placement import HEADINGS, Placement, heading_yaw, grid_static_cost, path_miss, path_postures, placements, static_postures
 
 # a placement whose static joint peak exceeds this times the best start's is not solved (the given
 # path always is); why: docs/decisions/0009-multi-start-screen.md
@@ -115,6 +115,11 @@ def placed_start(placement: Placement) -> Start:
     return Start(placement.name, placement.mount_offset, placement.static_peak, None, True, "", placement)
 
 
+def placed_problem(problem: Problem, start: Start) -> Problem:
+    """``problem`` on a placement start's platform path, with the arm at the start's mount."""
+    return replace(problem, platform=start.placement.motion, mount_offset=start.mount_offset)
+
+
 def start_plan(problem: Problem, start: Start) -> Plan:
     """The plan a start begins from: the given one, or the paper's method (IK at the knots, cubic splines)
     on the placed path (the placement reached every knot with the reach margin, so the IK does too). For an
@@ -123,7 +128,7 @@ def start_plan(problem: Problem, start: Start) -> Plan:
     baseline's (:func:`.baseline.knot_plan`); :func:`candidate_starts` makes that plan when it screens."""
     if start.plan is not None:
         return start.plan
-    placed = replace(problem, platform=start.placement.motion, mount_offset=start.mount_offset)
+    placed = placed_problem(problem, start)
     if start.placement.postures is not None:
         return knot_plan(placed, knot_times(problem), start.placement.postures)
     return baseline_plan(placed)
@@ -195,7 +200,7 @@ def candidate_starts(problem: Problem, given: Plan | None, mount=None, selection
 def branch_starts(problem: Problem, start: Start) -> list[Start]:
     """The other IK branches of a placement ``start`` (up to ``solver.branches`` - 1), each a start of its own
     named ``"<side> <heading> branch <i>"`` on the same platform path and mount (:mod:`.branches`)."""
-    placed = branch_problem(problem, start.placement.motion, start.mount_offset)
+    placed = placed_problem(problem, start)
     own = start_plan(problem, start).q[0, 3:]  # the knots' first is the plan's first sample
     return [Start(f"{start.name} branch {i}", start.mount_offset, peak, plan, placement=start.placement)
             for i, (_, plan, peak) in enumerate(branch_plans(placed, problem.solver.branches - 1, own), 1)]
@@ -206,11 +211,9 @@ def basin_of(problem: Problem, plan: Plan) -> str:
     first footprint is furthest beyond, and the heading (:data:`.placement.HEADINGS`) nearest its yaw
     relative to facing that side."""
     pose = plan.q[0, :3]
-    corners = platform_corners(pose, problem.model.platform.footprint).reshape(-1, 2)
-    edges = workpiece_edges(problem.workpiece)
-    edge = max(edges, key=lambda e: float(np.min(corners @ e.normal)) - e.offset)
-    facing = np.arctan2(-edge.normal[1], -edge.normal[0])
-    heading = min(HEADINGS, key=lambda h: abs(np.angle(np.exp(1j * (pose[2] - facing - HEADINGS[h])))))
+    edge = workpiece_edges(problem.workpiece)[int(furthest_edges(pose, problem.model.platform.footprint,
+                                                                 problem.workpiece)[0])]
+    heading = min(HEADINGS, key=lambda h: abs(np.angle(np.exp(1j * (pose[2] - heading_yaw(edge, h))))))
     return f"{edge.name} {heading}"
 
 
@@ -263,5 +266,6 @@ def baseline_platform(problem: Problem) -> tuple[Problem, str]:
 
 
 __all__ = ["SCREEN_RATIO", "SELECTIONS", "Start", "arm_base_path", "automatic_platform", "baseline_platform",
-           "basin_of", "branch_starts", "candidate_starts", "closest_miss", "given_start", "heading_mount", "one_start_per_basin",
-           "placed_start", "planned", "require_usable", "rotation", "start_plan"]
+           "basin_of", "branch_starts", "candidate_starts", "closest_miss", "given_start", "heading_mount",
+           "one_start_per_basin", "placed_problem", "placed_start", "planned", "require_usable", "rotation",
+           "start_plan"]
