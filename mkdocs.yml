@@ -76,6 +76,7 @@ nav:
       - decisions/0025-wheel-peak-either-sign.md
       - decisions/0026-urdf-arm-placement.md
       - decisions/0027-whole-command-speed.md
+      - decisions/0028-smoothness-window.md
   - API reference:
       - reference/index.md
       - reference/model.md

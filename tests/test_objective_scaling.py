@@ -120,6 +120,54 @@ def test_smoothness_weight_scales_as_speed_to_the_minus_four_and_size_to_the_min
         4 * mean_square_tip_acceleration(small.seam, small.seam_law), rel=1e-9)
 
 
+def straight_seam(length: float) -> dict:
+    """A problem file (as a dict): a straight seam of ``length`` (m) at case 2's speed, the platform alongside."""
+    spec = seam_problem("line", 1.0, 1.0)
+    half = length / 2
+    spec["seam"] = {"type": "line", "start": [0.38, -half], "end": [0.38, half]}
+    spec["workpiece"] = {**spec["workpiece"], "y": [-half - 0.1, half + 0.1]}
+    spec["platform"] = {**spec["platform"], "path": [[-0.125, -half + 0.2], [-0.125, half - 0.2]]}
+    return spec
+
+
+def test_a_straight_seams_smoothness_weight_does_not_grow_with_its_length():
+    """Beyond the arm's reach radius R the tip's mean square acceleration is taken over its densest stretch
+    of R/v: straight seams of 2, 5 and 12 m at one speed accelerate alike (their ramps) and get one σ, where
+    the mean over the whole seam falls as 1/T (σ six times larger at 12 m than at 2 m). A seam shorter than
+    R keeps the plain mean."""
+    seams = [problem_from_dict(straight_seam(length)) for length in (2.0, 5.0, 12.0)]
+    sigma = np.array([smoothness_weight(p) for p in seams])
+    assert sigma == pytest.approx(sigma[0], rel=1e-9)
+    whole = np.array([p.solver.smoothness / mean_square_tip_acceleration(p.seam, p.seam_law) for p in seams])
+    assert whole[2] / whole[0] == pytest.approx(seams[2].seam_law.duration / seams[0].seam_law.duration, rel=0.01)
+    short = problem_from_dict(seam_problem("line", 1.0, 1.0))
+    assert smoothness_weight(short) == short.solver.smoothness / mean_square_tip_acceleration(short.seam,
+                                                                                              short.seam_law)
+
+
+def test_the_densest_stretchs_mean_against_a_sliding_sum():
+    """The windowed mean square tip acceleration is the largest mean of |p̈|² over any stretch of the window's
+    length: against a sliding sum over a fine finite-difference sampling of a zig-zag with uneven legs, for
+    windows that hold one corner, two, and the whole seam."""
+    spec = seam_problem("zigzag", 1.0, 1.0)
+    spec["seam"] = {"type": "polyline", "points": [[0.34, -0.25], [0.42, -0.20], [0.34, 0.05], [0.42, 0.10],
+                                                   [0.34, 0.25]]}
+    problem = problem_from_dict(spec)
+    law = problem.seam_law
+    t = np.linspace(0.0, law.duration, 400_001)
+    p = problem.seam.point(law.sample(t)[0])
+    acc = np.gradient(np.gradient(p, t, axis=0), t, axis=0)
+    square = (acc**2).sum(1)
+    cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (square[1:] + square[:-1]) * np.diff(t))])
+    dt = t[1] - t[0]
+    for window in (2.0, 0.3 * law.duration, 0.6 * law.duration, law.duration):
+        k = int(round(window / dt))
+        sliding = np.max(cumulative[k:] - cumulative[:-k]) / window
+        assert mean_square_tip_acceleration(problem.seam, law, window) == pytest.approx(sliding, rel=2e-3), window
+    assert mean_square_tip_acceleration(problem.seam, law, law.duration) == mean_square_tip_acceleration(
+        problem.seam, law)
+
+
 def test_a_regularizer_that_costs_torque_is_lightened():
     """An arm at the platform's centre on a 10x line: with the default share the regularizer moves the seam's
     ramps onto the platform and the optimum's torque objective ends above the baseline's; the optimizer then

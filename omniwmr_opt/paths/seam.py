@@ -515,22 +515,48 @@ def torch_angles(axis, tangent, surface_normal) -> tuple[np.ndarray, np.ndarray]
     return np.arctan2(un, ub), np.arctan2(-ut, np.hypot(un, ub))
 
 
-def mean_square_tip_acceleration(seam: Seam, law) -> float:
+def mean_square_tip_acceleration(seam: Seam, law, window: float | None = None) -> float:
     """(1/T)∫|p̈|² dt (m²/s⁴) of a point driven along ``seam`` by the time law ``law`` (a
     :class:`.timelaw.TimeLaw`): the scheduled torch tip's own acceleration scale. p̈ = s̈·t + ṡ²κ·n, so
     |p̈|² = s̈² + ṡ⁴κ²; within a phase of constant jerk that is a polynomial of degree 8 at most, and
     five Gauss–Legendre points per phase integrate it exactly. It grows as (speed)⁴ and (size)² on
-    the same geometry."""
+    the same geometry. With ``window`` (s) shorter than the law's duration T: the largest mean over any
+    stretch of that length, max_t (1/w)∫_t^(t+w)|p̈|² dt, which does not fall as 1/T on a long seam that
+    accelerates only at its ends (decision 0028)."""
     if law.duration <= 0:
         raise ValueError(f"the time law must last > 0 s, got {law.duration}")
     edges = np.unique(np.concatenate([law.phase_starts, [0.0, law.duration]]))
     edges = edges[(edges >= 0.0) & (edges <= law.duration)]
+    if window is not None and not window > 0:
+        raise ValueError(f"the averaging window must be > 0 s, got {window}")
+    if window is None or window >= law.duration:
+        return float(np.sum(_weighted_square_acceleration(seam, law, edges[:-1], edges[1:])) / law.duration)
+    # pieces no longer than window/64 and never across a phase edge, so each integrates exactly
+    pieces = [np.linspace(a, b, int(np.ceil((b - a) * 64 / window)) + 1)[:-1] for a, b in zip(edges[:-1], edges[1:])]
+    nodes = np.append(np.concatenate(pieces), law.duration)
+    pieces_integral = np.sum(_weighted_square_acceleration(seam, law, nodes[:-1], nodes[1:]), axis=1)
+    cumulative = np.concatenate([[0.0], np.cumsum(pieces_integral)])
+
+    def integral_to(t):
+        k = np.clip(np.searchsorted(nodes, t, side="right") - 1, 0, len(nodes) - 2)
+        return cumulative[k] + np.sum(_weighted_square_acceleration(seam, law, nodes[k], t), axis=1)
+
+    # a window's mean is largest where its ends see equal |p̈|²; its starts on a node, or ending on one,
+    # are within a piece of every such place
+    starts = np.clip(np.concatenate([nodes, nodes - window]), 0.0, law.duration - window)
+    return float(np.max(integral_to(starts + window) - integral_to(starts)) / window)
+
+
+def _weighted_square_acceleration(seam: Seam, law, a, b) -> np.ndarray:
+    """|p̈|² (m²/s⁴) at five Gauss–Legendre points of each stretch [a, b] of times (s) within one phase of
+    ``law``, times their quadrature weights (s), (len(a), 5): a row sums to ∫_a^b |p̈|² dt, exactly
+    (:func:`mean_square_tip_acceleration`)."""
     x, w = np.polynomial.legendre.leggauss(5)
-    half = np.diff(edges) / 2
-    t = (edges[:-1] + half)[:, None] + half[:, None] * x[None, :]
+    a, b = np.atleast_1d(np.asarray(a, float)), np.atleast_1d(np.asarray(b, float))
+    half = (b - a) / 2
+    t = (a + half)[:, None] + half[:, None] * x[None, :]
     s, sd, sdd = law.sample(t)
-    integrand = sdd**2 + sd**4 * seam.curvature(s) ** 2
-    return float(np.sum(half[:, None] * w[None, :] * integrand) / law.duration)
+    return half[:, None] * w[None, :] * (sdd**2 + sd**4 * seam.curvature(s) ** 2)
 
 
 def seam_distance(points, seam: Seam) -> np.ndarray:

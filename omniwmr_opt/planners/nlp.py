@@ -47,6 +47,7 @@ import numpy as np
 from ..dynamics import arm_kinematics, default_reference
 from ..dynamics.coupled import coupled_expressions
 from ..dynamics.kinematics import ArmGeometry
+from ..dynamics.numerical_ik import reach_bound
 from ..dynamics.rigid_body import tool_pose
 from ..model import UrdfArm
 from ..paths import mean_square_tip_acceleration
@@ -841,8 +842,14 @@ def smoothness_weight(problem: Problem) -> float:
     """σ (s⁴/m²): the weight of the regularizer (1/T)∫|q̈|²dt, ``solver.smoothness`` divided by the
     scheduled torch tip's own (1/T)∫|p̈|²dt. Both grow as (speed)⁴ and (size)² on the same geometry, so
     the term keeps its share of the torque objective on a seam welded faster, slower or larger:
-    ``solver.smoothness`` is the term's value for a plan that accelerates as much as the tip must."""
-    return problem.solver.smoothness / mean_square_tip_acceleration(problem.seam, problem.seam_law)
+    ``solver.smoothness`` is the term's value for a plan that accelerates as much as the tip must. On a
+    seam longer than the radius R of the ball the arm's tip cannot leave (:func:`..dynamics.numerical_ik.reach_bound`), the tip's
+    mean is taken over its densest stretch of R/v (v the law's travel speed): the split between arm and
+    platform is decided within the arm's reach, so a straight seam's σ does not grow with its length
+    (decision 0028)."""
+    law = problem.seam_law
+    window = reach_bound(problem.model)[1] / law.cruise_speed
+    return problem.solver.smoothness / mean_square_tip_acceleration(problem.seam, law, window)
 
 
 def elbow_range(problem: Problem) -> tuple[float, float]:

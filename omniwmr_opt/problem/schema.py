@@ -270,8 +270,10 @@ class SolverSection(_Section):
                                                         "(q̈ of all coordinates in SI, p̈ the scheduled torch tip's "
                                                         "acceleration): its value for a plan that accelerates as much "
                                                         "as the tip must, so it keeps its share of the torque "
-                                                        "objective at every speed and size [E]; it makes the optimum "
-                                                        "unique (docs/decisions/0021-smoothness-share.md)")
+                                                        "objective at every speed and size [E] (on a seam longer than "
+                                                        "the arm's reach radius R, p̈ averaged over its densest "
+                                                        "stretch of R/v); it makes the optimum unique "
+                                                        "(docs/decisions/0021-smoothness-share.md, 0028)")
     max_iter: int = Field(500, ge=1)
     tol: Positive = 1e-6
     starts: Literal["auto", "single"] | list[Literal["given", "front", "left", "right", "rear"]] = Field(
