@@ -159,3 +159,29 @@ def test_a_compiled_structure_loads_without_its_vm_functions(case2, tmp_path, mo
     x = rng.normal(size=vm.n_x)
     keepout = (-1.0, 0.0, -0.325)
     np.testing.assert_allclose(again.constraints(x, keepout), vm.constraints(x, keepout), rtol=1e-12, atol=1e-12)
+
+
+@needs_compiler
+def test_a_vm_nlp_adopts_the_library_another_process_compiled(case2, tmp_path, monkeypatch):
+    """A study's worker that found its structure not yet compiled solves on the VM; once the library is in
+    the entry (compiled by another process), ``adopt_library`` switches to it, and the next solve from the
+    same start takes the VM's path: the same iterations and plan to 1e-9. Without a library it stays on the
+    VM. The caller's compile mode is the default; ``$OMNIWMR_OPT_COMPILE`` overrides it."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setenv(compiled.MODE_ENV, "off")
+    worker = build_nlp(case2, n_intervals=N, compile_mode="wait")  # the environment's "off" wins
+    assert compiled.backend_of(worker.functions) == "vm" and worker.cache_key is not None
+    monkeypatch.delenv(compiled.MODE_ENV)
+    assert not worker.adopt_library() and compiled.backend_of(worker.functions) == "vm"
+    base = baseline_plan(case2)
+    on_vm = solve_nlp(worker, initial_guess(worker, base), progress=False)
+    vm_solver = worker.solver()[0]
+    other = build_nlp(case2, n_intervals=N, compile_mode="wait")  # another process: compiles, then loads
+    assert compiled.backend_of(other.functions) == "compiled"
+    assert worker.adopt_library() and compiled.backend_of(worker.functions) == "compiled"
+    assert worker.solver()[0] is not vm_solver  # IPOPT built anew on the library's functions
+    adopted = solve_nlp(worker, initial_guess(worker, base), progress=False)
+    assert on_vm.success and adopted.success and adopted.iterations == on_vm.iterations
+    np.testing.assert_allclose(adopted.x, on_vm.x, rtol=1e-9, atol=1e-9 * np.abs(on_vm.x).max())
+    assert adopted.objective == pytest.approx(on_vm.objective, rel=1e-9)
+    assert not build_nlp(case2, n_intervals=N, cache=False).adopt_library()  # no entry: nothing to adopt

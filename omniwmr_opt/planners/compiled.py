@@ -11,7 +11,8 @@ counts toward the cache's bound and is evicted with its entry), with the oracle'
 Compiling takes longer than it saves on one cold solve (docs/decisions/0023-compiled-derivatives-and-solvers.md),
 so by default (``OMNIWMR_OPT_COMPILE=background``) an entry without its library is compiled by a detached
 background process while this solve runs on the VM; the next build of that structure loads the
-library. ``wait`` compiles first and solves compiled (studies and tests); ``off`` always uses the VM.
+library. ``wait`` compiles first and solves compiled (the studies' default);
+``off`` always uses the VM.
 Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dynamics.batch.c_compiler`), or
 when the compilation or the loading fails, the VM's functions are used. :func:`backend_of` says which
 the functions are: ``"compiled"`` or ``"vm"``.
@@ -45,9 +46,9 @@ MODES = ("background", "wait", "off")
 ORACLE_ADJOINT = "adj1_nlp"
 
 
-def mode() -> str:
-    """``$OMNIWMR_OPT_COMPILE``: background (default), wait or off."""
-    value = os.environ.get(MODE_ENV, "background").strip().lower() or "background"
+def mode(default: str = "background") -> str:
+    """``$OMNIWMR_OPT_COMPILE``: background, wait or off; ``default`` when it is not set."""
+    value = os.environ.get(MODE_ENV, default).strip().lower() or default
     if value in ("0", "no", "false", "vm"):
         return "off"
     if value not in MODES:
@@ -62,11 +63,13 @@ def backend_of(functions: dict) -> str:
     return "compiled" if all(functions[k].is_a("External") for k in nlp_cache.FUNCTIONS) else "vm"
 
 
-def attach(functions: dict, key: str) -> dict:
+def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
     """``functions`` (the VM's, as :func:`.nlp_cache.functions` returned them for ``key``) replaced by the
-    compiled library of that cache entry when it exists; else, as ``mode()`` says, compiled now, compiled
-    in the background (the VM's returned), or the VM's. Never raises for a missing or broken compiler."""
-    how = mode()
+    compiled library of that cache entry when it exists; else, as ``mode(default_mode)`` says, compiled
+    now, compiled in the background (the VM's returned), or the VM's. ``wait`` while another process
+    compiles the entry returns the VM's (:meth:`.nlp.CollocationNLP.adopt_library` takes the library
+    later). Never raises for a missing or broken compiler."""
+    how = mode(default_mode)
     root = nlp_cache.cache_dir()
     cc = c_compiler()
     if how == "off" or root is None or cc is None:

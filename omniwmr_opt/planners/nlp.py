@@ -126,6 +126,7 @@ class CollocationNLP:
     build_time: float  # s, symbolic functions (or loading them) and the solver interface
     cache: str  # "hit", "miss" (built and stored) or "off"
     verbose: bool = False
+    cache_key: str | None = None  # the structure's entry in the on-disk cache (None: built without it)
     _solvers: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -185,6 +186,23 @@ class CollocationNLP:
             self._solvers[key] = ipopt_solver("collocation_warm" if warm else "collocation", self.functions,
                                               self.n_x, self.lbg, self.ubg, max_iter, ipopt)
         return self._solvers[key]
+
+    def adopt_library(self) -> bool:
+        """Switch this NLP's functions to its structure's compiled library when they are still the VM's and
+        another process has compiled it meanwhile (a study's workers: one compiles, the others solve on the
+        VM until it is there). The library computes the same numbers (:mod:`.compiled`), so what a solve
+        returns does not depend on when this happens. True when the functions are the library's."""
+        if compiled.backend_of(self.functions) == "compiled":
+            return True
+        if self.cache_key is None:
+            return False
+        loaded = compiled.load_entry(self.cache_key, self.n_x, len(self.lbg),
+                                     n_parameters(self.n_seams, self.n_transits, self.n_points))
+        if loaded is None:
+            return False
+        object.__setattr__(self, "functions", loaded)  # the solvers hold the old functions: built anew on use
+        self._solvers.clear()
+        return True
 
     def point_scales(self, transit_scales=()) -> np.ndarray:
         """(P,) s: each point's velocity scale (weld: its seam's duration; transit: its T_ref). A point two
@@ -768,11 +786,14 @@ def torque_objective(plan, limits, weights) -> float:
 
 
 def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: str | None = None,
-              verbose: bool = False, cache: bool = True, phases: list[Phase] | None = None) -> CollocationNLP:
+              verbose: bool = False, cache: bool = True, phases: list[Phase] | None = None,
+              compile_mode: str = "background") -> CollocationNLP:
     """Transcribe ``problem`` (one seam, or a job) into an NLP (see module doc); ``n_intervals`` and
     ``method`` override a single seam's ``solver.nodes`` and ``solver.transcription``; ``phases`` another
     phase list than :func:`.phases.job_phases` gives. The symbolic functions come from the on-disk cache
-    when a problem of the same structure was built before (``cache=False``: always build)."""
+    when a problem of the same structure was built before (``cache=False``: always build); a structure
+    without its compiled library is compiled as ``compile_mode`` says unless ``$OMNIWMR_OPT_COMPILE`` does
+    (:func:`.compiled.mode`)."""
     start = time.perf_counter()
     job = single_job(problem) if isinstance(problem, Problem) else problem
     method_obj = transcription(method or job.solver.transcription)
@@ -788,6 +809,7 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
     spec = _constraint_blocks(lay)
     n_g = spec[-1]["start"] + spec[-1]["size"]
     build = lambda: _symbolic_functions(lay, spec)  # noqa: E731
+    key = None
     if cache:
         key = _structure_key(lay)
         # a structure compiled before: its library alone (reading the VM's functions would take longer)
@@ -798,7 +820,7 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
         if functions["nlp"].size1_in(0) != n_x or functions["nlp"].size1_out(1) != n_g:
             functions, status = build(), "off"  # a stale entry whose key missed a change of structure
         else:  # the entry's compiled library when there is one (else the VM's; compiled.py)
-            functions = compiled.attach(functions, key)
+            functions = compiled.attach(functions, key, compile_mode)
     else:
         functions, status = build(), "off"
     lbx, ubx, x_transit, x_power = _variable_bounds(lay)
@@ -806,7 +828,7 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
     blocks = tuple(Block(b["name"], b["start"], b["size"], b["per_point"], np.asarray(b["points"]),
                          tuple(b.get("labels", ())), b.get("unit", "")) for b in spec)
     nlp = CollocationNLP(job, phases, method_obj, functions, layout, n_x, lbx, ubx, lbg, ubg, blocks, x_transit,
-                         x_power, g_transit, g_power, 0.0, status, verbose)
+                         x_power, g_transit, g_power, 0.0, status, verbose, key)
     nlp.solver(warm=False)
     object.__setattr__(nlp, "build_time", time.perf_counter() - start)
     return nlp

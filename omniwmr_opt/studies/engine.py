@@ -20,8 +20,10 @@ made, how a task of them is solved and what it writes beside ``points.csv``. :fu
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
+import threading
 from collections.abc import Callable
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
@@ -221,11 +223,19 @@ def study_problem(problem_path: str, speed: float | None = None, nodes: int | No
     return problem if speed is None else problem.scaled_in_time(speed)
 
 
-@lru_cache(maxsize=4)
 def worker_context(problem_path: str, speed: float | None = None, nodes: int | None = None):
     """Per-process cache: the problem or job (compressed in time by ``speed``, on ``nodes`` collocation
     intervals; None: as the file says), its baseline plan (a job's: the whole job plan) and its NLP with the
-    mount free (built once per worker)."""
+    mount free (built once per worker). A study's first build compiles the NLP's derivatives before it
+    solves (``wait``: a study solves many points, so the compile pays within it); a worker that found
+    another compiling solves on the VM and takes the library at its next task."""
+    problem, base, nlp = _built_context(problem_path, speed, nodes)
+    nlp.adopt_library()
+    return problem, base, nlp
+
+
+@lru_cache(maxsize=4)
+def _built_context(problem_path: str, speed: float | None, nodes: int | None):
     problem = study_problem(problem_path, speed, nodes)
     try:
         if isinstance(problem, Job):
@@ -234,7 +244,7 @@ def worker_context(problem_path: str, speed: float | None = None, nodes: int | N
             base = baseline_plan(problem) if problem.platform is not None else None
     except OmniWMRError:
         base = None  # the given path cannot reach: chains begin at automatic placements
-    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True))
+    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True), compile_mode="wait")
 
 
 # ---------------------------------------------------------------------------------------------- kinds
@@ -289,6 +299,10 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
     and the free-mount optimum), then write ``points.csv`` and the kind's plots and ``README.md``."""
     kind = study_kind(study.kind)
     rows, facts = [], {}
+    # every kind writes figures: matplotlib's import (about a second) is done while the workers solve and
+    # this process only waits for them (inline, it shares the GIL with the solves: no loss either)
+    figures = threading.Thread(target=importlib.import_module, args=("..report.figures", __package__), daemon=True)
+    figures.start()
     with executor(workers, scheduler) as run:
         for planner in study.planners:
             tasks = study.tasks(planner)
@@ -300,6 +314,7 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
             rows += [{"planner": planner, **r} for r in run(tasks, False)]  # stored rows: nothing re-solved
         if kind.extra_rows is not None:
             rows += kind.extra_rows(study, rows, run)
+    figures.join()
     table = StudyTable(tuple(rows))
     study.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(study.out / "points.csv")
