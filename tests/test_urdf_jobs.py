@@ -11,6 +11,8 @@ import yaml
 from omniwmr_opt.errors import ProblemError
 from omniwmr_opt.problem import load_job
 from omniwmr_opt.problem.job import ACCELERATION_RISE_TIME, SPEED_RISE_TIME
+from omniwmr_opt.simulation.run import divergence_reason, divergence_limits, linear_coordinates
+from omniwmr_opt.simulation.settings import load_settings
 
 from .test_cli_commands import cli
 
@@ -232,3 +234,20 @@ def test_a_prismatic_joints_violations_are_in_m_m_s_and_n(prismatic_problem):
     assert base_speed.unit == "rad/s" and base_speed.value == pytest.approx(2.0)
     stop = found[("joint position", "q2")]
     assert stop.unit == "m" and stop.value == pytest.approx(0.3) and stop.bound == pytest.approx(0.15)
+
+
+def test_a_prismatic_joints_divergence_is_judged_and_reported_in_m(prismatic_problem):
+    """In closed loop a prismatic joint's tracking error is a length: held to the platform's limits in m
+    and m/s (not the joints' in rad), and a divergence names it in mm; a revolute joint stays in degrees."""
+    linear = linear_coordinates(prismatic_problem.model)
+    np.testing.assert_array_equal(linear, [True, True, False, False, True, False, False])
+    div = load_settings().divergence
+    err_limit, rate_limit = divergence_limits(div, linear)
+    assert err_limit[4] == div.platform_error_m and rate_limit[4] == div.platform_rate_error_m_s
+    assert err_limit[5] == div.joint_error_rad and rate_limit[2] == div.joint_rate_error_rad_s
+    err = np.zeros(7)
+    err[4] = 0.25  # m: over the 0.2 m limit
+    message = divergence_reason(1.0, err, np.zeros(7), err_limit, rate_limit, linear)
+    assert "q2 250.0 mm" in message and "(200 mm)" in message
+    err[4], err[5] = 0.0, 0.6  # rad
+    assert "q3 34.4 deg" in divergence_reason(1.0, err, np.zeros(7), err_limit, rate_limit, linear)

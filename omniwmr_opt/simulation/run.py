@@ -43,19 +43,33 @@ def actuators(n: int) -> tuple[str, ...]:
     return joint_names(n) + tuple(f"wheel {w}" for w in WHEELS)
 
 
-def _divergence(t: float, err, rate_err, err_limit, rate_limit) -> str:
-    """Why the run stops at time t: the state's NaN, or the tracking (rate) error most over its limit."""
+def linear_coordinates(model) -> np.ndarray:
+    """(3 + n,) which generalized coordinates are lengths (m): the platform's x and y and the arm's
+    prismatic joints; the others (yaw, revolute and continuous joints) are angles (rad)."""
+    return np.array([True, True, False] + [k == "prismatic" for k in model.arm.joint_kinds])
+
+
+def divergence_limits(div, linear) -> tuple[np.ndarray, np.ndarray]:
+    """The tracking and rate error limits per coordinate (m, m/s for a length; rad, rad/s for an angle)
+    from the settings' ``divergence`` section."""
+    return (np.where(linear, div.platform_error_m, div.joint_error_rad),
+            np.where(linear, div.platform_rate_error_m_s, div.joint_rate_error_rad_s))
+
+
+def divergence_reason(t: float, err, rate_err, err_limit, rate_limit, linear) -> str:
+    """Why the run stops at time t: the state's NaN, or the tracking (rate) error most over its limit;
+    ``linear`` marks the coordinates that are lengths (:func:`linear_coordinates`)."""
     if not (np.all(np.isfinite(err)) and np.all(np.isfinite(rate_err))):
         return f"the state became NaN or infinite at t = {t:.4f} s"
     names = coordinates(len(err) - 3)
     over, rate_over = np.abs(err) / err_limit, np.abs(rate_err) / rate_limit
     if over.max() >= rate_over.max():
         j = int(np.argmax(over))
-        unit, scale = ("mm", 1e3) if j < 2 else ("deg", np.rad2deg(1.0))
+        unit, scale = ("mm", 1e3) if linear[j] else ("deg", np.rad2deg(1.0))
         return (f"tracking error of {names[j]} {abs(err[j]) * scale:.1f} {unit} at t = {t:.4f} s exceeds the "
                 f"divergence limit ({err_limit[j] * scale:g} {unit})")
     j = int(np.argmax(rate_over))
-    unit = "m/s" if j < 2 else "rad/s"
+    unit = "m/s" if linear[j] else "rad/s"
     return (f"rate error of {names[j]} {abs(rate_err[j]):.3g} {unit} at t = {t:.4f} s exceeds the divergence limit "
             f"({rate_limit[j]:g} {unit})")
 
@@ -186,8 +200,8 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
     wheel_torque = np.zeros((n, 4))
     sat_arm, sat_wheel = np.zeros((n, n_arm), bool), np.zeros((n, 4), bool)
     div = settings.divergence
-    err_limit = np.array([div.platform_error_m] * 2 + [div.joint_error_rad] * (1 + n_arm))
-    rate_limit = np.array([div.platform_rate_error_m_s] * 2 + [div.joint_rate_error_rad_s] * (1 + n_arm))
+    linear = linear_coordinates(model)
+    err_limit, rate_limit = divergence_limits(div, linear)
     chatter, last_sign = np.zeros(n_arm + 4, int), np.zeros(n_arm + 4)
     divergence = None
     substeps = settings.substeps
@@ -201,7 +215,7 @@ def simulate_plan(problem: Problem, plan: Plan | PlanInput, controller: str = "c
         qk[:], qdk[:] = data.qpos, data.qvel
         # one comparison per vector; NaN fails "<=" too
         if not ((np.abs(q_ref[k] - qk) <= err_limit).all() and (np.abs(qd_ref[k] - qdk) <= rate_limit).all()):
-            divergence = _divergence(t[k], q_ref[k] - qk, qd_ref[k] - qdk, err_limit, rate_limit)
+            divergence = divergence_reason(t[k], q_ref[k] - qk, qd_ref[k] - qdk, err_limit, rate_limit, linear)
             break
         if noise:
             measured = qk.copy()

@@ -21,6 +21,9 @@ class _Strict(BaseModel):
 
 
 class DivergenceLimits(_Strict):
+    """When a closed-loop run stops as diverged: tracking and rate errors of the angles (yaw, revolute and
+    continuous joints; rad, rad/s) and of the lengths (the platform's x and y, prismatic joints; m, m/s)."""
+
     joint_error_rad: PositiveFloat = 0.5
     platform_error_m: PositiveFloat = 0.2
     joint_rate_error_rad_s: PositiveFloat = 1.0
