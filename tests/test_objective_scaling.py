@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from omniwmr_opt.dynamics.numerical_ik import reach_bound
 from omniwmr_opt.paths import mean_square_tip_acceleration
 from omniwmr_opt.planners.nlp import TORQUE_TERMS, build_nlp, smoothness_weight, torque_objective
 from omniwmr_opt.planners.optimizer import optimize
@@ -131,41 +132,52 @@ def straight_seam(length: float) -> dict:
 
 
 def test_a_straight_seams_smoothness_weight_does_not_grow_with_its_length():
-    """Beyond the arm's reach radius R the tip's mean square acceleration is taken over its densest stretch
-    of R/v: straight seams of 2, 5 and 12 m at one speed accelerate alike (their ramps) and get one σ, where
-    the mean over the whole seam falls as 1/T (σ six times larger at 12 m than at 2 m). A seam shorter than
-    R keeps the plain mean."""
-    seams = [problem_from_dict(straight_seam(length)) for length in (2.0, 5.0, 12.0)]
+    """Beyond twice the window w = R/v (R the arm's reach radius) a straight seam's tip mean square
+    acceleration is that of its densest stretch of w, which holds one of its two equal ramps: straight seams
+    of 3, 6 and 12 m at one speed get one σ = share / ((½∫|p̈|²dt) / w), where the mean over the whole seam
+    falls as 1/T (σ four times larger at 12 m than at 3 m). Below, σ is the whole seam's, continuous across
+    T = w (no step where the window starts to apply), and it never falls as the seam grows."""
+    seams = [problem_from_dict(straight_seam(length)) for length in (3.0, 6.0, 12.0)]
+    window = reach_bound(seams[0].model)[1] / seams[0].seam_law.cruise_speed
     sigma = np.array([smoothness_weight(p) for p in seams])
-    assert sigma == pytest.approx(sigma[0], rel=1e-9)
-    whole = np.array([p.solver.smoothness / mean_square_tip_acceleration(p.seam, p.seam_law) for p in seams])
-    assert whole[2] / whole[0] == pytest.approx(seams[2].seam_law.duration / seams[0].seam_law.duration, rel=0.01)
+    whole = np.array([mean_square_tip_acceleration(p.seam, p.seam_law) for p in seams])
+    one_ramp = whole[0] * seams[0].seam_law.duration / 2
+    assert sigma == pytest.approx(seams[0].solver.smoothness * window / one_ramp, rel=1e-9)
+    assert whole[0] / whole[2] == pytest.approx(seams[2].seam_law.duration / seams[0].seam_law.duration, rel=0.01)
+    growing = [problem_from_dict(straight_seam(length)) for length in (0.6, 1.0, 1.04, 1.09, 1.5, 2.0, 2.5, 3.0)]
+    durations = np.array([p.seam_law.duration for p in growing])
+    assert durations[2] < window < durations[3]
+    sigma = np.array([smoothness_weight(p) for p in growing])
+    assert np.all(np.diff(sigma) > 0)
+    assert sigma[3] / sigma[2] == pytest.approx(durations[3] / durations[2], rel=1e-3)  # across T = w
     short = problem_from_dict(seam_problem("line", 1.0, 1.0))
     assert smoothness_weight(short) == short.solver.smoothness / mean_square_tip_acceleration(short.seam,
                                                                                               short.seam_law)
 
 
 def test_the_densest_stretchs_mean_against_a_sliding_sum():
-    """The windowed mean square tip acceleration is the largest mean of |p̈|² over any stretch of the window's
-    length: against a sliding sum over a fine finite-difference sampling of a zig-zag with uneven legs, for
-    windows that hold one corner, two, and the whole seam."""
+    """The windowed mean square tip acceleration is the larger of the whole seam's mean and the largest mean
+    of |p̈|² over any stretch of the window's length: against a sliding sum over a fine finite-difference
+    sampling, on a zig-zag with uneven legs and on an arc (whose ṡ⁴κ² term the zig-zag lacks), for windows
+    that hold one corner, two, nearly the whole seam and the whole seam."""
     spec = seam_problem("zigzag", 1.0, 1.0)
     spec["seam"] = {"type": "polyline", "points": [[0.34, -0.25], [0.42, -0.20], [0.34, 0.05], [0.42, 0.10],
                                                    [0.34, 0.25]]}
-    problem = problem_from_dict(spec)
-    law = problem.seam_law
-    t = np.linspace(0.0, law.duration, 400_001)
-    p = problem.seam.point(law.sample(t)[0])
-    acc = np.gradient(np.gradient(p, t, axis=0), t, axis=0)
-    square = (acc**2).sum(1)
-    cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (square[1:] + square[:-1]) * np.diff(t))])
-    dt = t[1] - t[0]
-    for window in (2.0, 0.3 * law.duration, 0.6 * law.duration, law.duration):
-        k = int(round(window / dt))
-        sliding = np.max(cumulative[k:] - cumulative[:-k]) / window
-        assert mean_square_tip_acceleration(problem.seam, law, window) == pytest.approx(sliding, rel=2e-3), window
-    assert mean_square_tip_acceleration(problem.seam, law, law.duration) == mean_square_tip_acceleration(
-        problem.seam, law)
+    for problem in (problem_from_dict(spec), problem_from_dict(seam_problem("arc", 1.0, 1.0))):
+        law = problem.seam_law
+        t = np.linspace(0.0, law.duration, 400_001)
+        p = problem.seam.point(law.sample(t)[0])
+        acc = np.gradient(np.gradient(p, t, axis=0), t, axis=0)
+        square = (acc**2).sum(1)
+        cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (square[1:] + square[:-1]) * np.diff(t))])
+        dt = t[1] - t[0]
+        whole = mean_square_tip_acceleration(problem.seam, law)
+        for window in (2.0, 0.3 * law.duration, 0.6 * law.duration, 0.998 * law.duration, law.duration):
+            k = int(round(window / dt))
+            sliding = max(np.max(cumulative[k:] - cumulative[:-k]) / window, whole)
+            got = mean_square_tip_acceleration(problem.seam, law, window)
+            assert got == pytest.approx(sliding, rel=2e-3), (problem.name, window)
+        assert mean_square_tip_acceleration(problem.seam, law, law.duration) == whole
 
 
 def test_a_regularizer_that_costs_torque_is_lightened():

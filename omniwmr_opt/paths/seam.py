@@ -520,17 +520,19 @@ def mean_square_tip_acceleration(seam: Seam, law, window: float | None = None) -
     :class:`.timelaw.TimeLaw`): the scheduled torch tip's own acceleration scale. p̈ = s̈·t + ṡ²κ·n, so
     |p̈|² = s̈² + ṡ⁴κ²; within a phase of constant jerk that is a polynomial of degree 8 at most, and
     five Gauss–Legendre points per phase integrate it exactly. It grows as (speed)⁴ and (size)² on
-    the same geometry. With ``window`` (s) shorter than the law's duration T: the largest mean over any
-    stretch of that length, max_t (1/w)∫_t^(t+w)|p̈|² dt, which does not fall as 1/T on a long seam that
-    accelerates only at its ends (decision 0028)."""
+    the same geometry. With ``window`` (s) shorter than the law's duration T: the larger of that mean
+    and the largest mean over any stretch of the window's length, max_t (1/w)∫_t^(t+w)|p̈|² dt. It does
+    not fall as 1/T on a long seam that accelerates only at its ends, and it never falls as the seam
+    grows: equal to the whole mean up to T = w, and on a straight seam until T = 2w (decision 0028)."""
     if law.duration <= 0:
         raise ValueError(f"the time law must last > 0 s, got {law.duration}")
     edges = np.unique(np.concatenate([law.phase_starts, [0.0, law.duration]]))
     edges = edges[(edges >= 0.0) & (edges <= law.duration)]
     if window is not None and not window > 0:
         raise ValueError(f"the averaging window must be > 0 s, got {window}")
+    whole = float(np.sum(_weighted_square_acceleration(seam, law, edges[:-1], edges[1:])) / law.duration)
     if window is None or window >= law.duration:
-        return float(np.sum(_weighted_square_acceleration(seam, law, edges[:-1], edges[1:])) / law.duration)
+        return whole
     # pieces no longer than window/64 and never across a phase edge, so each integrates exactly
     pieces = [np.linspace(a, b, int(np.ceil((b - a) * 64 / window)) + 1)[:-1] for a, b in zip(edges[:-1], edges[1:])]
     nodes = np.append(np.concatenate(pieces), law.duration)
@@ -542,9 +544,11 @@ def mean_square_tip_acceleration(seam: Seam, law, window: float | None = None) -
         return cumulative[k] + np.sum(_weighted_square_acceleration(seam, law, nodes[k], t), axis=1)
 
     # a window's mean is largest where its ends see equal |p̈|²; its starts on a node, or ending on one,
-    # are within a piece of every such place
-    starts = np.clip(np.concatenate([nodes, nodes - window]), 0.0, law.duration - window)
-    return float(np.max(integral_to(starts + window) - integral_to(starts)) / window)
+    # are within a piece of every such place, and 65 more cover the starts when T - w is under a piece
+    span = law.duration - window
+    starts = np.clip(np.concatenate([nodes, nodes - window, np.linspace(0.0, span, 65)]), 0.0, span)
+    densest = float(np.max(integral_to(starts + window) - integral_to(starts)) / window)
+    return max(densest, whole)
 
 
 def _weighted_square_acceleration(seam: Seam, law, a, b) -> np.ndarray:

@@ -818,7 +818,7 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
         if functions is None:
             functions, status = nlp_cache.functions(key, build)
         if functions["nlp"].size1_in(0) != n_x or functions["nlp"].size1_out(1) != n_g:
-            functions, status = build(), "off"  # a stale entry whose key missed a change of structure
+            functions, status, key = build(), "off", None  # a stale entry whose key missed a change of structure
         else:  # the entry's compiled library when there is one (else the VM's; compiled.py)
             functions = compiled.attach(functions, key, compile_mode)
     else:
@@ -865,10 +865,10 @@ def smoothness_weight(problem: Problem) -> float:
     scheduled torch tip's own (1/T)∫|p̈|²dt. Both grow as (speed)⁴ and (size)² on the same geometry, so
     the term keeps its share of the torque objective on a seam welded faster, slower or larger:
     ``solver.smoothness`` is the term's value for a plan that accelerates as much as the tip must. On a
-    seam longer than the radius R of the ball the arm's tip cannot leave (:func:`..dynamics.numerical_ik.reach_bound`), the tip's
-    mean is taken over its densest stretch of R/v (v the law's travel speed): the split between arm and
-    platform is decided within the arm's reach, so a straight seam's σ does not grow with its length
-    (decision 0028)."""
+    seam that takes longer to weld than R/v (R the radius of the ball the arm's tip cannot leave,
+    :func:`..dynamics.numerical_ik.reach_bound`; v the law's travel speed), the tip's mean is at least
+    that of its densest stretch of R/v: the split between arm and platform is decided within the arm's
+    reach, so a straight seam's σ stops growing with its length (decision 0028)."""
     law = problem.seam_law
     window = reach_bound(problem.model)[1] / law.cruise_speed
     return problem.solver.smoothness / mean_square_tip_acceleration(problem.seam, law, window)

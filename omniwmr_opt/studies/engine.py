@@ -226,9 +226,11 @@ def study_problem(problem_path: str, speed: float | None = None, nodes: int | No
 def worker_context(problem_path: str, speed: float | None = None, nodes: int | None = None):
     """Per-process cache: the problem or job (compressed in time by ``speed``, on ``nodes`` collocation
     intervals; None: as the file says), its baseline plan (a job's: the whole job plan) and its NLP with the
-    mount free (built once per worker). A study's first build compiles the NLP's derivatives before it
-    solves (``wait``: a study solves many points, so the compile pays within it); a worker that found
-    another compiling solves on the VM and takes the library at its next task."""
+    mount free (built once per worker). A mount or Pareto study's first build compiles the NLP's
+    derivatives before it solves (``wait``: its points share the one structure, so the compile pays
+    within the study); a worker that found another compiling solves on the VM and takes the library at
+    its next task. Each speed of a speed study is a structure of its own, solved once: compiled in the
+    background, as ``solve`` does."""
     problem, base, nlp = _built_context(problem_path, speed, nodes)
     nlp.adopt_library()
     return problem, base, nlp
@@ -244,7 +246,8 @@ def _built_context(problem_path: str, speed: float | None, nodes: int | None):
             base = baseline_plan(problem) if problem.platform is not None else None
     except OmniWMRError:
         base = None  # the given path cannot reach: chains begin at automatic placements
-    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True), compile_mode="wait")
+    return problem, base, build_nlp(problem.with_mount(problem.mount_offset, free=True),
+                                    compile_mode="wait" if speed is None else "background")
 
 
 # ---------------------------------------------------------------------------------------------- kinds
@@ -303,18 +306,20 @@ def run_study(study: Study, workers: int | None = None, scheduler: str | None = 
     # this process only waits for them (inline, it shares the GIL with the solves: no loss either)
     figures = threading.Thread(target=importlib.import_module, args=("..report.figures", __package__), daemon=True)
     figures.start()
-    with executor(workers, scheduler) as run:
-        for planner in study.planners:
-            tasks = study.tasks(planner)
-            run(tasks, progress)
-            if kind.refine is not None:
-                found = kind.refine(study, planner, run, progress)
-                if found is not None:
-                    facts = found
-            rows += [{"planner": planner, **r} for r in run(tasks, False)]  # stored rows: nothing re-solved
-        if kind.extra_rows is not None:
-            rows += kind.extra_rows(study, rows, run)
-    figures.join()
+    try:
+        with executor(workers, scheduler) as run:
+            for planner in study.planners:
+                tasks = study.tasks(planner)
+                run(tasks, progress)
+                if kind.refine is not None:
+                    found = kind.refine(study, planner, run, progress)
+                    if found is not None:
+                        facts = found
+                rows += [{"planner": planner, **r} for r in run(tasks, False)]  # stored rows: nothing re-solved
+            if kind.extra_rows is not None:
+                rows += kind.extra_rows(study, rows, run)
+    finally:
+        figures.join()  # never left importing: a later fork would copy its import lock held
     table = StudyTable(tuple(rows))
     study.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(study.out / "points.csv")
