@@ -10,8 +10,6 @@ is replaced atomically, so a failed or infeasible solve leaves the previous resu
 from __future__ import annotations
 
 import contextlib
-import os
-import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -28,7 +26,7 @@ from .planners.transits import job_baseline
 from .problem import Job, Problem
 from .report.comparison import comparison_markdown, comparison_plot
 from .report.job_report import summarize
-from .report.output import atomic_directory, atomic_file, write_json
+from .report.output import atomic_directory, atomic_file, temporary_file, write_json
 from .report.plots import plan_plots
 from .report.timeline import plot_timeline
 
@@ -285,10 +283,10 @@ def start_animation(results: dict[str, PlannerResult], job: Job, root: Path, pro
 
     scene = _scene(job)
     scenes = animation_scenes(plans, job.model, scene, fps=settings.animation_fps, speed=settings.animation_speed)
-    fd, tmp = tempfile.mkstemp(prefix=".animation.", suffix=".gif", dir=root)
-    os.close(fd)
-    future = beside(write_animation, scenes, Path(tmp), settings.animation_fps, progress, scene.name)
-    return _Rendering(future, Path(tmp), _views_folder(results, root) / "animation.gif")
+    path = _views_folder(results, root) / "animation.gif"
+    tmp = temporary_file(path, folder=root)
+    future = beside(write_animation, scenes, tmp, settings.animation_fps, progress, scene.name)
+    return _Rendering(future, tmp, path)
 
 
 def write_viewer(results: dict[str, PlannerResult], job: Job, root: Path) -> Path | None:

@@ -46,6 +46,12 @@ def furthest_edges(poses, footprint, workpiece) -> np.ndarray:
     return np.argmax(gaps, axis=1)
 
 
+def furthest_edge(pose, footprint, workpiece) -> WorkpieceEdge:
+    """The side (:func:`workpiece_edges`) one platform footprint at ``pose`` (x, y, yaw) is furthest beyond
+    (:func:`furthest_edges`)."""
+    return workpiece_edges(workpiece)[int(furthest_edges(np.asarray(pose, float)[None], footprint, workpiece)[0])]
+
+
 def _box_corners(x, y) -> np.ndarray:
     return np.array([[x[1], y[1]], [x[0], y[1]], [x[0], y[0]], [x[1], y[0]]], float)
 

@@ -21,7 +21,7 @@ Frames: world x-y (m); the standoff ``w`` is the arm base's coordinate along the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
@@ -162,6 +162,10 @@ class GridPostures:
     axis_angle: np.ndarray
     reach: np.ndarray
     reached: np.ndarray
+
+    def at(self, index) -> GridPostures:
+        """The postures of the cells ``index`` selects (an index into the grid's shape S, as numpy takes it)."""
+        return GridPostures(*(getattr(self, f.name)[index] for f in fields(self)))
 
 
 GRID_TIP_TOL = 1e-9  # m: the tip residual a grid posture must reach (the IK's own tolerance)
@@ -323,7 +327,7 @@ def path_postures(problem: Problem, poses, mount, tip, axis) -> GridPostures:
     (N, 3); its fields of shape (N) (``q`` (N, n)), continued along the path."""
     grid = urdf_grid_postures(problem, np.asarray(poses, float)[None, :, None], mount, np.asarray(tip, float)[None, :, None],
                               np.asarray(axis, float)[None, :, None], every_knot=True)
-    return GridPostures(*(getattr(grid, f)[0, :, 0] for f in ("q", "tip_miss", "axis_angle", "reach", "reached")))
+    return grid.at((0, slice(None), 0))
 
 
 def path_miss(problem: Problem, grid: GridPostures, i: int) -> tuple[str, float]:
@@ -425,8 +429,7 @@ def _place_urdf(problem: Problem, pairs, mount: np.ndarray, targets: _Targets) -
     for i, ((edge, heading), facing) in enumerate(zip(pairs, facings)):
         rows = range(i * n_t, (i + 1) * n_t)
         tried = [_place_on_grid(problem, edge, heading, facing + tilt, mount, targets, grids[g][0], reach[g], cost[g],
-                                GridPostures(*(getattr(grid, f)[g] for f in ("q", "tip_miss", "axis_angle", "reach",
-                                                                                "reached"))))
+                                grid.at(g))
                  for g, tilt in zip(rows, HEADING_TILTS)]
         found.append(min(tried, key=lambda p: (not p.feasible, p.path_cost, p.miss)))
     return found

@@ -27,7 +27,7 @@ import numpy as np
 from ..dynamics import torch_pitch
 from ..errors import ReachError
 from ..model import UrdfArm
-from ..paths.keepout import furthest_edges, keepout_clearance, workpiece_edges
+from ..paths.keepout import furthest_edge, keepout_clearance
 from ..plan import Plan
 from ..problem import Problem
 from .baseline import baseline_plan, knot_plan, knot_times, seam_targets
@@ -211,8 +211,7 @@ def basin_of(problem: Problem, plan: Plan) -> str:
     first footprint is furthest beyond, and the heading (:data:`.placement.HEADINGS`) nearest its yaw
     relative to facing that side."""
     pose = plan.q[0, :3]
-    edge = workpiece_edges(problem.workpiece)[int(furthest_edges(pose, problem.model.platform.footprint,
-                                                                 problem.workpiece)[0])]
+    edge = furthest_edge(pose, problem.model.platform.footprint, problem.workpiece)
     heading = min(HEADINGS, key=lambda h: abs(np.angle(np.exp(1j * (pose[2] - heading_yaw(edge, h))))))
     return f"{edge.name} {heading}"
 

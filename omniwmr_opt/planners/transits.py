@@ -27,7 +27,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization,
 
 from ..errors import ReachError
 from ..model import UrdfArm
-from ..paths.keepout import keepout_clearance, platform_corners, workpiece_edges
+from ..paths.keepout import furthest_edge, keepout_clearance
 from ..plan import PhasedPlan, PhaseSpan, Plan
 from ..problem import Problem
 from ..problem.job import Job
@@ -100,8 +100,7 @@ def reachable_pose(problem: Problem, pose, tip, axis, mount, q_ref=None) -> tupl
     that leans toward the platform folds the elbow past its stop: the platform then backs off as the torch
     lifts."""
     pose = np.asarray(pose, float)
-    corners = platform_corners(pose, problem.model.platform.footprint)[0]
-    edge = max(workpiece_edges(problem.workpiece), key=lambda e: np.min(corners @ e.normal) - e.offset)
+    edge = furthest_edge(pose, problem.model.platform.footprint, problem.workpiece)
     last = None
     for step in np.arange(0.0, BACK_OFF_MAX + 1e-9, BACK_OFF_STEP):
         moved = pose.copy()
@@ -148,8 +147,7 @@ def platform_route(problem: Problem, pose_a, pose_b) -> list[np.ndarray]:
 
     def backed_off(pose):
         # along the normal of the workpiece side the footprint is furthest beyond, out of the grown box
-        corners = platform_corners(pose, footprint)[0]
-        edge = max(workpiece_edges(wp), key=lambda e: np.min(corners @ e.normal) - e.offset)
+        edge = furthest_edge(pose, footprint, wp)
         gap = float(pose[:2] @ edge.normal - edge.offset)
         out = pose.copy()
         out[:2] += edge.normal * max(0.0, grow + 1e-6 - gap)

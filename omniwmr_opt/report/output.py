@@ -33,16 +33,24 @@ def atomic_directory(target: str | Path):
         shutil.rmtree(old, ignore_errors=True)
 
 
+def temporary_file(path: str | Path, folder: str | Path | None = None) -> Path:
+    """A new empty hidden file, named after ``path``, in ``folder`` (default: beside ``path``), to write
+    ``path`` into and then rename onto it (:func:`atomic_file`)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent if folder is None else folder)
+    os.close(fd)
+    return Path(tmp)
+
+
 def atomic_file(path: str | Path, write) -> Path:
     """Create ``path`` by ``write(temporary_path)`` then one rename: readers never see half a file."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
+    tmp = temporary_file(path)
     try:
-        write(Path(tmp))
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
