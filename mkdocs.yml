@@ -77,6 +77,7 @@ nav:
       - decisions/0026-urdf-arm-placement.md
       - decisions/0027-whole-command-speed.md
       - decisions/0028-smoothness-window.md
+      - decisions/0029-fatrop-trial.md
   - API reference:
       - reference/index.md
       - reference/model.md
