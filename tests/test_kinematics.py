@@ -108,3 +108,23 @@ def test_tool_jacobian_matches_finite_differences(model, rng):
         p0, a0 = (np.asarray(v).ravel() for v in fns.tool_pose(q - dq, mount))
         np.testing.assert_allclose(j_tcp[:, i], (p1 - p0) / (2 * h), atol=1e-7)
         np.testing.assert_allclose(j_axis[:, i], (a1 - a0) / (2 * h), atol=1e-7)
+
+
+def test_angle_wrapping_and_nearest_turn():
+    """wrapped_angle keeps sin and cos and lands in [-π, π]; nearest_turn moves an angle by whole turns to
+    within π of its reference (the same pose on the reference's revolution)."""
+    from omniwmr_opt.dynamics.kinematics import nearest_turn, turn_shift, wrapped_angle
+
+    rng = np.random.default_rng(3)
+    angle = rng.uniform(-40.0, 40.0, 500)
+    reference = rng.uniform(-40.0, 40.0, 500)
+    w = wrapped_angle(angle)
+    assert np.all(np.abs(w) <= np.pi)
+    assert np.allclose(np.cos(w), np.cos(angle), atol=1e-12) and np.allclose(np.sin(w), np.sin(angle), atol=1e-12)
+    assert wrapped_angle(3 * np.pi / 2) == pytest.approx(-np.pi / 2)
+    near = nearest_turn(angle, reference)
+    turns = (near - angle) / (2 * np.pi)
+    assert np.allclose(turns, np.round(turns), atol=1e-9)
+    assert np.all(np.abs(near - reference) <= np.pi + 1e-9)
+    assert np.array_equal(near, angle + turn_shift(angle, reference))
+    assert nearest_turn(0.1, 0.1 + 6 * np.pi) == pytest.approx(0.1 + 6 * np.pi)

@@ -17,6 +17,22 @@ from ..errors import ModelError, ReachError
 from ..model import Arm, RobotModel
 
 
+def wrapped_angle(angle):
+    """``angle`` (rad) wrapped into [-π, π] (±π as the rounding of e^{iθ} falls)."""
+    return np.angle(np.exp(1j * np.asarray(angle, float)))
+
+
+def turn_shift(angle, reference):
+    """The whole turns (rad, a multiple of 2π) that bring ``angle`` (rad) within π of ``reference`` (rad)."""
+    return 2 * np.pi * np.round((np.asarray(reference, float) - np.asarray(angle, float)) / (2 * np.pi))
+
+
+def nearest_turn(angle, reference):
+    """``angle`` (rad) shifted by whole turns to lie within π of ``reference`` (rad): the same pose, on the
+    revolution of the posture it joins."""
+    return np.asarray(angle, float) + turn_shift(angle, reference)
+
+
 @dataclass(frozen=True)
 class ArmGeometry:
     """The numbers the IK needs (m): shoulder height d1, shoulder offset a1, link lengths a2, a3, and
@@ -147,7 +163,7 @@ def arm_ik(model: RobotModel, tcp_m, pitch, roll=0.0, elbow: str = "up", margin:
     q4 = pitch - q2 - q3
     q = np.stack([q1, q2, q3, q4, roll], axis=1)
     # wrap q2..q4 into (-pi, pi] so limits compare against the principal value
-    q[:, 1:4] = np.angle(np.exp(1j * q[:, 1:4]))
+    q[:, 1:4] = wrapped_angle(q[:, 1:4])
     if check_limits:
         check_joint_limits(model, q)
     return q

@@ -35,7 +35,7 @@ from ..errors import ReachError
 from ..model import RobotModel
 from .batch import batch_call
 from .chain import arm_chain
-from .kinematics import world_to_mount, world_to_mount_directions
+from .kinematics import world_to_mount, world_to_mount_directions, wrapped_angle
 from .rigid_body import tool_pose
 
 SEEDS = 16  # starts per target: the reference, then a fixed pseudo-random spread over the limits
@@ -119,7 +119,7 @@ def _wrap(model: RobotModel, q: np.ndarray) -> np.ndarray:
     """Continuous joints into (-pi, pi]."""
     cont = np.array([k == "continuous" for k in model.arm.joint_kinds])
     out = q.copy()
-    out[..., cont] = np.angle(np.exp(1j * out[..., cont]))
+    out[..., cont] = wrapped_angle(out[..., cont])
     return out
 
 

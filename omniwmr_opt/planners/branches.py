@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.kinematics import world_to_mount, world_to_mount_directions
+from ..dynamics.kinematics import world_to_mount, world_to_mount_directions, wrapped_angle
 from ..dynamics.numerical_ik import ik_seeds, refine_torch_ik, task_pose, torch_ik
 from ..plan import Plan
 from ..problem import Problem
@@ -21,10 +21,6 @@ from .evaluation import static_joint_share
 BRANCH_SEEDS = 256  # cold LM starts at the first knot: every branch of a 6- or 7-axis arm is hit many times
 DISTINCT = 0.3  # rad (joint space, wrapped, the last joint's free roll left out): farther apart is another branch
 REACHED = 1e-9  # m and unit-vector components: a target the IK reached
-
-
-def _wrapped(q: np.ndarray) -> np.ndarray:
-    return np.angle(np.exp(1j * q))
 
 
 def ik_branches(problem: Problem, pose, mount, tip, axis) -> np.ndarray:
@@ -65,7 +61,7 @@ def continued_postures(problem: Problem, poses, mount, tips, axes, q0) -> np.nda
 def other_branch(q: np.ndarray, own: np.ndarray) -> bool:
     """Whether posture ``q`` (n,) is on another branch than ``own`` (n,): farther than :data:`DISTINCT` (rad,
     wrapped, the last joint's free roll left out)."""
-    return bool(np.linalg.norm(_wrapped(np.asarray(q)[:-1] - np.asarray(own)[:-1])) > DISTINCT)
+    return bool(np.linalg.norm(wrapped_angle(np.asarray(q)[:-1] - np.asarray(own)[:-1])) > DISTINCT)
 
 
 def branch_plans(problem: Problem, count: int, own: np.ndarray) -> list[tuple[np.ndarray, Plan, float]]:

@@ -13,6 +13,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from ..dynamics import evaluate_coupled
+from ..dynamics.kinematics import turn_shift
 from ..errors import ReachError
 from ..model import UrdfArm
 from ..plan import SAMPLED, PhasedPlan, PhaseSpan, Plan
@@ -92,7 +93,7 @@ def seam_start(problem: Problem, t: np.ndarray, plan: Plan, mount) -> dict[str, 
         q_arm = torch_postures(problem, cols["q"][:3].T, tip, axis, mount, q_ref=cols["q"][3:].T, margin=0.0)
         if not isinstance(problem.model.arm, UrdfArm):
             q_arm[:, 0] = np.unwrap(q_arm[:, 0])
-            q_arm[:, 0] += 2 * np.pi * np.round((cols["q"][3, 0] - q_arm[0, 0]) / (2 * np.pi))
+            q_arm[:, 0] += turn_shift(q_arm[0, 0], cols["q"][3, 0])
         spline = CubicSpline(t, q_arm, axis=0, bc_type="clamped")
         cols["q"][3:], cols["v"][3:], cols["a"][3:] = q_arm.T, spline(t, 1).T, spline(t, 2).T
     except ReachError:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..dynamics import torch_pitch
+from ..dynamics.kinematics import wrapped_angle
 from ..errors import ReachError
 from ..model import UrdfArm
 from ..paths.keepout import furthest_edge, keepout_clearance
@@ -212,7 +213,7 @@ def basin_of(problem: Problem, plan: Plan) -> str:
     relative to facing that side."""
     pose = plan.q[0, :3]
     edge = furthest_edge(pose, problem.model.platform.footprint, problem.workpiece)
-    heading = min(HEADINGS, key=lambda h: abs(np.angle(np.exp(1j * (pose[2] - heading_yaw(edge, h))))))
+    heading = min(HEADINGS, key=lambda h: abs(wrapped_angle(pose[2] - heading_yaw(edge, h))))
     return f"{edge.name} {heading}"
 
 

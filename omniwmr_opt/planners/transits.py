@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
+from ..dynamics.kinematics import nearest_turn, turn_shift
 from ..errors import ReachError
 from ..model import UrdfArm
 from ..paths.keepout import furthest_edge, keepout_clearance
@@ -212,11 +213,11 @@ def continued_heading(plan: Plan, last_yaw: float | None) -> Plan:
     that a job's headings are continuous from seam to seam (the same poses, the dynamics unchanged)."""
     if last_yaw is None:
         return plan
-    turns = np.round((last_yaw - plan.q[0, 2]) / (2 * np.pi))
-    if not turns:
+    shift = turn_shift(plan.q[0, 2], last_yaw)
+    if not shift:
         return plan
     q = plan.q.copy()
-    q[:, 2] += 2 * np.pi * turns
+    q[:, 2] += shift
     return replace(plan, q=q)
 
 
@@ -250,8 +251,8 @@ def transit_moves(job: Job, i: int, before: tuple[Problem, Plan], after: tuple[P
     # into (-π, π]: keep each on the turn of the welding posture it joins, not a revolution away
     wrapped = (np.array([k == "continuous" for k in job.model.arm.joint_kinds]) if isinstance(job.model.arm, UrdfArm)
                else np.arange(job.model.arm.n_joints) == 0)
-    q_retract[wrapped] += 2 * np.pi * np.round((plan_a.q[-1, 3:][wrapped] - q_retract[wrapped]) / (2 * np.pi))
-    q_approach[wrapped] += 2 * np.pi * np.round((plan_b.q[0, 3:][wrapped] - q_approach[wrapped]) / (2 * np.pi))
+    q_retract[wrapped] = nearest_turn(q_retract[wrapped], plan_a.q[-1, 3:][wrapped])
+    q_approach[wrapped] = nearest_turn(q_approach[wrapped], plan_b.q[0, 3:][wrapped])
     full = _move_limits(job)
     retract = ruckig_move(plan_a.q[-1], np.concatenate([pose_r, q_retract]), *full)
     approach = ruckig_move(np.concatenate([pose_p, q_approach]), plan_b.q[0], *full)
