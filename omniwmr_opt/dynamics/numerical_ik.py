@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ReachError
-from ..model import RobotModel
+from ..model import RobotModel, joints_of_kind
 from .batch import batch_call
 from .chain import arm_chain
 from .kinematics import world_to_mount, world_to_mount_directions, wrapped_angle
@@ -117,7 +117,7 @@ def ik_seeds(model: RobotModel, q_ref, count: int) -> np.ndarray:
 
 def _wrap(model: RobotModel, q: np.ndarray) -> np.ndarray:
     """Continuous joints into (-pi, pi]."""
-    cont = np.array([k == "continuous" for k in model.arm.joint_kinds])
+    cont = joints_of_kind(model.arm, "continuous")
     out = q.copy()
     out[..., cont] = wrapped_angle(out[..., cont])
     return out

@@ -17,6 +17,7 @@ from .robot import (
     UrdfArmSpec,
     default_robot_model,
     is_urdf_arm_spec,
+    joints_of_kind,
     load_robot_model,
     merge_overrides,
     robot_model_from_dict,
@@ -25,7 +26,7 @@ from .robot import (
 
 __all__ = [
     "DEFAULT_MODEL_PATH", "Arm", "ArmDrives", "ArmJoint", "DHRow", "Tool", "UrdfArm", "UrdfArmSpec",
-    "is_urdf_arm_spec", "urdf_arm", "MountBounds", "Platform", "PointMass", "RigidBody",
+    "is_urdf_arm_spec", "joints_of_kind", "urdf_arm", "MountBounds", "Platform", "PointMass", "RigidBody",
     "RobotModel", "Torch", "default_robot_model", "load_robot_model", "merge_overrides",
     "robot_model_from_dict",
 ]

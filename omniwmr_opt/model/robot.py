@@ -295,6 +295,11 @@ class UrdfArm:
         return self.base.mass + sum(j.link.mass for j in self.joints)
 
 
+def joints_of_kind(arm: Arm | UrdfArm, kind: str) -> np.ndarray:
+    """(n,) bool: which of ``arm``'s joints are of ``kind`` (``revolute``, ``continuous`` or ``prismatic``)."""
+    return np.array([k == kind for k in arm.joint_kinds], bool)
+
+
 class _ToolSpec(_StrictModel):
     tip: Vec3
     axis: Vec3

@@ -27,7 +27,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization,
 
 from ..dynamics.kinematics import nearest_turn, turn_shift
 from ..errors import ReachError
-from ..model import UrdfArm
+from ..model import UrdfArm, joints_of_kind
 from ..paths.keepout import furthest_edge, keepout_clearance
 from ..plan import PhasedPlan, PhaseSpan, Plan
 from ..problem import Problem
@@ -249,7 +249,7 @@ def transit_moves(job: Job, i: int, before: tuple[Problem, Plan], after: tuple[P
     pose_p, q_approach = reachable_pose(prob_b, pose_b, tip_p, axis_b, mount, q_ref=plan_b.q[0, 3:])
     # the SCORBOT's closed-form base angle and a URDF arm's continuous joints come out of the IK wrapped
     # into (-π, π]: keep each on the turn of the welding posture it joins, not a revolution away
-    wrapped = (np.array([k == "continuous" for k in job.model.arm.joint_kinds]) if isinstance(job.model.arm, UrdfArm)
+    wrapped = (joints_of_kind(job.model.arm, "continuous") if isinstance(job.model.arm, UrdfArm)
                else np.arange(job.model.arm.n_joints) == 0)
     q_retract[wrapped] = nearest_turn(q_retract[wrapped], plan_a.q[-1, 3:][wrapped])
     q_approach[wrapped] = nearest_turn(q_approach[wrapped], plan_b.q[0, 3:][wrapped])

@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics import mecanum
 from ..dynamics.coupled import wheel_torque_parts
 from ..errors import ProblemError
-from ..model import RobotModel
+from ..model import RobotModel, joints_of_kind
 from ..plan import WHEELS, Plan, coordinates, joint_names
 from ..problem import Problem
 from .controllers import CONTROLLERS, Controller, gains
@@ -46,7 +46,7 @@ def actuators(n: int) -> tuple[str, ...]:
 def linear_coordinates(model) -> np.ndarray:
     """(3 + n,) which generalized coordinates are lengths (m): the platform's x and y and the arm's
     prismatic joints; the others (yaw, revolute and continuous joints) are angles (rad)."""
-    return np.array([True, True, False] + [k == "prismatic" for k in model.arm.joint_kinds])
+    return np.concatenate([[True, True, False], joints_of_kind(model.arm, "prismatic")])
 
 
 def divergence_limits(div, linear) -> tuple[np.ndarray, np.ndarray]:
