@@ -212,11 +212,9 @@ def comparison_markdown(problem_name: str, baseline: dict, optimized: dict) -> s
 
 def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Path) -> Path:
     """Bars of each actuator's peak torque as a share of its limit, baseline vs optimized."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    from .figures import plt, save_figure
 
     joints = summary_joints(optimized, baseline)
     names = joints + list(WHEELS)
@@ -233,7 +231,4 @@ def comparison_plot(problem_name: str, baseline: dict, optimized: dict, path: Pa
     ax.set_title(f"{problem_name}: torque peaks")
     ax.grid(alpha=0.3, axis="y")
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -11,10 +11,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def save_figure(fig, path: Path) -> Path:
-    """Lay ``fig`` out tightly, write it to ``path`` (PNG, 120 dpi) and close it; returns the path."""
+def save_figure(fig, path: Path, dpi: int = 120) -> Path:
+    """Lay ``fig`` out tightly, write it to ``path`` (PNG at ``dpi``) and close it; returns the path."""
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    # tight_layout leaves a placeholder layout engine, for which savefig draws the whole figure once more
+    # before it renders; without an engine it draws once (the same pixels)
+    fig.set_layout_engine(None)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 

@@ -196,10 +196,7 @@ def _free_optimum(study: Study, rows, run) -> list[dict]:
 
 
 def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..report.figures import plt, save_figure
 
     names = []
     if study.kind == "pareto":
@@ -214,9 +211,7 @@ def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
         ax.set_ylabel("largest wheel torque peak [% of limit]")
         ax.set_title("Pareto front, mount offset free")
         ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(directory / "pareto_front.png", dpi=120)
-        plt.close(fig)
+        save_figure(fig, directory / "pareto_front.png")
         return ["pareto_front.png"]
 
     xs, ys = study.grid
@@ -268,9 +263,7 @@ def _plots(study: Study, table: StudyTable, directory: Path) -> list[str]:
                 ax.set_title(label, fontsize=9)
             fig.suptitle(f"{Path(study.problem_path).stem}: mount-offset study ({planner})")
             name = f"heatmaps_{planner}.png"
-        fig.tight_layout()
-        fig.savefig(directory / name, dpi=110)
-        plt.close(fig)
+        save_figure(fig, directory / name, dpi=110)
         names.append(name)
     return names
 

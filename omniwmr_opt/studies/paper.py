@@ -191,10 +191,7 @@ def evaluate_claims(runs: dict[str, CaseRun]) -> list[Claim]:
 
 
 def _figures(runs: dict[str, CaseRun], directory: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..report.figures import plt, save_figure
 
     def compare(pairs, columns, labels, ylabel, title, name, attr="tau_arm"):
         fig, axes = plt.subplots(len(columns), 1, figsize=(7, 2.4 * len(columns)), sharex=True, squeeze=False)
@@ -206,9 +203,7 @@ def _figures(runs: dict[str, CaseRun], directory: Path) -> list[str]:
         axes[0, 0].legend(fontsize=8)
         axes[0, 0].set_title(title)
         axes[-1, 0].set_xlabel("time [s]")
-        fig.tight_layout()
-        fig.savefig(directory / name, dpi=110)
-        plt.close(fig)
+        save_figure(fig, directory / name, dpi=110)
         return name
 
     runs_t = {}
@@ -248,9 +243,7 @@ def _figures(runs: dict[str, CaseRun], directory: Path) -> list[str]:
     ax.set_title("Case 1b: decomposition of the shoulder torque")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(directory / "case1b_shoulder_decomposition.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, directory / "case1b_shoulder_decomposition.png", dpi=110)
     names.append("case1b_shoulder_decomposition.png")
     return names
 

@@ -463,10 +463,7 @@ def _v1(table) -> float:
 def speed_plots(study, table, directory: Path) -> list[str]:
     """``speed.png``: against the speed factor s (log axis; welding speed on top), the largest normalized
     joint and wheel peaks, each joint's coupling share with the 15 % line, and the smallest normal load."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..report.figures import plt, save_figure
 
     from ..problem import load_problem
 
@@ -525,9 +522,7 @@ def speed_plots(study, table, directory: Path) -> list[str]:
     for ax in axes:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(directory / "speed.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, directory / "speed.png", dpi=110)
     return ["speed.png"]
 
 
