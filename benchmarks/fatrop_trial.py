@@ -14,11 +14,16 @@ its bounds are the production bounds. The objective is the production one read a
 the carried variables. The two NLPs therefore have the same feasible set and optimum; the trial checks
 that (the optimum of each mapped back to the production variables and evaluated there).
 
-Three solves per N from the start the benchmarks use (the baseline, re-solved onto the seam by IK):
-IPOPT on the production NLP, IPOPT on the stage-ordered one (what the restatement alone changes) and
-fatrop on it, each with the production tolerance and its derivative functions on CasADi's VM. Printed:
-iterations, status, CPU time of the solve and of its function evaluations (the rest is the solver's
-own linear algebra and bookkeeping), and the objective. ``--repeat``: the fastest of that many rounds.
+Five solves per N, each with the production tolerance, its derivative functions on CasADi's VM and one
+thread for the linear algebra (``OMP_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS`` = 1 unless set: MUMPS would
+otherwise take a second core on the wider band of the stage NLP, and CPU times would not compare): IPOPT on
+the production NLP and on the stage-ordered one (what the restatement alone changes: its size and its rows'
+scaling, the v rows being T times the production ones), both from the start the benchmarks use (the baseline,
+re-solved onto the seam by IK); fatrop on the stage NLP from that start and from IPOPT's optimum, with the
+objective scaled by N/60 above 60 intervals as IPOPT's is (decision 0003), and for its first 10 iterations
+(its cost per iteration where it does not converge). Printed: iterations, status, CPU time of the solve and
+of its function evaluations (the rest is the solver's own linear algebra and bookkeeping), and the objective
+mapped back to the production NLP. ``--repeat``: the fastest of that many rounds.
 Written to ``benchmarks/results/`` (:mod:`record`) unless ``--no-record``.
 """
 
@@ -30,11 +35,15 @@ import os
 import sys
 import tempfile
 import time
+import traceback
+from multiprocessing.connection import wait
 from pathlib import Path
-from queue import Empty
 
-import casadi as ca
-import numpy as np
+for _threads in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):  # before CasADi loads its BLAS (module doc)
+    os.environ.setdefault(_threads, "1")
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from record import write_record  # noqa: E402
@@ -174,7 +183,7 @@ class StageNLP:
         h_all = np.diff(phase.nodes)
         affine_expr, affine_index = [], []  # expressions and their rows
         lb, ub, prod_of_row = [], [], []  # bounds, and the production row (or -1: a gap or defect row, = 0)
-        main_rows = np.zeros((main.size1_out(0) * 0 + sum(main.size1_out(i) for i in range(main.n_out())), n_pts), int)
+        main_rows = np.zeros((sum(main.size1_out(i) for i in range(main.n_out())), n_pts), int)
         angle_rows = np.zeros((2, len(angle_pts)), int) if angle_block else None
         angle_col = {int(i): j for j, i in enumerate(angle_pts)}
         ng, row = [], 0
@@ -280,15 +289,31 @@ def _fatrop_solve(solver, z0, p, lbz, ubz, stage):
 
 
 def in_child(task, seconds: float):
-    """``task()`` in a forked process; its result, or None when it has not answered within ``seconds``."""
+    """``task()`` in a forked process: ("done", its result), ("error", the traceback), ("died", exit code)
+    or ("timeout", None) when it has not answered within ``seconds``."""
     ctx = mp.get_context("fork")
-    queue = ctx.Queue()
-    child = ctx.Process(target=lambda: queue.put(task()), daemon=True)
+    reader, writer = ctx.Pipe(duplex=False)
+
+    def run():
+        try:
+            writer.send(("done", task()))
+        except BaseException:
+            writer.send(("error", traceback.format_exc()))
+
+    child = ctx.Process(target=run, daemon=True)
     child.start()
+    writer.close()
     try:
-        return queue.get(timeout=seconds)
-    except Empty:
-        return None
+        ready = wait([reader, child.sentinel], timeout=seconds)
+        if reader in ready:
+            try:
+                return reader.recv()
+            except EOFError:
+                pass
+        if not ready:
+            return ("timeout", None)
+        child.join(1.0)
+        return ("died", child.exitcode)
     finally:
         child.kill()
         child.join()
@@ -302,9 +327,7 @@ def cpu_stats(stats: dict) -> tuple[float, float]:
 
 def measure(problem_path: Path, n: int) -> list[dict]:
     problem = load_problem(problem_path)
-    with tempfile.TemporaryDirectory() as cache:
-        os.environ["OMNIWMR_OPT_CACHE"] = cache
-        nlp = nlpmod.build_nlp(problem, n_intervals=n, cache=False)
+    nlp = nlpmod.build_nlp(problem, n_intervals=n, cache=False)
     base = baseline_plan(problem)
     x0 = initial_guess(nlp, base)
     ref = solve_nlp(nlp, x0, progress=False, max_iter=0)  # only for the parameters the pipeline would pass
@@ -325,6 +348,7 @@ def measure(problem_path: Path, n: int) -> list[dict]:
     wall = time.perf_counter() - t0
     cpu, fun = cpu_stats(solver.stats())
     f_prod = float(out["f"])
+    x_prod = np.clip(np.asarray(out["x"]).ravel(), lbx, ubx)
     rows.append(dict(solver="ipopt, production NLP", iterations=solver.stats()["iter_count"],
                      status=solver.stats()["return_status"], cpu=cpu, functions=fun, wall=wall, objective=f_prod,
                      n_x=nlp.n_x, n_g=len(lbg)))
@@ -345,6 +369,11 @@ def measure(problem_path: Path, n: int) -> list[dict]:
     if mismatch > 1e-9 or abs(f_stage0 - f_prod0) > 1e-9 * max(1.0, abs(f_prod0)):
         raise AssertionError(f"stage NLP differs from the production one at the start: rows {mismatch:.3g}, "
                              f"objective {f_stage0} vs {f_prod0}")
+    # and its own rows (stage dynamics, midpoint defects) hold at the production optimum
+    _, g_opt = stage.functions["nlp"](stage.lift(x_prod), p)
+    defects = float(np.max(np.abs(np.asarray(g_opt).ravel()[~mapped])))
+    if defects > 1e-6:
+        raise AssertionError(f"the stage dynamics miss the production optimum by {defects:.3g}")
 
     def outcome(label, stats, z, wall, setup):
         cpu, fun = cpu_stats(stats)
@@ -370,7 +399,10 @@ def measure(problem_path: Path, n: int) -> list[dict]:
     # fatrop's interface takes no derivative functions: it differentiates the oracle itself, which does not
     # finish on the mapped MX graph (over 10 min at N = 20) and takes seconds once it is expanded to SX
     t0 = time.perf_counter()
-    oracle = stage.functions["nlp"].expand()
+    z_sym, p_sym = ca.MX.sym("z", stage.n_z), ca.MX.sym("p", len(p))
+    f_sym, g_sym = stage.functions["nlp"](z_sym, p_sym)
+    scale = ipopt.get("obj_scaling_factor", 1.0)
+    oracle = ca.Function("nlp", [z_sym, p_sym], [scale * f_sym, g_sym], ["x", "p"], ["f", "g"]).expand()
     solvers = {budget: ca.nlpsol(f"stage_fatrop_{budget}", "fatrop", oracle,
                                  {"print_time": False, "record_time": True, "structure_detection": "manual",
                                   "N": stage.N, "nx": [stage.nx] * (stage.N + 1), "nu": [stage.nu] * stage.N + [0],
@@ -382,10 +414,12 @@ def measure(problem_path: Path, n: int) -> list[dict]:
             ("fatrop, stage NLP, from IPOPT's optimum", z_opt, FATROP_ITERATIONS),
             (f"fatrop, first {FATROP_TIMED} iterations", z0, FATROP_TIMED))  # its cost per iteration
     for label, start, budget in runs:
-        result = in_child(lambda start=start, budget=budget: _fatrop_solve(solvers[budget], start, p, lbz, ubz, stage),
-                          FATROP_SECONDS)
-        if result is None:
-            rows.append(dict(solver=label, iterations=-1, status=f"no answer within {FATROP_SECONDS:g} s", cpu=np.nan,
+        kind, result = in_child(lambda start=start, budget=budget: _fatrop_solve(solvers[budget], start, p, lbz, ubz, stage),
+                                FATROP_SECONDS)
+        if kind != "done":
+            status = {"timeout": f"no answer within {FATROP_SECONDS:g} s", "died": f"died (exit code {result})",
+                      "error": f"error: {str(result).strip().splitlines()[-1]}"}[kind]
+            rows.append(dict(solver=label, iterations=-1, status=status, cpu=np.nan,
                              functions=np.nan, search_direction=np.nan, wall=FATROP_SECONDS, objective=np.nan,
                              violation=np.nan, setup=setup, restate=build, n_x=stage.n_z, n_g=stage.n_g))
         else:
@@ -412,7 +446,7 @@ def main() -> None:
                 for n in args.nodes:
                     for r in measure(ROOT / args.problem, n):
                         key = (n, r["solver"])
-                        if key not in best or not r["cpu"] >= best[key]["cpu"]:
+                        if key not in best or np.isnan(best[key]["cpu"]) or r["cpu"] < best[key]["cpu"]:
                             best[key] = r
         finally:
             os.chdir(here)

@@ -126,5 +126,7 @@ def test_angle_wrapping_and_nearest_turn():
     turns = (near - angle) / (2 * np.pi)
     assert np.allclose(turns, np.round(turns), atol=1e-9)
     assert np.all(np.abs(near - reference) <= np.pi + 1e-9)
-    assert np.array_equal(near, angle + turn_shift(angle, reference))
+    # the expressions they replaced, to the bit (cached solves and committed results depend on it)
+    assert np.array_equal(w, np.angle(np.exp(1j * angle)))
+    assert np.array_equal(turn_shift(angle, reference), 2 * np.pi * np.round((reference - angle) / (2 * np.pi)))
     assert nearest_turn(0.1, 0.1 + 6 * np.pi) == pytest.approx(0.1 + 6 * np.pi)
