@@ -1,6 +1,6 @@
 """Design-study costs, measured in one run (case2_zigzag_offset, local process pool).
 
-    python benchmarks/study.py [--workers 2] [--part basins|sweep|both] [--repeat 2] [--no-record]
+    python benchmarks/study.py [--workers 2] [--part basins|sweep|both|regenerate] [--repeat 2] [--no-record]
 
 ``basins`` (default): the 2-D mount study of ``results/README.md`` (x -0.22..0.22 m in 12 steps, y
 -0.12..0.12 m in 3: 36 points) twice in one run, basin-aware (``--starts auto``: chains begin at the
@@ -17,14 +17,26 @@ over the 21 points (target against 0035a89: at least 2x faster, same points).
 
     python benchmarks/study.py --part sweep --against 0035a89
 
+``regenerate`` (needs ``--against REV``): the committed mount study of case 2 as ``results/README.md``
+regenerates it — the whole ``omniwmr-opt study mount`` command, a fresh process with an empty NLP cache
+and its own output folder — on this checkout and on REV, alternating, ``--repeat`` rounds; prints each
+side's fastest wall time and the CPU time of that run (all processes), the ratio REV / this checkout
+(issue 25's target: at least 1.5 against 78e8bcb) and whether both sides' ``points.csv`` equal the
+committed one in every column but the solve times.
+
+    python benchmarks/study.py --part regenerate --against 78e8bcb
+
 Every run writes its rows to ``benchmarks/results/`` (:mod:`record`), unless ``--no-record``.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import inspect
+import os
 import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -156,10 +168,77 @@ def sweep(workers: int, against: str | None) -> tuple[list[dict], list[str]]:
     return rows, lines
 
 
+MOUNT_STUDY = ["study", "mount", "problems/case2_zigzag_offset.yaml", "--x", "-0.22:0.22:12", "--y", "-0.12:0.12:3",
+               "--quiet"]  # results/README.md's command
+COMMITTED_POINTS = ROOT / "results" / "case2_zigzag_offset" / "study_mount" / "points.csv"
+
+
+def study_points(path: Path) -> list[dict]:
+    """The rows of a study's ``points.csv`` without its solve times (which differ run to run)."""
+    with open(path, newline="") as f:
+        return [{k: v for k, v in row.items() if not k.endswith("time_s")} for row in csv.DictReader(f)]
+
+
+def same_points(points: list[dict], committed: list[dict]) -> bool:
+    """Every point equal to the committed one in the columns both have (an older revision may lack newer ones)."""
+    if len(points) != len(committed):
+        return False
+    shared = set(committed[0]) & set(points[0]) if points else set()
+    return all(all(p[k] == c[k] for k in shared) for p, c in zip(points, committed))
+
+
+def regenerate_once(tree: Path) -> tuple[float, float, list[dict]]:
+    """The mount study's command on the package in ``tree``: wall and CPU time (s, this process's children)
+    and its points."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {k: v for k, v in os.environ.items() if k != "OMNIWMR_OPT_COMPILE"}
+        env.update(PYTHONPATH=str(tree), OMNIWMR_OPT_CACHE=str(Path(tmp) / "cache"))
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "omniwmr_opt.cli", *MOUNT_STUDY, "--out", str(Path(tmp) / "study")],
+                       cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        return wall, cpu, study_points(Path(tmp) / "study" / "points.csv")
+
+
+def regenerate(against: str, repeat: int) -> tuple[list[dict], list[str]]:
+    """The committed mount study regenerated here and on ``against``, alternating (see the module doc)."""
+    committed = study_points(COMMITTED_POINTS)
+    rev = revision_name(against)
+    names = (f"this checkout ({current_name()})", f"revision {rev}")
+    runs = {name: [] for name in names}
+    with worktree(against) as tree:
+        for _ in range(repeat):
+            for name, where in zip(names, (ROOT, tree)):
+                wall, cpu, points = regenerate_once(where)
+                same = same_points(points, committed)
+                runs[name].append({"wall": wall, "cpu": cpu, "same_points": same, "points": points})
+                print(f"{name}: {wall:.1f} s wall, {cpu:.1f} s CPU, points as committed: {same}", flush=True)
+    rows = []
+    for name in names:
+        best = min(runs[name], key=lambda r: r["wall"])
+        rows.append({"side": name, "wall": best["wall"], "cpu": best["cpu"], "walls": [r["wall"] for r in runs[name]],
+                     "same_points": all(r["same_points"] for r in runs[name])})
+    here, there = rows
+    mine, theirs = runs[names[0]][-1]["points"], runs[names[1]][-1]["points"]
+    peak = max(abs(float(a["peak_joint_norm"]) - float(b["peak_joint_norm"])) for a, b in zip(mine, theirs))
+    objective = max(abs(float(a["objective"]) / float(b["objective"]) - 1) for a, b in zip(mine, theirs))
+    basins = sum(a["basin"] == b["basin"] for a, b in zip(mine, theirs))
+    lines = [f"mount study regenerated: {there['side']} / {here['side']} = {there['wall'] / here['wall']:.2f} wall, "
+             f"{there['cpu'] / here['cpu']:.2f} CPU (fastest of {repeat}; target >= 1.5 against 78e8bcb); points as "
+             f"committed: here {here['same_points']}, {there['side']} {there['same_points']}",
+             f"points here against {there['side']}: the same basin at {basins} of {len(mine)}, largest joint-peak "
+             f"difference {peak:.2e} of the limit, largest objective difference {objective:.2e} relative"]
+    print("\n".join(lines))
+    return rows, lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--part", choices=("basins", "sweep", "both"), default="basins")
+    ap.add_argument("--part", choices=("basins", "sweep", "both", "regenerate"), default="basins")
     ap.add_argument("--repeat", type=int, default=2,
                     help="basins: runs of each study, alternating; the fastest wall and CPU time of each are kept")
     ap.add_argument("--against", metavar="REV", help="git revision to run the sweep on beside this checkout")
@@ -179,6 +258,12 @@ def main() -> None:
     if args.part in ("sweep", "both"):
         rows, more = sweep(args.workers, args.against)
         sections.append({"title": f"21-point sweep against 21 cold solves ({args.workers} workers)", "rows": rows})
+        lines += more
+    if args.part == "regenerate":
+        if not args.against:
+            ap.error("--part regenerate needs --against REV")
+        rows, more = regenerate(args.against, args.repeat)
+        sections.append({"title": "the committed case 2 mount study, the whole command, cold cache", "rows": rows})
         lines += more
     if not args.no_record:
         write_record("study", sections, lines)
