@@ -251,3 +251,26 @@ def test_a_prismatic_joints_divergence_is_judged_and_reported_in_m(prismatic_pro
     assert "q2 250.0 mm" in message and "(200 mm)" in message
     err[4], err[5] = 0.0, 0.6  # rad
     assert "q3 34.4 deg" in divergence_reason(1.0, err, np.zeros(7), err_limit, rate_limit, linear)
+
+
+def test_a_prismatic_joints_tracking_error_is_plotted_in_mm(prismatic_problem, tmp_path, monkeypatch):
+    """The closed loop's tracking-error panel: the platform's x, y and the slide in mm, yaw and the rotary
+    joints in mrad (the values are the errors times 1e3 either way)."""
+    from types import SimpleNamespace
+
+    import matplotlib.pyplot as plt
+
+    from omniwmr_opt.simulation.outputs import tracking_plot
+
+    n, t = 4, np.linspace(0.0, 1.0, 5)
+    zeros = np.zeros(len(t))
+    side = SimpleNamespace(distance=zeros, across=zeros, height=zeros, along=zeros)
+    tr = SimpleNamespace(actual=side, plan=side, tracking_error=zeros)
+    result = SimpleNamespace(t=t, q_ref=np.zeros((len(t), 3 + n)), q=np.zeros((len(t), 3 + n)), n_joints=n,
+                             controller="computed-torque", diverged=False, divergence=None)
+    shown = []
+    monkeypatch.setattr(plt, "close", lambda fig: shown.append(fig))
+    tracking_plot(prismatic_problem, result, tr, tmp_path / "tracking.png")
+    labels = [line.get_label() for line in shown[0].axes[2].get_lines()]
+    units = [label.rsplit("[", 1)[1].rstrip("]") for label in labels]
+    assert units == ["mm", "mm", "mrad", "mrad", "mm", "mrad", "mrad"]

@@ -21,7 +21,7 @@ from ..dynamics import tool_poses
 from ..paths.seam import Seam, seam_distance, torch_angles
 from ..plan import coordinates, json_default
 from ..problem import Problem
-from .run import SimulationResult
+from .run import SimulationResult, linear_coordinates
 
 COORDINATES = coordinates(5)  # the SCORBOT's; a result's own: coordinates(result.n_joints)
 _DENSE_STEP = 1e-4  # m, chord length of the seam polyline the closest point is searched on
@@ -203,9 +203,9 @@ def tracking_plot(problem: Problem, result: SimulationResult, tr: Tracking, path
     ax[1].set_ylabel("tip deviation [mm]")
     ax[1].legend(loc="upper right", fontsize=8)
     err = result.q_ref - result.q
+    linear = linear_coordinates(problem.model)  # a prismatic joint's error is a length, as the platform's x, y
     for j, name in enumerate(coordinates(result.n_joints)):
-        scale, unit = (1e3, "mm") if j < 2 else (1e3, "mrad")
-        ax[2].plot(t, err[:, j] * scale, label=f"{name} [{unit}]", lw=0.8)
+        ax[2].plot(t, err[:, j] * 1e3, label=f"{name} [{'mm' if linear[j] else 'mrad'}]", lw=0.8)
     ax[2].set_ylabel("tracking error q_cmd − q [mm, mrad]")
     ax[2].set_xlabel("time [s]")
     ax[2].legend(loc="upper right", ncol=4, fontsize=7)
