@@ -96,21 +96,14 @@ class StageNLP:
         for k in range(N + 1):
             xs = x0_of(k)
             dup[xs:xs + n_c] = carried
-            for b, name in enumerate(("q", "v", "a")):
-                dup[xs + n_c + b * n_q:xs + n_c + (b + 1) * n_q] = q_of(name, 2 * k)
-            if k < N:
-                us = u0_of(k)
+            # node k's q, v, a in the state; the midpoint's in the control, with a at the next node
+            places = [(2 * k, xs + n_c)] + ([(2 * k + 1, u0_of(k))] if k < N else [])
+            for point, first in places:
                 for b, name in enumerate(("q", "v", "a")):
-                    dup[us + b * n_q:us + (b + 1) * n_q] = q_of(name, 2 * k + 1)
-                dup[us + 3 * n_q:us + 4 * n_q] = q_of("a", 2 * k + 2)  # a at the next node, a control
-        for k in range(N + 1):
-            xs = x0_of(k)
-            for b, name in enumerate(("q", "v", "a")):
-                sel[q_of(name, 2 * k)] = xs + n_c + b * n_q + np.arange(n_q)
+                    entries = first + b * n_q + np.arange(n_q)
+                    dup[entries], sel[q_of(name, point)] = q_of(name, point), entries
             if k < N:
-                us = u0_of(k)
-                for b, name in enumerate(("q", "v", "a")):
-                    sel[q_of(name, 2 * k + 1)] = us + b * n_q + np.arange(n_q)
+                dup[u0_of(k) + 3 * n_q:u0_of(k) + 4 * n_q] = q_of("a", 2 * k + 2)
         sel[carried] = np.arange(n_c)
         assert (dup >= 0).all() and (sel >= 0).all()
         # bounds only on the entry each production variable is read from: a copy bounded again would repeat
@@ -161,9 +154,6 @@ class StageNLP:
             angle_block = PointBlock(angle2, idx, lay.data.angle_directions)
 
         # production rows of each point function's outputs at each point (for their bounds)
-        spec_by_source = {}
-        for b in nlp.blocks:
-            spec_by_source[b.name] = b
         out_rows = {}
         prod_spec = nlpmod._constraint_blocks(lay)
         for b in prod_spec:
@@ -174,9 +164,6 @@ class StageNLP:
                     out_rows.setdefault((src[0], int(i)), {})[src[1]] = rows
         peak_rows = np.concatenate([b["start"] + np.arange(b["size"]) for b in prod_spec
                                     if b["source"][:2] == ("affine", "peak")])
-        defect_rows = np.concatenate([b["start"] + np.arange(b["size"]) for b in prod_spec
-                                      if b["source"][:2] == ("affine", "defect")])
-        self.defect_rows, self.peak_rows = defect_rows, peak_rows
 
         # the stage-ordered rows
         T = phase.scale
@@ -188,7 +175,7 @@ class StageNLP:
         angle_col = {int(i): j for j, i in enumerate(angle_pts)}
         ng, row = [], 0
 
-        def add_affine(expr, lo=None, hi=None, prod=None):
+        def add_affine(expr, prod=None):
             nonlocal row
             m = expr.shape[0]
             affine_expr.append(expr)

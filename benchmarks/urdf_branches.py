@@ -18,6 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from omniwmr_opt.dynamics.kinematics import wrapped_angle
 from omniwmr_opt.planners.baseline import knot_plan, knot_times, seam_targets
 from omniwmr_opt.planners.branches import continued_postures, ik_branches
 from omniwmr_opt.planners.multistart import solve_start
@@ -45,7 +46,7 @@ def main() -> None:
     lim = problem.limits
     for b, q0 in enumerate(found[:args.max_branches]):
         q_knots = continued_postures(placed, pose, base.mount_offset, tip, axis, q0)
-        label = f"branch {b}: q0 = {np.round(np.angle(np.exp(1j * q0)), 2).tolist()}"
+        label = f"branch {b}: q0 = {np.round(wrapped_angle(q0), 2).tolist()}"
         if q_knots is None:
             print(f"{label}: lost along the seam (reach margin or IK)")
             continue
