@@ -56,6 +56,7 @@ from ..problem.job import Job, check_job_transcription
 from . import compiled, nlp_cache
 from .phases import (N_POINT_PARAMETERS, N_TIP_CONSTANTS, Phase, job_phases, keepout_edges, keepout_parameters,
                      n_points, owners, point_data, single_job)
+from .heap import keep_freed_memory
 from .progress import IterationProgress
 from .structured import PlacedBlock, PointBlock, nlp_derivatives
 from .transcription import HermiteSimpson, transcription
@@ -344,6 +345,7 @@ def ipopt_solver(name: str, functions: dict, n_x: int, lbg, ubg, max_iter: int,
     """IPOPT with the ``ipopt`` settings on an NLP given by ``functions`` (nlp, grad_f, jac_g, hess_lag, as
     :func:`.structured.nlp_derivatives` makes them; ``n_x`` variables, constraint bounds ``lbg``,
     ``ubg``), and the progress reporter it calls every iteration."""
+    keep_freed_memory()  # MUMPS's workspace reused between iterations, not faulted in again (heap.py)
     reporter = IterationProgress(f"{name}_progress", (n_x, len(lbg)), lbg, ubg, max_iter)
     solver = ca.nlpsol(name, "ipopt", functions["nlp"],
                        {"grad_f": functions["grad_f"], "jac_g": functions["jac_g"], "hess_lag": functions["hess_lag"],
