@@ -78,6 +78,7 @@ nav:
       - decisions/0027-whole-command-speed.md
       - decisions/0028-smoothness-window.md
       - decisions/0029-fatrop-trial.md
+      - decisions/0030-heap-kept-for-reuse.md
   - API reference:
       - reference/index.md
       - reference/model.md
