@@ -247,7 +247,8 @@ def cmd_schema(args) -> int:
 
 def cmd_simulate(args) -> int:
     from .problem import load_problem
-    from .simulation import CONTROLLERS, load_settings, read_plan_input, simulate_plan, write_simulation
+    from .report.tracking import write_closed_loop
+    from .simulation import CONTROLLERS, load_settings, read_plan_input, simulate_plan
 
     problem = load_problem(args.problem)
     settings = load_settings(args.settings)
@@ -258,7 +259,7 @@ def cmd_simulate(args) -> int:
     diverged = False
     for name in [args.controller] if args.controller else CONTROLLERS:
         result = simulate_plan(problem, plan, name, settings, duration=args.duration)
-        s = write_simulation(problem, result, out / name, plan_path=str(args.plan))
+        s = write_closed_loop(problem, result, out / name, plan_path=str(args.plan))
         sat = sum(s["saturated_ticks"].values())
         line = (f"{problem.name} [{name}]: path accuracy max {s['path_accuracy_max_m'] * 1e3:.4f} mm, rms "
                 f"{s['path_accuracy_rms_m'] * 1e3:.4f} mm (the plan's own: max {s['plan_path_accuracy_max_m'] * 1e3:.4f} "

@@ -260,7 +260,7 @@ def test_a_prismatic_joints_tracking_error_is_plotted_in_mm(prismatic_problem, t
 
     import matplotlib.pyplot as plt
 
-    from omniwmr_opt.simulation.outputs import tracking_plot
+    from omniwmr_opt.report.tracking import tracking_plot
 
     n, t = 4, np.linspace(0.0, 1.0, 5)
     zeros = np.zeros(len(t))

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ..plan import Plan
 from ..problem import Problem
-from ..simulation import CONTROLLERS, load_settings, simulate_plan, write_simulation
+from ..simulation import CONTROLLERS, load_settings, simulate_plan
+from .tracking import write_closed_loop
 
 
 def simulate_planner(plan: Plan, problem: Problem, directory: Path) -> dict:
@@ -15,7 +16,7 @@ def simulate_planner(plan: Plan, problem: Problem, directory: Path) -> dict:
     settings = load_settings()
     out = {}
     for name in CONTROLLERS:
-        s = write_simulation(problem, simulate_plan(problem, plan, name, settings), directory / name)
+        s = write_closed_loop(problem, simulate_plan(problem, plan, name, settings), directory / name)
         out[name] = {k: s[k] for k in ("completed", "divergence", "path_accuracy_max_m", "path_accuracy_rms_m",
                                        "plan_path_accuracy_max_m")}
         out[name]["tip_tracking_error_max_m"] = s["tip_tracking_error_m"]["max"]

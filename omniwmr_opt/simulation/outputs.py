@@ -1,5 +1,5 @@
-"""What a simulation shows: the torch tip against the seam, and the files ``tracking.csv``,
-``simulation.json`` and ``tracking.png``.
+"""What a simulation shows: the torch tip against the seam, and the files ``tracking.csv`` and
+``simulation.json`` (its figure, ``tracking.png``, is drawn in ``report.tracking``).
 
 Path accuracy (ISO 9283-style, while welding: the whole of a single-seam plan) is the distance of the
 tip from the seam *curve*, not from the scheduled point; the place along the seam against the schedule
@@ -21,7 +21,7 @@ from ..dynamics import tool_poses
 from ..paths.seam import Seam, seam_distance, torch_angles
 from ..plan import coordinates, json_default
 from ..problem import Problem
-from .run import SimulationResult, linear_coordinates
+from .run import SimulationResult
 
 COORDINATES = coordinates(5)  # the SCORBOT's; a result's own: coordinates(result.n_joints)
 _DENSE_STEP = 1e-4  # m, chord length of the seam polyline the closest point is searched on
@@ -184,52 +184,14 @@ def write_tracking_csv(result: SimulationResult, tr: Tracking, path: Path) -> Pa
     return path
 
 
-def tracking_plot(problem: Problem, result: SimulationResult, tr: Tracking, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(3, 1, figsize=(9, 8.5), sharex=True)
-    t = result.t
-    ax[0].plot(t, tr.actual.distance * 1e3, label="simulated tip")
-    ax[0].plot(t, tr.plan.distance * 1e3, "--", label="plan's tip")
-    ax[0].set_ylabel("distance from seam [mm]")
-    ax[0].legend(loc="upper right")
-    ax[1].plot(t, tr.actual.across * 1e3, label="across (in plane)")
-    ax[1].plot(t, tr.actual.height * 1e3, label="height")
-    ax[1].plot(t, tr.actual.along * 1e3, label="along the seam vs schedule")
-    ax[1].plot(t, tr.tracking_error * 1e3, ":", label="|tip − plan's tip|")
-    ax[1].set_ylabel("tip deviation [mm]")
-    ax[1].legend(loc="upper right", fontsize=8)
-    err = result.q_ref - result.q
-    linear = linear_coordinates(problem.model)  # a prismatic joint's error is a length, as the platform's x, y
-    for j, name in enumerate(coordinates(result.n_joints)):
-        ax[2].plot(t, err[:, j] * 1e3, label=f"{name} [{'mm' if linear[j] else 'mrad'}]", lw=0.8)
-    ax[2].set_ylabel("tracking error q_cmd − q [mm, mrad]")
-    ax[2].set_xlabel("time [s]")
-    ax[2].legend(loc="upper right", ncol=4, fontsize=7)
-    title = f"{problem.name}: {result.controller}"
-    if result.diverged:
-        title += f" (DIVERGED: {result.divergence})"
-    ax[0].set_title(title, fontsize=9)
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def write_simulation(problem: Problem, result: SimulationResult, directory: str | Path, plan_path: str | None = None,
-                     plot: bool = True) -> dict:
-    """Write ``tracking.csv``, ``simulation.json`` (and ``tracking.png``) into ``directory``; returns the summary."""
+                     tr: Tracking | None = None) -> dict:
+    """Write ``tracking.csv`` and ``simulation.json`` into ``directory`` (``tr``: the run's tracking, if already
+    computed); returns the summary. The figure is :func:`..report.tracking.write_closed_loop`'s."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    tr = tracking(problem, result)
+    tr = tracking(problem, result) if tr is None else tr
     summary = simulation_summary(problem, result, tr, plan_path)
     write_tracking_csv(result, tr, directory / "tracking.csv")
     (directory / "simulation.json").write_text(json.dumps(summary, indent=2, default=json_default) + "\n")
-    if plot:
-        tracking_plot(problem, result, tr, directory / "tracking.png")
     return summary
