@@ -52,8 +52,20 @@ def test_repeated_solve_reuses_the_freed_workspace_and_gives_the_same_iterates(t
     system, x_system = _solve_twice(tmp_path, "system")
     assert kept["kept"] and not system["kept"]
     # with the system's settings every iteration maps MUMPS's workspace afresh (~40 000 faults per solve here);
-    # kept, a repeated solve touches almost no new page
+    # kept, a repeated solve touches almost no new page (~600). No mapping apart but trimming still on leaves
+    # ~3 200: the bound tells the two apart
     assert system["faults"] > 10_000
-    assert kept["faults"] < 0.1 * system["faults"]
+    assert kept["faults"] < 0.04 * system["faults"]
     assert kept["iterations"] == system["iterations"]
     np.testing.assert_array_equal(x_kept, x_system)
+
+
+def test_the_allocator_left_as_it_is_on_request(monkeypatch):
+    from omniwmr_opt.planners.heap import SYSTEM_VALUES, keep_freed_memory
+
+    for value in SYSTEM_VALUES + ("System ",):
+        monkeypatch.setenv(HEAP_ENV, value)
+        assert keep_freed_memory.__wrapped__() is False, value
+    monkeypatch.setenv(HEAP_ENV, "sometimes")
+    with pytest.warns(RuntimeWarning, match="OMNIWMR_OPT_HEAP='sometimes'"):
+        keep_freed_memory.__wrapped__()

@@ -9,7 +9,8 @@ reuses them; the arithmetic is untouched (the same iterates to the bit). The cos
 peak heap until it exits.
 
 :func:`keep_freed_memory` does it once per process, on Linux with glibc only (elsewhere the allocators
-behave otherwise, and nothing is changed). ``OMNIWMR_OPT_HEAP=system`` leaves the allocator as it is.
+behave otherwise, and nothing is changed). ``OMNIWMR_OPT_HEAP=system`` (or ``off``) leaves the allocator as
+it is.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ import ctypes
 import functools
 import os
 import platform
+import warnings
 
 HEAP_ENV = "OMNIWMR_OPT_HEAP"
+SYSTEM_VALUES = ("system", "off", "0", "no", "false")  # the allocator left as it is
 # mallopt's parameters (glibc's malloc.h)
 M_TRIM_THRESHOLD = -1
 M_MMAP_MAX = -4
@@ -30,9 +33,13 @@ NEVER_TRIM = 2**31 - 1  # bytes free at the heap's top before glibc returns them
 def keep_freed_memory() -> bool:
     """Make this process's C heap keep what is freed (no block mapped apart, the heap never trimmed); True
     when it does (glibc accepted both settings), False where it is left as it is (another C library or
-    system, or ``$OMNIWMR_OPT_HEAP`` is ``system``)."""
-    if os.environ.get(HEAP_ENV, "").strip().lower() == "system":
+    system, or ``$OMNIWMR_OPT_HEAP`` is one of :data:`SYSTEM_VALUES`)."""
+    value = os.environ.get(HEAP_ENV, "").strip().lower()
+    if value in SYSTEM_VALUES:
         return False
+    if value:
+        warnings.warn(f"{HEAP_ENV}={value!r} is not 'system' (or off, 0, no, false); keeping freed memory",
+                      RuntimeWarning, stacklevel=2)
     if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
         return False
     try:
@@ -44,4 +51,4 @@ def keep_freed_memory() -> bool:
     return bool(mallopt(M_MMAP_MAX, 0)) and bool(mallopt(M_TRIM_THRESHOLD, NEVER_TRIM))
 
 
-__all__ = ["HEAP_ENV", "keep_freed_memory"]
+__all__ = ["HEAP_ENV", "SYSTEM_VALUES", "keep_freed_memory"]

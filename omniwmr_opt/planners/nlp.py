@@ -54,9 +54,9 @@ from ..paths import mean_square_tip_acceleration
 from ..problem import Problem
 from ..problem.job import Job, check_job_transcription
 from . import compiled, nlp_cache
+from .heap import keep_freed_memory
 from .phases import (N_POINT_PARAMETERS, N_TIP_CONSTANTS, Phase, job_phases, keepout_edges, keepout_parameters,
                      n_points, owners, point_data, single_job)
-from .heap import keep_freed_memory
 from .progress import IterationProgress
 from .structured import PlacedBlock, PointBlock, nlp_derivatives
 from .transcription import HermiteSimpson, transcription

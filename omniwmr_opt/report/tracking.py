@@ -18,7 +18,7 @@ def write_closed_loop(problem: Problem, result: SimulationResult, directory: str
     """``tracking.csv``, ``simulation.json`` and ``tracking.png`` of one run in ``directory``; returns the
     summary (``simulation.json``'s content)."""
     tr = tracking(problem, result)
-    summary = write_simulation(problem, result, directory, plan_path, tr)
+    summary = write_simulation(problem, result, directory, plan_path, tr=tr)
     tracking_plot(problem, result, tr, Path(directory) / "tracking.png")
     return summary
 

@@ -184,7 +184,7 @@ def write_tracking_csv(result: SimulationResult, tr: Tracking, path: Path) -> Pa
     return path
 
 
-def write_simulation(problem: Problem, result: SimulationResult, directory: str | Path, plan_path: str | None = None,
+def write_simulation(problem: Problem, result: SimulationResult, directory: str | Path, plan_path: str | None = None, *,
                      tr: Tracking | None = None) -> dict:
     """Write ``tracking.csv`` and ``simulation.json`` into ``directory`` (``tr``: the run's tracking, if already
     computed); returns the summary. The figure is :func:`..report.tracking.write_closed_loop`'s."""
