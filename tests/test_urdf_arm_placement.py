@@ -307,3 +307,25 @@ def test_branches_are_starts_of_their_own_with_the_torch_on_the_seam():
             got, _ = world_tool(problem.model, st.plan.q[row, :3], st.plan.q[row, 3:], st.mount_offset)
             assert np.linalg.norm(got - tip) < 1e-6
         np.testing.assert_allclose(st.plan.q[:, :3], start_plan(problem, parent).q[:, :3], atol=1e-12)
+
+
+def test_why_no_standoff_serves_a_seam_point_names_the_closest_posture(ur5):
+    """One reason for a seam point that no posture serves, from the postures tried (one on a given path, one
+    per standoff of a placement): reached too near full stretch, with the best reach measure among the
+    postures that reached (not an unreached one's); the tip reached but not the torch axis, with the best
+    angle among those; else out of reach by the least miss."""
+    from omniwmr_opt.planners.placement import GRID_TIP_TOL, unserved_reason
+
+    margin = ur5.limits.reach_margin
+    stretched = unserved_reason(ur5, [False, True, True], [9.0, 0.2 * margin, 0.5 * margin], [0.1, 0.0, 0.0],
+                                [0.0, 0.0, 0.0], standoffs=True)
+    assert stretched == (f"is reached only too near full stretch (reach measure at most {0.5 * margin:.3g} m/rad, "
+                         f"margin {margin:g} m/rad)", 0.0)
+    axis = unserved_reason(ur5, [False] * 3, [np.nan] * 3, [0.05, GRID_TIP_TOL / 2, 0.0], np.deg2rad([1.0, 7.0, 4.0]),
+                           standoffs=True)
+    assert axis[0].startswith("is reached, but the arm cannot hold the torch axis there (at best 4.0 deg off")
+    assert axis[1] == 0.0
+    far = unserved_reason(ur5, [False] * 3, [np.nan] * 3, [0.05, 0.02, 0.03], [0.0] * 3, standoffs=True)
+    assert far == ("is out of reach at every standoff the keep-out allows (the closest the torch came: 20.0 mm)", 0.02)
+    # one posture (a given path's)
+    assert unserved_reason(ur5, False, np.nan, 0.0123, 0.0) == ("is out of reach by 12.3 mm", 0.0123)

@@ -330,17 +330,32 @@ def path_postures(problem: Problem, poses, mount, tip, axis) -> GridPostures:
     return grid.at((0, slice(None), 0))
 
 
+def unserved_reason(problem: Problem, reached, reach, tip_miss, axis_angle, standoffs: bool = False) -> tuple[str, float]:
+    """Why a seam point that none of the postures tried serves (arrays, one entry per posture: the one on a
+    given path, or one per standoff a placement tried, ``standoffs``), completing "the seam point ... ", and
+    the tip's miss (m; 0 where the tip is reached): reached only too near full stretch (the best reach
+    measure), the torch axis not held (the best angle), or out of reach (the least miss)."""
+    reached, reach = np.atleast_1d(reached), np.atleast_1d(reach)
+    tip_miss, axis_angle = np.atleast_1d(tip_miss), np.atleast_1d(axis_angle)
+    best = "at most " if standoffs else ""
+    if reached.any():
+        return (f"is reached only too near full stretch (reach measure {best}{np.nanmax(reach[reached]):.3g} m/rad, "
+                f"margin {problem.limits.reach_margin:g} m/rad)", 0.0)
+    tip_ok = tip_miss <= GRID_TIP_TOL
+    if tip_ok.any():
+        return (f"is reached, but the arm cannot hold the torch axis there ({'at best ' if standoffs else ''}"
+                f"{np.rad2deg(axis_angle[tip_ok].min()):.1f} deg off, tolerance {problem.solver.angle_tolerance_deg:g} "
+                f"deg)", 0.0)
+    miss = float(tip_miss.min())
+    if standoffs:
+        return (f"is out of reach at every standoff the keep-out allows (the closest the torch came: "
+                f"{miss * 1e3:.1f} mm)", miss)
+    return f"is out of reach by {miss * 1e3:.1f} mm", miss
+
+
 def path_miss(problem: Problem, grid: GridPostures, i: int) -> tuple[str, float]:
-    """Why target ``i`` of :func:`path_postures` is not served, completing "the seam point ... ", and the
-    tip's miss (m; 0 where the tip is reached): out of reach, the torch axis not held, or too near full
-    stretch."""
-    if grid.reached[i]:
-        return (f"is reached only too near full stretch (reach measure {grid.reach[i]:.3g} m/rad, margin "
-                f"{problem.limits.reach_margin:g} m/rad)", 0.0)
-    if grid.tip_miss[i] <= GRID_TIP_TOL:
-        return (f"is reached, but the arm cannot hold the torch axis there ({np.rad2deg(grid.axis_angle[i]):.1f} deg "
-                f"off, tolerance {problem.solver.angle_tolerance_deg:g} deg)", 0.0)
-    return f"is out of reach by {grid.tip_miss[i] * 1e3:.1f} mm", float(grid.tip_miss[i])
+    """:func:`unserved_reason` of target ``i`` of :func:`path_postures` (one posture per target)."""
+    return unserved_reason(problem, grid.reached[i], grid.reach[i], grid.tip_miss[i], grid.axis_angle[i])
 
 
 def _urdf_static_postures(problem: Problem, poses, mount, tip, axis) -> tuple[np.ndarray, np.ndarray]:
@@ -522,23 +537,12 @@ def _urdf_blocked(problem: Problem, edge: WorkpieceEdge, heading: str, mount: np
     """The infeasible placement of an arm from its URDF whose knot ``i`` no standoff serves, naming why at
     the standoff that came closest: the tip out of reach (its miss, m, is the placement's ``miss``), the
     torch axis not held, or the posture too near a singularity (reach measure below the margin)."""
-    s, tip, lim = targets.s[i], targets.tip[i], problem.limits
-    where = (f"beyond the {edge.name} side with heading {heading}, the seam point at s = {s * 1e3:.1f} mm "
-             f"(world {np.round(tip, 3).tolist()} m)")
-    if urdf.reached[i].any():
-        return Placement(edge, heading, mount, False, np.inf,
-                         f"{where} is reached only too near full stretch: reach measure at most "
-                         f"{np.nanmax(urdf.reach[i]):.3g} m/rad, margin {lim.reach_margin:g} m/rad", 0.0)
-    tip_ok = urdf.tip_miss[i] <= GRID_TIP_TOL
-    if tip_ok.any():
-        return Placement(edge, heading, mount, False, np.inf,
-                         f"{where}: the arm cannot hold the torch axis there (at best "
-                         f"{np.rad2deg(urdf.axis_angle[i][tip_ok].min()):.1f} deg off, tolerance "
-                         f"{problem.solver.angle_tolerance_deg:g} deg)", 0.0)
-    miss = float(urdf.tip_miss[i].min())
+    s, tip = targets.s[i], targets.tip[i]
+    reason, miss = unserved_reason(problem, urdf.reached[i], urdf.reach[i], urdf.tip_miss[i], urdf.axis_angle[i],
+                                   standoffs=True)
     return Placement(edge, heading, mount, False, np.inf,
-                     f"{where} is out of reach at every standoff the keep-out allows (the closest the torch "
-                     f"came: {miss * 1e3:.1f} mm)", miss)
+                     f"beyond the {edge.name} side with heading {heading}, the seam point at s = {s * 1e3:.1f} mm "
+                     f"(world {np.round(tip, 3).tolist()} m) {reason}", miss)
 
 
 def placements(problem: Problem, mount, headings=tuple(HEADINGS)) -> list[Placement]:
@@ -562,4 +566,4 @@ def placement_clearance(problem: Problem, motion) -> float:
 
 __all__ = ["HEADINGS", "heading_yaw", "GridPostures", "PlacedPlatformMotion", "Placement", "axis_error", "grid_static_cost",
            "path_miss", "path_postures", "place_platform", "placement_clearance", "placements", "static_postures",
-           "urdf_grid_postures"]
+           "unserved_reason", "urdf_grid_postures"]
