@@ -92,6 +92,9 @@ def test_library_stored_beside_the_entry_and_loaded_from_it(case2, tmp_path, mon
     assert lib.stat().st_mtime_ns == stamp  # loaded, not compiled again
     monkeypatch.setenv(compiled.MODE_ENV, "off")
     assert compiled.backend_of(build_nlp(case2, n_intervals=8).functions) == "vm"
+    monkeypatch.delenv(compiled.MODE_ENV)  # the caller's own "off" keeps the VM as well
+    assert compiled.backend_of(build_nlp(case2, n_intervals=8, compile_mode="off").functions) == "vm"
+    monkeypatch.setenv(compiled.MODE_ENV, "off")
     # another structure, its entry stored without a library, then a damaged one put there (a new file:
     # a library a process has loaded is never written over, only replaced)
     build_nlp(case2, n_intervals=10)

@@ -97,13 +97,14 @@ NAMES = {"nlp": "nlp", "grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag":
          "objective_terms": "objective_terms"}
 
 
-def load_entry(key: str, n_x: int, n_g: int, n_p: int) -> dict | None:
+def load_entry(key: str, n_x: int, n_g: int, n_p: int, default_mode: str = "background") -> dict | None:
     """The functions of cache entry ``key`` straight from its compiled library, without reading the entry's
-    (much larger) VM functions; None when there is no library, it does not load, or its sizes are not
-    (``n_x`` variables, ``n_g`` constraints, ``n_p`` parameters). The entry is marked used. The library was
-    compiled from that entry's functions (:func:`compile_entry`), so the sizes guard against a stale one."""
+    (much larger) VM functions; None when there is no library, it does not load, its sizes are not
+    (``n_x`` variables, ``n_g`` constraints, ``n_p`` parameters), or ``mode(default_mode)`` is ``off``. The
+    entry is marked used. The library was compiled from that entry's functions (:func:`compile_entry`), so
+    the sizes guard against a stale one."""
     root = nlp_cache.cache_dir()
-    if mode() == "off" or root is None or c_compiler() is None:
+    if mode(default_mode) == "off" or root is None or c_compiler() is None:
         return None
     folder = root / key
     lib = folder / LIB

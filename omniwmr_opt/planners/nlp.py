@@ -815,7 +815,8 @@ def build_nlp(problem: Problem | Job, n_intervals: int | None = None, method: st
     if cache:
         key = _structure_key(lay)
         # a structure compiled before: its library alone (reading the VM's functions would take longer)
-        functions = compiled.load_entry(key, n_x, n_g, n_parameters(len(job.seams), transit_count(phases), n_pts))
+        functions = compiled.load_entry(key, n_x, n_g, n_parameters(len(job.seams), transit_count(phases), n_pts),
+                                        compile_mode)
         status = "hit"
         if functions is None:
             functions, status = nlp_cache.functions(key, build)
