@@ -4,8 +4,9 @@ Tree: world -> ``x`` (prismatic, world X) -> ``y`` (prismatic, world Y) -> ``yaw
 ``chassis`` (wheels lumped in as rigid masses) -> ``mount`` (fixed, at the mount offset) -> ``arm_base``
 -> ``q1`` ... ``qn`` (positions exactly our q; revolute, continuous or prismatic along their frame's z)
 -> ``link<n>`` (torch lumped in) -> ``flange`` (the DH arm's flange or a URDF arm's tip link), ``tcp``
-(massless frames). A URDF arm's own joint names are kept in a comment beside each joint. The inertias are those of :mod:`omniwmr_opt.dynamics.chain`, the ones the
-CasADi dynamics use, so Pinocchio or MuJoCo on this file should reproduce our torques.
+(massless frames). A URDF arm's own joint names are kept in a comment beside each joint. The inertias are
+those of :mod:`omniwmr_opt.dynamics.chain`, the ones the CasADi dynamics use, so Pinocchio or MuJoCo on this
+file should reproduce our torques.
 """
 
 from __future__ import annotations

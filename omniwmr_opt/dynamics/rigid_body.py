@@ -279,6 +279,7 @@ def arm_skeleton(model: RobotModel, q, mount_offset):
 
 __all__ = [
     "ARM", "N_ARM", "N_DOF", "N_PLATFORM", "PLATFORM", "SKELETON_POINTS", "FrameMotion", "RobotMotion",
-    "arm_skeleton", "n_dof", "skeleton_points", "centre_of_mass", "forward_pass", "generalized_forces", "kinetic_energy", "potential_energy",
+    "arm_skeleton", "n_dof", "skeleton_points", "centre_of_mass", "forward_pass", "generalized_forces", "kinetic_energy",
+    "potential_energy",
     "rnea", "rz", "tool_pose",
 ]

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -443,7 +443,7 @@ class RobotModel:
 
     name: str
     gravity: Positive
-    arm: Annotated[Union[Annotated[Arm, Tag("dh")], Annotated[UrdfArm, Tag("urdf")]], Discriminator(_arm_kind)]
+    arm: Annotated[Annotated[Arm, Tag("dh")] | Annotated[UrdfArm, Tag("urdf")], Discriminator(_arm_kind)]
     platform: Platform
     mount_offset: Vec2
     torch: Torch | None = None  # the DH arm's torch; a URDF arm carries its own (``arm.tool``)

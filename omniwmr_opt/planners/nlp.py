@@ -414,8 +414,8 @@ def _point_functions(job: Job, n_global: int, corners: bool) -> dict[str, ca.Fun
     half = np.asarray(model.platform.footprint) / 2
     cy, sy = ca.cos(q[2]), ca.sin(q[2])
     gaps = [c[k] * (q[0] + cy * px - sy * py) + c[k + 1] * (q[1] + sy * px + cy * py) - c[k + 2]
-            for k in ((12, 16) if corners else (12,)) for px, py in ((half[0], half[1]), (-half[0], half[1]), (-half[0], -half[1]),
-                                            (half[0], -half[1]))]
+            for k in ((12, 16) if corners else (12,))
+            for px, py in ((half[0], half[1]), (-half[0], half[1]), (-half[0], -half[1]), (half[0], -half[1]))]
     outputs = {"tip": ca.mtimes(frame, dyn["ee"] - c[0:3]), "joint": ca.vertcat(tau - p_joint, -tau - p_joint),
                "wheel": wheel_peak_rows(model, lim, dyn, p_wheel), "omega": dyn["omega_wheel"],
                "loads": dyn["normal_loads"], "keepout": ca.vertcat(*gaps)}

@@ -162,5 +162,5 @@ def solve_baseline(problem, point: StudyPoint):
     return row, plan
 
 
-__all__ = ["PROPAGATION_MAX_ITER", "cold_solve", "cold_start", "mirrored_start", "point_summary", "point_metrics", "shifted_start", "solve_baseline",
-           "solve_optimized"]
+__all__ = ["PROPAGATION_MAX_ITER", "cold_solve", "cold_start", "mirrored_start", "point_summary", "point_metrics",
+           "shifted_start", "solve_baseline", "solve_optimized"]

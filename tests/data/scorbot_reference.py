@@ -67,5 +67,6 @@ def inputs():
 
 if __name__ == "__main__":
     model, q, qd, qdd, mount = inputs()
-    np.savez_compressed(OUT, q=q, qd=qd, qdd=qdd, mount=mount, urdf=np.array(robot_urdf(model)), **reference(model, q, qd, qdd, mount))
+    np.savez_compressed(OUT, q=q, qd=qd, qdd=qdd, mount=mount, urdf=np.array(robot_urdf(model)),
+                        **reference(model, q, qd, qdd, mount))
     print(f"wrote {OUT}")
