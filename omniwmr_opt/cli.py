@@ -135,6 +135,10 @@ def plan_line(name: str, planner: str, s: dict, plan) -> str:
 
 
 def cmd_solve(args) -> int:
+    from .pool import prestart, worker_count
+
+    if args.planner != "baseline":  # the optimizer's starts' workers start up while the problem is prepared
+        prestart(worker_count(args.workers) - 1, "omniwmr_opt.planners.multistart")
     from .plan import plan_from_csv
     from .problem import load_job
     from .solve import results_directory, solve
@@ -145,8 +149,6 @@ def cmd_solve(args) -> int:
                          f"{len(job.seams)} seams")
     problem = job.seams[0] if job.single else job
     warm = plan_from_csv(args.warm_start) if args.warm_start else None
-    from .pool import worker_count
-
     results = solve(problem, args.planner, out=args.out, warm_start=warm, export_rate=args.export_rate,
                     progress=not args.quiet, verbose=args.verbose, workers=worker_count(args.workers))
     for name, res in results.items():

@@ -1,10 +1,13 @@
 """Worker processes for independent solves (the starts of a multi-start, a study's tasks): a process pool
 in the *spawn* context — CasADi and IPOPT hold state that must not be forked from a parent that has used
-them. Each worker builds (or loads from the on-disk cache) what it needs. And :func:`beside`: one task (a
-figure to render) in a forked child while this process goes on."""
+them. Each worker builds (or loads from the on-disk cache) what it needs. A command that will need a pool
+can :func:`prestart` it, so that the workers' interpreter start-up and imports run while the command does
+its own first steps, and hand it to the solve that needs it (:func:`started_pool`). And :func:`beside`: one
+task (a figure to render) in a forked child while this process goes on."""
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import os
 import sys
@@ -21,12 +24,46 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(worker_count(workers), mp_context=multiprocessing.get_context("spawn"))
 
 
+_prestarted: dict[int, ProcessPoolExecutor] = {}  # pools started ahead, by size, until a solve takes one
+
+
+def prestart(workers: int, *modules: str) -> None:
+    """Start a pool of ``workers`` processes now, each importing ``modules`` (e.g. the module of the function
+    it will run), for the next :func:`started_pool` of that size to take. Nothing for ``workers`` < 1."""
+    if workers < 1 or workers in _prestarted:
+        return
+    pool = process_pool(workers)
+    for _ in range(workers):  # one submission per process: the executor spawns a process for each
+        pool.submit(_import, modules)
+    _prestarted[workers] = pool
+
+
+def started_pool(workers: int) -> ProcessPoolExecutor:
+    """The smallest pool :func:`prestart` started with at least ``workers`` processes (handed over once: the
+    caller owns it and shuts it down; it keeps ``workers`` of them busy at most), else a new one. A
+    command prestarts one worker per core but one, before it knows how many starts the screen leaves."""
+    size = min((n for n in _prestarted if n >= workers), default=None)
+    return _prestarted.pop(size) if size is not None else process_pool(workers)
+
+
+def _import(modules: tuple[str, ...]) -> None:
+    for name in modules:
+        importlib.import_module(name)
+
+
+def _release_prestarted() -> None:
+    """Shut down the pools started ahead that no solve took (a fork must not copy their threads)."""
+    while _prestarted:
+        _prestarted.popitem()[1].shutdown(wait=True, cancel_futures=True)
+
+
 def beside(fn, *args) -> Future:
     """``fn(*args)`` run beside this process, as a Future: in a forked child where the system forks (Linux),
     which starts with this process's modules loaded, so it pays no imports (``fn`` must not use CasADi or
     IPOPT there: hand it plain data, e.g. figures to render); elsewhere inline, when its result is asked."""
     if not sys.platform.startswith("linux"):
         return _Deferred(fn, args)
+    _release_prestarted()
     pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
     future = pool.submit(fn, *args)
     pool.shutdown(wait=False)  # the child exits once its one task is done

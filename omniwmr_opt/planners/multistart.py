@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import InfeasibleError, ReachError
-from ..pool import process_pool
+from ..pool import started_pool
 from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
 from .baseline import baseline_plan
@@ -128,7 +128,7 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
             changed.notify_all()
         submit(pool)
 
-    pool = process_pool(n_remote)
+    pool = started_pool(n_remote)
     try:
         for _ in range(n_remote):
             submit(pool)
