@@ -188,3 +188,27 @@ def test_a_vm_nlp_adopts_the_library_another_process_compiled(case2, tmp_path, m
     np.testing.assert_allclose(adopted.x, on_vm.x, rtol=1e-9, atol=1e-9 * np.abs(on_vm.x).max())
     assert adopted.objective == pytest.approx(on_vm.objective, rel=1e-9)
     assert not build_nlp(case2, n_intervals=N, cache=False).adopt_library()  # no entry: nothing to adopt
+
+
+def test_the_background_compile_is_at_the_lowest_priority_before_its_first_import(tmp_path):
+    """The detached compile's first lines (``compiled.BOOTSTRAP``) lower its priority before it imports
+    this package: a stand-in package on its path records, when it is imported, the process's nice and
+    (on Linux) its scheduling group's. Lowered only after the imports, the compile took a core at full
+    priority for 1-2 s beside the first round of starts."""
+    import os
+    import subprocess
+    import sys
+
+    fake = tmp_path / "omniwmr_opt"
+    (fake / "planners").mkdir(parents=True)
+    (fake / "__init__.py").write_text(
+        "import os, pathlib\n"
+        "group = pathlib.Path('/proc/self/autogroup')\n"
+        "seen = f'{os.nice(0)} ' + (group.read_text().split()[-1] if group.exists() else '19')\n"
+        f"pathlib.Path({str(tmp_path / 'seen')!r}).write_text(seen)\n")
+    (fake / "planners" / "__init__.py").write_text("")
+    (fake / "planners" / "compiled.py").write_text("")
+    subprocess.run([sys.executable, "-c", compiled.BOOTSTRAP, "folder", "cc"], check=True, timeout=60,
+                   env={**os.environ, "PYTHONPATH": str(tmp_path)}, cwd=tmp_path, start_new_session=True)
+    nice, group_nice = (int(v) for v in (tmp_path / "seen").read_text().split())
+    assert nice == 19 and group_nice == 19

@@ -17,8 +17,8 @@ Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dyna
 when the compilation or the loading fails, the VM's functions are used. :func:`backend_of` says which
 the functions are: ``"compiled"`` or ``"vm"``.
 
-Run as ``python -m omniwmr_opt.planners.compiled FOLDER CC``: compile the entry in FOLDER (the background
-process).
+Run as ``python -m omniwmr_opt.planners.compiled FOLDER CC``: compile the entry in FOLDER (what the background
+process runs, its priority lowered first: :data:`BOOTSTRAP`).
 """
 
 from __future__ import annotations
@@ -190,8 +190,29 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None) -> bool:
     return True
 
 
+# the background process's first lines, before any import: the lowest priority, so that the solve it runs
+# beside (and its workers) keep the cores. Its own session is its own scheduling group where Linux groups
+# by session (autogroup), and a group's nice is what weighs it against the solve's group (the process's
+# nice alone would leave it half the machine). Lowered only after importing this package, the compile
+# took a core at full priority for its imports (1-2 s) and slowed the first round of parallel starts by
+# half (docs/decisions/0031-background-compile-priority-first.md)
+BOOTSTRAP = """import os, runpy
+try:
+    os.nice(19)
+except (AttributeError, OSError):
+    pass
+try:
+    with open("/proc/self/autogroup", "w") as f:
+        f.write("19")
+except OSError:
+    pass
+runpy.run_module("omniwmr_opt.planners.compiled", run_name="__main__", alter_sys=True)
+"""
+
+
 def start_background(folder: Path, cc: str) -> None:
-    """Compile the entry in ``folder`` in a detached process (it outlives this one), unless one is at it."""
+    """Compile the entry in ``folder`` in a detached process (it outlives this one) at the lowest priority
+    (:data:`BOOTSTRAP`), unless one is at it."""
     lock = folder / LOCK
     if lock.exists() and not _stale(lock):
         return
@@ -199,7 +220,7 @@ def start_background(folder: Path, cc: str) -> None:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([package_parent] + (
         [os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
     with contextlib.suppress(OSError):
-        subprocess.Popen([sys.executable, "-m", __name__, str(folder), cc], env=env, stdin=subprocess.DEVNULL,
+        subprocess.Popen([sys.executable, "-c", BOOTSTRAP, str(folder), cc], env=env, stdin=subprocess.DEVNULL,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
                          cwd=folder.parent)
 
@@ -211,15 +232,7 @@ def _stale(lock: Path) -> bool:
         return True
 
 
-if __name__ == "__main__":  # the background compile: python -m omniwmr_opt.planners.compiled FOLDER CC
-    # lowest priority: the solve it runs beside (and its workers) keep the cores. Its own session is its own
-    # scheduling group where Linux groups by session (autogroup), and a group's nice is what weighs it
-    # against the solve's group: the process's nice alone would leave it half the machine
-    if hasattr(os, "nice"):
-        with contextlib.suppress(OSError):
-            os.nice(19)
-    with contextlib.suppress(OSError):
-        Path("/proc/self/autogroup").write_text("19")
+if __name__ == "__main__":  # the background compile (start_background: BOOTSTRAP FOLDER CC, priority lowered)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         compile_entry(Path(sys.argv[1]), sys.argv[2])
