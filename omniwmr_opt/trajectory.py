@@ -17,9 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .errors import ProblemError
+from .paths.splines import cubic_spline
 from .plan import ACCELERATIONS, COORDINATES, TEXT_COLUMNS, VELOCITIES, coordinates, read_table, table_joints
 
 MOTION_COLUMNS = ("t",) + COORDINATES + VELOCITIES + ACCELERATIONS  # the SCORBOT's (n = 5)
@@ -51,9 +51,9 @@ def spline_derivatives(t: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, n
     if len(t) < 2:
         raise ProblemError("at least two samples are needed to differentiate a trajectory")
     if len(t) < 4:  # not-a-knot needs 4 points; fall back to the natural spline's cousin
-        spline = CubicSpline(t, values, axis=0, bc_type="natural")
+        spline = cubic_spline(t, values, axis=0, bc_type="natural")
     else:
-        spline = CubicSpline(t, values, axis=0)
+        spline = cubic_spline(t, values, axis=0)
     return spline(t, 1), spline(t, 2)
 
 

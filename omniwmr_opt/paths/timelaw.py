@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
-from scipy.optimize import brentq
+
+from .splines import monotone_root
 
 _DURATION_RTOL = 1e-9
 
@@ -189,7 +190,7 @@ def rest_to_rest(segment_lengths, v_max: float, a_max: float, j_max: float, dura
         Speed (m/s), acceleration (m/s²) and jerk (m/s³) limits, > 0.
     duration : float, optional
         Total time (s). If None, every segment is time-optimal. Otherwise one common cruise speed
-        v ≤ v_max is found (brentq on the monotone total time, to 1e-9 relative) so that the total
+        v ≤ v_max is found (bisection on the monotone total time, to 1e-9 relative) so that the total
         time equals ``duration``; every segment long enough to reach v then welds at v.
 
     Raises
@@ -217,8 +218,7 @@ def rest_to_rest(segment_lengths, v_max: float, a_max: float, j_max: float, dura
         return fastest
     # Every segment needs at least L/v, so this lower bound on v takes at least twice `duration`.
     v_lo = 0.5 * lengths.sum() / duration
-    v = brentq(lambda vv: _total_time(lengths, vv, a_max, j_max) - duration, v_lo, v_max,
-               xtol=1e-15 * v_max, rtol=4 * np.finfo(float).eps, maxiter=500)
+    v = monotone_root(lambda vv: _total_time(lengths, vv, a_max, j_max) - duration, v_lo, v_max, xtol=1e-15 * v_max)
     law = _build(lengths, v, limits)
     if abs(law.duration - duration) > 10 * _DURATION_RTOL * duration:
         raise RuntimeError(f"time-law duration search ended at {law.duration} s instead of {duration} s")

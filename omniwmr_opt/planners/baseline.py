@@ -9,12 +9,12 @@ an output grid ten times finer than the knots.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..dynamics import reach_margin, torch_pitch, world_ik, world_torch_ik
 from ..errors import ReachError
 from ..model import UrdfArm
 from ..paths import torch_axis
+from ..paths.splines import cubic_spline
 from ..plan import Plan
 from ..problem import Problem
 from .evaluation import evaluate_motion
@@ -113,7 +113,7 @@ def knot_plan(problem: Problem, knots: np.ndarray, q_knots: np.ndarray) -> Plan:
     """The baseline's plan from arm postures ``q_knots`` (K, n) at the ``knots`` (K,) s: a clamped cubic
     spline per joint through them on the problem's platform path, sampled 10× finer than the knots."""
     # clamped: the arm starts and ends at rest, as the weld does
-    spline = CubicSpline(knots, q_knots, axis=0, bc_type="clamped")
+    spline = cubic_spline(knots, q_knots, axis=0, bc_type="clamped")
     t = output_grid(knots)
     pose, pose_d, pose_dd = problem.platform.pose(t)
     q = np.column_stack([pose, spline(t)])

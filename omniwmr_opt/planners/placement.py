@@ -24,13 +24,13 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from ..dynamics import torch_pitch, world_to_mount, wrist_reach
 from ..model import UrdfArm
 from ..dynamics.kinematics import arm_ik, joint_limit_excess, world_to_mount_directions
 from ..dynamics.numerical_ik import MAX_ITER, default_reference, ik_seeds, reach_bound, refine_torch_ik, task_pose
 from ..paths.keepout import WorkpieceEdge, keepout_clearance, platform_corners, workpiece_edges
+from ..paths.splines import PiecewiseCubic, cubic_spline, pchip
 from ..problem import Problem
 from .baseline import knot_times, output_grid, seam_targets
 from .evaluation import static_joint_share
@@ -58,7 +58,7 @@ class PlacedPlatformMotion:
     heading: str
     yaw: float
     mount_offset: np.ndarray  # (2,) m, platform frame, for which the placement was made
-    spline: CubicSpline  # t -> (x, y, yaw)
+    spline: PiecewiseCubic  # t -> (x, y, yaw)
 
     @property
     def start(self) -> np.ndarray:
@@ -523,10 +523,10 @@ def _place_on_grid(problem: Problem, edge: WorkpieceEdge, heading: str, yaw: flo
     # the pose on a fine grid: along-edge coordinate of the torch exactly, the standoff interpolated
     # monotonically between knots (no overshoot into the keep-out)
     t, tip_f = targets.t, targets.tip_fine
-    w = PchipInterpolator(knots, standoff)(t) if k > 1 else np.full(len(t), standoff[0])
+    w = pchip(knots, standoff)(t) if k > 1 else np.full(len(t), standoff[0])
     xy = (tip_f[:, :2] @ e)[:, None] * e + w[:, None] * n - r_mount
     pose = np.column_stack([xy, np.full(len(t), yaw)])
-    motion = PlacedPlatformMotion(edge, heading, yaw, mount, CubicSpline(t, pose, axis=0, bc_type="clamped"))
+    motion = PlacedPlatformMotion(edge, heading, yaw, mount, cubic_spline(t, pose, axis=0, bc_type="clamped"))
     postures = None if urdf is None else urdf.q[np.arange(k), path]
     return Placement(edge, heading, mount, True, static_peak, motion=motion, path_cost=float(value.min()),
                      postures=postures)

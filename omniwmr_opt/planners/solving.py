@@ -10,12 +10,12 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..dynamics import evaluate_coupled
 from ..dynamics.kinematics import turn_shift
 from ..errors import ReachError
 from ..model import UrdfArm
+from ..paths.splines import cubic_spline
 from ..plan import SAMPLED, PhasedPlan, PhaseSpan, Plan
 from ..problem import Problem
 from .baseline import output_grid, seam_targets, torch_postures
@@ -94,7 +94,7 @@ def seam_start(problem: Problem, t: np.ndarray, plan: Plan, mount) -> dict[str, 
         if not isinstance(problem.model.arm, UrdfArm):
             q_arm[:, 0] = np.unwrap(q_arm[:, 0])
             q_arm[:, 0] += turn_shift(q_arm[0, 0], cols["q"][3, 0])
-        spline = CubicSpline(t, q_arm, axis=0, bc_type="clamped")
+        spline = cubic_spline(t, q_arm, axis=0, bc_type="clamped")
         cols["q"][3:], cols["v"][3:], cols["a"][3:] = q_arm.T, spline(t, 1).T, spline(t, 2).T
     except ReachError:
         pass  # keep the plan's own joints; IPOPT starts a little off the seam
@@ -149,7 +149,7 @@ def initial_guess(nlp: CollocationNLP, start: Plan | PhasedPlan, mount_offset=No
             t = span.t0 + tau * span.duration
             q_t = sampled_motion(plan, t)["q"]
             if span.duration > 1e-9:
-                spline = CubicSpline(t - t[0], q_t, axis=1, bc_type="clamped")
+                spline = cubic_spline(t - t[0], q_t, axis=1, bc_type="clamped")
                 cols = {"q": q_t, "v": spline(t - t[0], 1), "a": spline(t - t[0], 2)}
             else:  # a move of no length (the next seam starts where this one ends, the torch as it is)
                 cols = {"q": q_t, "v": np.zeros_like(q_t), "a": np.zeros_like(q_t)}

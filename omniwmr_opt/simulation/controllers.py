@@ -26,12 +26,12 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..dynamics import bare_platform, dynamics_functions, n_dof
 from ..dynamics.rigid_body import ARM, generalized_forces
 from ..errors import ProblemError
 from ..model import RobotModel
+from ..paths.splines import cubic_spline
 
 CONTROLLERS = ("fixed-base", "feedforward", "computed-torque")
 
@@ -127,8 +127,8 @@ class Controller:
             if plan_tau is None or plan_wrench is None:
                 raise ProblemError("the feedforward controller needs the plan's torques (tau1..taun, Fx, Fy, Mz): "
                                    "the plan file has none (compute them with `omniwmr-opt torques`)")
-            tau = CubicSpline(plan_t, plan_tau, axis=0)(t)
-            wrench = CubicSpline(plan_t, plan_wrench, axis=0)(t)
+            tau = cubic_spline(plan_t, plan_tau, axis=0)(t)
+            wrench = cubic_spline(plan_t, plan_wrench, axis=0)(t)
             self.feedforward[:, :3] = _world_rows(q_ref[:, 2], wrench)
             self.feedforward[:, 3:] = tau
         else:
