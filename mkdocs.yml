@@ -79,6 +79,7 @@ nav:
       - decisions/0028-smoothness-window.md
       - decisions/0029-fatrop-trial.md
       - decisions/0030-heap-kept-for-reuse.md
+      - decisions/0031-background-compile-priority-first.md
   - API reference:
       - reference/index.md
       - reference/model.md
