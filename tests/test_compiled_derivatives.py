@@ -193,8 +193,9 @@ def test_a_vm_nlp_adopts_the_library_another_process_compiled(case2, tmp_path, m
 def test_the_background_compile_is_at_the_lowest_priority_before_its_first_import(tmp_path):
     """The detached compile's first lines (``compiled.BOOTSTRAP``) lower its priority before it imports
     this package: a stand-in package on its path records, when it is imported, the process's nice and
-    (on Linux) its scheduling group's. Lowered only after the imports, the compile took a core at full
-    priority for 1-2 s beside the first round of starts."""
+    (on Linux) its scheduling group's, and the module gets FOLDER and CC as its arguments. Lowered only
+    after the imports, the compile took a core at full priority for 1-2 s beside the first round of
+    starts."""
     import os
     import subprocess
     import sys
@@ -207,8 +208,10 @@ def test_the_background_compile_is_at_the_lowest_priority_before_its_first_impor
         "seen = f'{os.nice(0)} ' + (group.read_text().split()[-1] if group.exists() else '19')\n"
         f"pathlib.Path({str(tmp_path / 'seen')!r}).write_text(seen)\n")
     (fake / "planners" / "__init__.py").write_text("")
-    (fake / "planners" / "compiled.py").write_text("")
-    subprocess.run([sys.executable, "-c", compiled.BOOTSTRAP, "folder", "cc"], check=True, timeout=60,
+    (fake / "planners" / "compiled.py").write_text(
+        f"import pathlib, sys\npathlib.Path({str(tmp_path / 'argv')!r}).write_text(repr(sys.argv[1:]))\n")
+    subprocess.run([sys.executable, "-c", compiled.BOOTSTRAP, "/some folder", "gcc -O1"], check=True, timeout=60,
                    env={**os.environ, "PYTHONPATH": str(tmp_path)}, cwd=tmp_path, start_new_session=True)
     nice, group_nice = (int(v) for v in (tmp_path / "seen").read_text().split())
     assert nice == 19 and group_nice == 19
+    assert (tmp_path / "argv").read_text() == repr(["/some folder", "gcc -O1"])  # what __main__ reads

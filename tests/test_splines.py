@@ -17,7 +17,7 @@ def knots(rng, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("bc", ["not-a-knot", "clamped", "natural"])
-@pytest.mark.parametrize("n", [4, 5, 12, 200])
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 12, 200])
 def test_cubic_spline_is_scipys(rng, bc, n):
     """Values and first and second derivatives, at the knots, between them and beyond both ends, for a
     2-D array along either axis: SciPy's CubicSpline to 1e-12 of the data's scale."""
@@ -29,14 +29,15 @@ def test_cubic_spline_is_scipys(rng, bc, n):
         for nu in (0, 1, 2):
             want = ref(t, nu)
             assert ours(t, nu).shape == want.shape
-            np.testing.assert_allclose(ours(t, nu), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+            np.testing.assert_allclose(ours(t, nu), want, rtol=1e-12, atol=1e-12 * max(np.abs(want).max(), 1.0))
     scalar = cubic_spline(x, y[:, 0], bc_type=bc)
     assert np.shape(scalar(x[1])) == () and scalar(x[1]) == pytest.approx(y[1, 0], abs=1e-13)
 
 
 def test_cubic_spline_closed_forms(rng):
-    """Not-a-knot reproduces any cubic; a clamped spline has zero end slopes and passes through its knots;
-    a natural one has zero end curvature; two knots clamped are the smooth step 3u² - 2u³."""
+    """Not-a-knot reproduces any cubic (through 3 knots the parabola, through 2 the line); a clamped
+    spline has zero end slopes and passes through its knots; a natural one has zero end curvature; two
+    knots clamped are the smooth step 3u² - 2u³."""
     x = knots(rng, 9)
     cubic = lambda t: 0.3 - 1.2 * t + 0.7 * t ** 2 + 0.25 * t ** 3  # noqa: E731
     t = np.linspace(x[0] - 1, x[-1] + 1, 101)
@@ -48,6 +49,9 @@ def test_cubic_spline_closed_forms(rng):
     np.testing.assert_allclose(clamped(x), y, atol=1e-14)
     np.testing.assert_allclose(clamped(x[[0, -1]], 1), 0.0, atol=1e-13)
     np.testing.assert_allclose(cubic_spline(x, y, bc_type="natural")(x[[0, -1]], 2), 0.0, atol=1e-12)
+    parabola = lambda t: 2.0 - 0.5 * t + 0.8 * t ** 2  # noqa: E731
+    np.testing.assert_allclose(cubic_spline(x[:3], parabola(x[:3]))(t), parabola(t), atol=1e-10)
+    np.testing.assert_allclose(cubic_spline(x[:2], [1.0, 4.0])(t, 1), 3.0 / (x[1] - x[0]), rtol=1e-12)
     u = np.linspace(0, 1, 11)
     np.testing.assert_allclose(cubic_spline([0.0, 2.0], [1.0, 3.0], bc_type="clamped")(2 * u), 1 + 2 * (3 * u ** 2 - 2 * u ** 3),
                                atol=1e-14)
@@ -73,8 +77,10 @@ def test_pchip_is_scipys_and_keeps_the_data_monotone(rng):
 def test_bad_knots_and_orders_raise():
     with pytest.raises(ValueError, match="strictly increasing"):
         cubic_spline([0.0, 1.0, 1.0, 2.0], [0.0, 1.0, 2.0, 3.0])
-    with pytest.raises(ValueError, match="4 knots"):
-        cubic_spline([0.0, 1.0, 2.0], [0.0, 1.0, 0.0])
+    with pytest.raises(ValueError, match="finite"):
+        cubic_spline([0.0, 1.0, 2.0], [0.0, np.nan, 0.0], bc_type="clamped")
+    with pytest.raises(ValueError, match="axis 2"):
+        cubic_spline([0.0, 1.0], np.zeros((2, 3)), axis=2)
     with pytest.raises(ValueError, match="3 knots but 4"):
         cubic_spline([0.0, 1.0, 2.0], np.zeros(4), bc_type="clamped")
     with pytest.raises(ValueError, match="bc_type"):
@@ -91,3 +97,15 @@ def test_monotone_root_is_brents_to_the_last_bits():
         assert monotone_root(f, lo, hi, xtol=1e-15) == pytest.approx(want, rel=1e-14)
     with pytest.raises(ValueError, match="same sign"):
         monotone_root(lambda v: v + 1.0, 0.0, 1.0)
+    with pytest.raises(RuntimeError, match="within 5 bisections"):
+        monotone_root(lambda v: v - 0.3, 0.0, 1.0, maxiter=5)
+
+
+def test_a_spline_keeps_its_own_copy_of_the_knots_and_values():
+    """A caller's later change to its arrays does not reach a spline made from them."""
+    x, y = np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 1.0, 0.0, 1.0])
+    s = cubic_spline(x, y)
+    before = s(np.linspace(0, 3, 7))
+    x[:] += 1.0
+    y[:] = 5.0
+    np.testing.assert_array_equal(s(np.linspace(0, 3, 7)), before)

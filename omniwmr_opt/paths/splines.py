@@ -5,7 +5,7 @@ interpolant of their knot slopes, evaluated with its first and second derivative
 The formulas are SciPy's (``scipy.interpolate.CubicSpline``, ``PchipInterpolator``), and
 ``tests/test_splines.py`` checks them against it. Written here because importing ``scipy.interpolate``
 costs every process of the command about 0.6 s, more than the rest of the seam planning
-(docs/decisions/0031-compile-after-the-command.md).
+(docs/decisions/0031-background-compile-priority-first.md).
 """
 
 from __future__ import annotations
@@ -57,8 +57,12 @@ class PiecewiseCubic:
 
 
 def _knots(x, y, axis: int) -> tuple[np.ndarray, np.ndarray, int]:
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
+    """Copies of the knots and of the values with the interpolated axis first (a caller's later change to
+    its arrays does not reach the spline), checked."""
+    x = np.array(x, dtype=float)
+    y = np.array(y, dtype=float)
+    if not -y.ndim <= axis < y.ndim:
+        raise ValueError(f"axis {axis} is out of range for values of {y.ndim} dimension(s)")
     axis = axis % y.ndim
     if x.ndim != 1 or len(x) < 2:
         raise ValueError(f"the knots must be a 1-D sequence of at least 2 values, got shape {x.shape}")
@@ -66,6 +70,8 @@ def _knots(x, y, axis: int) -> tuple[np.ndarray, np.ndarray, int]:
         raise ValueError(f"{len(x)} knots but {y.shape[axis]} values along axis {axis}")
     if not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0):
         raise ValueError("the knots must be finite and strictly increasing")
+    if not np.all(np.isfinite(y)):
+        raise ValueError("the values must be finite")
     return x, np.moveaxis(y, axis, 0), axis
 
 
@@ -88,16 +94,20 @@ def _tridiagonal(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np
 def cubic_spline(x, y, axis: int = 0, bc_type: str = "not-a-knot") -> PiecewiseCubic:
     """The C² cubic spline through ``y`` at the knots ``x`` along ``axis``. Ends: ``clamped`` (zero
     slope: at rest), ``natural`` (zero second derivative) or ``not-a-knot`` (the first two and the last
-    two intervals one cubic each; needs 4 knots)."""
+    two intervals one cubic each; through 3 knots the parabola, through 2 the line, as SciPy's)."""
     if bc_type not in BOUNDARY_CONDITIONS:
         raise ValueError(f"bc_type must be one of {BOUNDARY_CONDITIONS}, got {bc_type!r}")
     x, y, axis = _knots(x, y, axis)
     n = len(x)
-    if bc_type == "not-a-knot" and n < 4:
-        raise ValueError(f"a not-a-knot spline needs at least 4 knots, got {n}")
     dx = np.diff(x)
     dxr = dx.reshape((-1,) + (1,) * (y.ndim - 1))
     slope = np.diff(y, axis=0) / dxr
+    if bc_type == "not-a-knot" and n == 2:
+        return PiecewiseCubic(x, y, np.concatenate([slope, slope]), axis)
+    if bc_type == "not-a-knot" and n == 3:  # the parabola's slopes at its three knots
+        curvature = (slope[1] - slope[0]) / (x[2] - x[0])
+        slopes = np.stack([slope[0] - curvature * dx[0], slope[0] + curvature * dx[0], slope[1] + curvature * dx[1]])
+        return PiecewiseCubic(x, y, slopes, axis)
     lower, diag, upper = np.zeros(n), np.zeros(n), np.zeros(n)
     rhs = np.empty_like(y)
     # interior rows: continuity of the second derivative at each inner knot
@@ -167,4 +177,4 @@ def monotone_root(f, lo: float, hi: float, xtol: float = 0.0, rtol: float = 4 * 
             lo, f_lo = mid, f_mid
         else:
             hi = mid
-    return float(0.5 * (lo + hi))
+    raise RuntimeError(f"no root to {rtol:g} relative within {maxiter} bisections in [{lo:g}, {hi:g}]")

@@ -17,8 +17,9 @@ Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dyna
 when the compilation or the loading fails, the VM's functions are used. :func:`backend_of` says which
 the functions are: ``"compiled"`` or ``"vm"``.
 
-Run as ``python -m omniwmr_opt.planners.compiled FOLDER CC``: compile the entry in FOLDER (what the background
-process runs, its priority lowered first: :data:`BOOTSTRAP`).
+The background process is ``python -c BOOTSTRAP FOLDER CC``: its priority lowered, it runs this module's
+``__main__``, which compiles the entry in FOLDER (run as ``python -m omniwmr_opt.planners.compiled FOLDER
+CC`` it compiles at the caller's priority).
 """
 
 from __future__ import annotations
