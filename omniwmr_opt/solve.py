@@ -17,6 +17,7 @@ from .errors import ReachError
 from .plan import PhasedPlan, Plan
 from .pool import beside
 from .planners import baseline_plan
+from .planners.compiled import start_queued
 from .planners.multistart import optimize, optimize_from, seams_first_start
 from .planners.nlp import TORQUE_TERMS, torque_objective
 from .planners.phases import single_job
@@ -305,11 +306,14 @@ def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None 
           warm_start: Plan | None = None, export_rate: float | None = None, progress: bool = True,
           verbose: bool = False, workers: int = 1) -> dict[str, PlannerResult]:
     """Plan ``problem`` (a single seam or a job) and (with ``write``) store the results under
-    ``results/<name>/``; the optimizer's starts in up to ``workers`` processes."""
+    ``results/<name>/``; the optimizer's starts in up to ``workers`` processes. The structures it solved on
+    the VM are then compiled in the background (:func:`.planners.compiled.start_queued`), after the solves
+    and the figures they would slow."""
     results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
     if write:
         rate = export_rate or as_job(problem).seams[0].export_rate
         write_results(results, problem, results_directory(problem, out), rate, progress)
+    start_queued()
     return results
 
 

@@ -215,3 +215,74 @@ def test_the_background_compile_is_at_the_lowest_priority_before_its_first_impor
     nice, group_nice = (int(v) for v in (tmp_path / "seen").read_text().split())
     assert nice == 19 and group_nice == 19
     assert (tmp_path / "argv").read_text() == repr(["/some folder", "gcc -O1"])  # what __main__ reads
+
+
+@needs_compiler
+def test_a_background_compile_waits_for_the_command_then_compiles_every_queued_entry(case2, tmp_path, monkeypatch):
+    """``background`` in the command's process: a build returns the VM's functions and queues its entry (no
+    process started, no lock); :func:`compiled.start_queued` takes every queued entry's lock before it
+    returns and starts one detached process for all of them, which leaves both libraries and no lock; the
+    next build loads the library. In a worker process the compile starts at once. A child stopped by
+    SIGTERM mid-queue leaves no lock behind."""
+    import multiprocessing
+    import signal
+    import subprocess
+    import time
+
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setenv(compiled.MODE_ENV, "background")
+    started, real_popen = [], subprocess.Popen
+
+    def popen(args, **kwargs):
+        started.append(real_popen(args, **kwargs))
+        return started[-1]
+
+    monkeypatch.setattr(compiled.subprocess, "Popen", popen)
+    assert compiled.queued() == []
+    for n in (8, 9):
+        assert compiled.backend_of(build_nlp(case2, n_intervals=n).functions) == "vm"
+    entries = compiled.queued()
+    assert len(entries) == 2 and not started
+    assert not any((e / compiled.LOCK).exists() or (e / compiled.LIB).exists() for e in entries)
+    compiled.start_queued()
+    assert compiled.queued() == [] and len(started) == 1
+    assert [str(e) for e in entries] == started[0].args[-2:]
+    assert all((e / compiled.LOCK).exists() for e in entries)  # before the child has even started
+    started[0].wait(timeout=300)
+    assert all((e / compiled.LIB).is_file() and not (e / compiled.LOCK).exists() for e in entries)
+    assert compiled.backend_of(build_nlp(case2, n_intervals=8).functions) == "compiled"
+    compiled.start_queued()
+    assert len(started) == 1  # nothing queued, nothing started
+
+    for n in (10, 11):
+        build_nlp(case2, n_intervals=n)
+    entries = compiled.queued()
+    compiled.start_queued()
+    child = started[-1]
+    deadline = time.monotonic() + 120
+    while (entries[0] / compiled.LOCK).read_text() != str(child.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)  # until the child holds the first entry's lock: its signal handler is set
+    child.send_signal(signal.SIGTERM)
+    child.wait(timeout=60)
+    assert not any((e / compiled.LOCK).exists() for e in entries)
+
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())  # as in a worker process
+    build_nlp(case2, n_intervals=12)
+    assert compiled.queued() == [] and len(started) == 3
+    started[-1].wait(timeout=300)
+
+
+def test_a_multistart_worker_loads_a_library_but_never_compiles(case2, tmp_path, monkeypatch):
+    """``LOAD_ONLY`` (a multi-start worker's builds): no library, the VM's functions and nothing queued or
+    started; with the library there, the library. ``$OMNIWMR_OPT_COMPILE`` still overrides it."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    monkeypatch.delenv(compiled.MODE_ENV, raising=False)
+    monkeypatch.setattr(compiled, "start_background", lambda *a, **k: pytest.fail("a compile was started"))
+    nlp = build_nlp(case2, n_intervals=8, compile_mode=compiled.LOAD_ONLY)
+    assert compiled.backend_of(nlp.functions) == "vm" and compiled.queued() == []
+    if compiled.c_compiler() is not None:
+        assert compiled.compile_entry(tmp_path / nlp.cache_key, compiled.c_compiler())
+        again = build_nlp(case2, n_intervals=8, compile_mode=compiled.LOAD_ONLY)
+        assert compiled.backend_of(again.functions) == "compiled"
+    monkeypatch.setenv(compiled.MODE_ENV, "off")
+    assert compiled.mode(compiled.LOAD_ONLY) == "off"

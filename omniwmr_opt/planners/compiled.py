@@ -9,23 +9,31 @@ counts toward the cache's bound and is evicted with its entry), with the oracle'
 ``adj1_nlp`` (nlpsol differentiates the oracle once, for the parameters' multipliers).
 
 Compiling takes longer than it saves on one cold solve (docs/decisions/0023-compiled-derivatives-and-solvers.md),
-so by default (``OMNIWMR_OPT_COMPILE=background``) an entry without its library is compiled by a detached
-background process while this solve runs on the VM; the next build of that structure loads the
-library. ``wait`` compiles first and solves compiled (the studies' default);
+so by default (``OMNIWMR_OPT_COMPILE=background``) an entry without its library is solved on the VM and
+queued: :func:`start_queued` (at the end of :func:`omniwmr_opt.solve.solve`, else when this process
+exits) hands the queue to one detached process at the lowest priority, which compiles the entries in
+turn. Beside the solve, even at the lowest priority, the compile slowed the cold command by 2-3 s on two
+cores (docs/decisions/0031-background-compile-priority-first.md). A worker process (a study's, a
+multi-start's) starts its compile at once: its parent may never build that structure. The next build of
+the structure loads the library. ``wait`` compiles first and solves compiled (the studies' default);
 ``off`` always uses the VM.
 Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dynamics.batch.c_compiler`), or
 when the compilation or the loading fails, the VM's functions are used. :func:`backend_of` says which
 the functions are: ``"compiled"`` or ``"vm"``.
 
-The background process is ``python -c BOOTSTRAP FOLDER CC``: its priority lowered, it runs this module's
-``__main__``, which compiles the entry in FOLDER (run as ``python -m omniwmr_opt.planners.compiled FOLDER
-CC`` it compiles at the caller's priority).
+The background process is ``python -c BOOTSTRAP CC HOLDER FOLDER...``: its priority lowered, it runs this
+module's ``__main__``, which compiles the entries in the FOLDERs in turn (HOLDER: the pid of the process
+that took their locks for it, or ``free``). Run as ``python -m omniwmr_opt.planners.compiled ...`` it
+compiles at the caller's priority.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -47,8 +55,14 @@ MODES = ("background", "wait", "off")
 ORACLE_ADJOINT = "adj1_nlp"
 
 
+LOAD_ONLY = "load"  # a caller's mode (not the environment's): the library if there is one, never a compile
+
+
 def mode(default: str = "background") -> str:
-    """``$OMNIWMR_OPT_COMPILE``: background, wait or off; ``default`` when it is not set."""
+    """``$OMNIWMR_OPT_COMPILE``: background, wait or off; ``default`` when it is not set (which may also be
+    :data:`LOAD_ONLY`)."""
+    if MODE_ENV not in os.environ and default == LOAD_ONLY:
+        return LOAD_ONLY
     value = os.environ.get(MODE_ENV, default).strip().lower() or default
     if value in ("0", "no", "false", "vm"):
         return "off"
@@ -83,13 +97,16 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
             return loaded
         with contextlib.suppress(OSError):
             lib.unlink()  # a damaged library: compiled again below
-    if not (folder / nlp_cache.FILE).is_file():
-        return functions  # the cache could not store the entry (read-only, evicted): nowhere to put a library
+    if not (folder / nlp_cache.FILE).is_file() or how == LOAD_ONLY:
+        return functions  # no library to put where the cache could not store the entry (read-only, evicted)
     if how == "wait":
         if compile_entry(folder, cc, functions):
             return load(lib, functions) or functions
         return functions
-    start_background(folder, cc)
+    if multiprocessing.parent_process() is None:
+        queue_compile(folder, cc)
+    else:
+        start_background([folder], cc)
     return functions
 
 
@@ -151,22 +168,39 @@ def generate(functions: dict, path: Path) -> Path:
     return path
 
 
-def compile_entry(folder: Path, cc: str, functions: dict | None = None) -> bool:
-    """Generate and compile the entry in ``folder`` into its ``LIB`` (atomically; the lock file held
-    meanwhile). ``functions``: the entry's, if already loaded. True when the library is in place."""
+def take_lock(folder: Path) -> bool:
+    """Create the entry's lock, holding this process's pid; False when another process holds it (a lock
+    older than ``STALE_LOCK_S`` is a killed compile's and is taken over) or the entry is not writable."""
     lock = folder / LOCK
     try:
         fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
         if not _stale(lock):
-            return False  # another process is compiling it
+            return False
         with contextlib.suppress(OSError):
             lock.unlink()
-        return compile_entry(folder, cc, functions)
+        return take_lock(folder)
     except OSError:
         return False  # not writable, or evicted meanwhile
     os.write(fd, str(os.getpid()).encode())
     os.close(fd)
+    return True
+
+
+def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: bool = False) -> bool:
+    """Generate and compile the entry in ``folder`` into its ``LIB`` (atomically; the lock file held
+    meanwhile, then removed). ``functions``: the entry's, if already loaded; ``locked``: the caller took
+    the lock (:func:`start_queued`), and this process now holds it. True when the library is in place."""
+    lock = folder / LOCK
+    if locked:
+        with contextlib.suppress(OSError):
+            lock.write_text(str(os.getpid()))  # held by this process from now on (and no longer stale)
+    elif not take_lock(folder):
+        return False  # another process is compiling it
+    if (folder / LIB).is_file():
+        with contextlib.suppress(OSError):
+            lock.unlink()
+        return True  # compiled meanwhile by another process
     try:
         if functions is None:
             functions = dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(folder / nlp_cache.FILE)).unpack()))
@@ -211,19 +245,59 @@ runpy.run_module("omniwmr_opt.planners.compiled", run_name="__main__", alter_sys
 """
 
 
-def start_background(folder: Path, cc: str) -> None:
-    """Compile the entry in ``folder`` in a detached process (it outlives this one) at the lowest priority
-    (:data:`BOOTSTRAP`), unless one is at it."""
-    lock = folder / LOCK
-    if lock.exists() and not _stale(lock):
+def start_background(folders: list[Path], cc: str, locked: bool = False) -> None:
+    """Compile the entries in ``folders`` in turn in one detached process (it outlives this one) at the
+    lowest priority (:data:`BOOTSTRAP`). ``locked``: this process took their locks (:func:`start_queued`),
+    which the child then holds (and removes, for entries it does not reach); else an entry whose lock a
+    live process holds is left out."""
+    if not locked:
+        folders = [f for f in folders if not (f / LOCK).exists() or _stale(f / LOCK)]
+    if not folders:
         return
     package_parent = str(Path(__file__).resolve().parents[2])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([package_parent] + (
         [os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
-    with contextlib.suppress(OSError):
-        subprocess.Popen([sys.executable, "-c", BOOTSTRAP, str(folder), cc], env=env, stdin=subprocess.DEVNULL,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-                         cwd=folder.parent)
+    try:
+        subprocess.Popen([sys.executable, "-c", BOOTSTRAP, cc, str(os.getpid()) if locked else "free",
+                          *map(str, folders)],
+                         env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True, cwd=folders[0].parent)
+    except OSError:
+        if locked:  # no process will compile them: the next build queues them again
+            for folder in folders:
+                with contextlib.suppress(OSError):
+                    (folder / LOCK).unlink()
+
+
+_queue: dict[Path, str] = {}  # entry folder -> C compiler: the background compiles not handed over yet
+
+
+def queue_compile(folder: Path, cc: str) -> None:
+    """Queue the entry in ``folder`` for :func:`start_queued` (at the latest when this process exits)."""
+    if not _queue:
+        atexit.register(start_queued)  # unregistered again when the queue is handed over
+    _queue[folder] = cc
+
+
+def queued() -> list[Path]:
+    """The entry folders queued for a background compile, not handed over yet."""
+    return list(_queue)
+
+
+def start_queued() -> None:
+    """Compile the queued entries now, in the background (:func:`start_background`, one process per
+    compiler). Each entry's lock is taken here first, so that a build meanwhile (another process's, the
+    next command's) sees it being compiled; an entry with its library, or whose lock another process
+    holds, is left out. Call it from a long-lived process (a notebook) to compile before it exits."""
+    atexit.unregister(start_queued)
+    queue = dict(_queue)
+    _queue.clear()
+    by_cc: dict[str, list[Path]] = {}
+    for folder, cc in queue.items():
+        if not (folder / LIB).is_file() and take_lock(folder):
+            by_cc.setdefault(cc, []).append(folder)
+    for cc, folders in by_cc.items():
+        start_background(folders, cc, locked=True)
 
 
 def _stale(lock: Path) -> bool:
@@ -233,7 +307,26 @@ def _stale(lock: Path) -> bool:
         return True
 
 
-if __name__ == "__main__":  # the background compile (start_background: BOOTSTRAP FOLDER CC, priority lowered)
+def _compile_in_turn(cc: str, holder: str, folders: list[Path]) -> None:
+    """The background process: each entry compiled in turn. ``holder``: the pid of the process that took
+    their locks for this one (or "free": none taken); the locks of the entries it does not reach (an
+    error, a SIGTERM) are removed on the way out."""
+    locked = holder != "free"
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # the finally below runs on a polite kill too
+    remaining = list(folders)
+    try:
+        while remaining:
+            compile_entry(remaining[0], cc, locked=locked)
+            remaining.pop(0)
+    finally:
+        if locked:
+            for folder in remaining:
+                with contextlib.suppress(OSError):
+                    if (folder / LOCK).read_text() in (str(os.getpid()), holder):
+                        (folder / LOCK).unlink()
+
+
+if __name__ == "__main__":  # the background compile: BOOTSTRAP CC HOLDER FOLDER... (priority lowered)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        compile_entry(Path(sys.argv[1]), sys.argv[2])
+        _compile_in_turn(sys.argv[1], sys.argv[2], [Path(f) for f in sys.argv[3:]])

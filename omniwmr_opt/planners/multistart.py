@@ -16,6 +16,7 @@ from ..errors import InfeasibleError, ReachError
 from ..pool import started_pool
 from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
+from . import compiled
 from .baseline import baseline_plan
 from .evaluation import limit_violations
 from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
@@ -85,7 +86,9 @@ def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
     the solution's fields (:data:`SOLUTION_FIELDS`)."""
     source, st, mount_offset, weights, max_iter = task
     problem, n_intervals, method = source
-    nlp = build_nlp(problem, n_intervals, method)
+    # the library if the command's process compiled one; never a compile of its own beside the starts (that
+    # process queues it for after the command: compiled.start_queued)
+    nlp = build_nlp(problem, n_intervals, method, compile_mode=compiled.LOAD_ONLY)
     sol, row = solve_start(nlp, st, mount_offset, False, weights, max_iter)
     return row, {k: getattr(sol, k) for k in SOLUTION_FIELDS}
 
