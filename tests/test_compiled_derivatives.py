@@ -17,6 +17,14 @@ N = 12  # intervals: a small NLP of case 2 (compiles in seconds; IPOPT converges
 needs_compiler = pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine")
 
 
+@pytest.fixture(autouse=True)
+def no_queue_left():
+    """A test that fails between a build and ``start_queued`` leaves no queued compile for pytest's exit."""
+    yield
+    compiled._queue.clear()
+    compiled.atexit.unregister(compiled.start_queued)
+
+
 @pytest.fixture(scope="module")
 def case2():
     return load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
@@ -284,5 +292,28 @@ def test_a_multistart_worker_loads_a_library_but_never_compiles(case2, tmp_path,
         assert compiled.compile_entry(tmp_path / nlp.cache_key, compiled.c_compiler())
         again = build_nlp(case2, n_intervals=8, compile_mode=compiled.LOAD_ONLY)
         assert compiled.backend_of(again.functions) == "compiled"
-    monkeypatch.setenv(compiled.MODE_ENV, "off")
-    assert compiled.mode(compiled.LOAD_ONLY) == "off"
+    for value, want in (("off", "off"), ("background", compiled.LOAD_ONLY), ("wait", compiled.LOAD_ONLY),
+                        ("", compiled.LOAD_ONLY)):
+        monkeypatch.setenv(compiled.MODE_ENV, value)
+        assert compiled.mode(compiled.LOAD_ONLY) == want
+
+
+def test_a_stale_lock_that_cannot_be_removed_is_not_taken(tmp_path, monkeypatch):
+    """A lock older than ``STALE_LOCK_S`` is taken over, unless it cannot be removed (a read-only cache):
+    then the entry is left alone, without retrying forever."""
+    import os
+    import time
+    from pathlib import Path
+
+    lock = tmp_path / compiled.LOCK
+    lock.write_text("12345")
+    old = time.time() - compiled.STALE_LOCK_S - 10
+    os.utime(lock, (old, old))
+
+    def refuse(self, missing_ok=False):
+        raise PermissionError(self)
+
+    with monkeypatch.context() as m:
+        m.setattr(Path, "unlink", refuse)
+        assert compiled.take_lock(tmp_path) is False
+    assert compiled.take_lock(tmp_path) is True and lock.read_text() == str(os.getpid())

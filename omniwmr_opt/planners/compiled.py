@@ -13,8 +13,9 @@ so by default (``OMNIWMR_OPT_COMPILE=background``) an entry without its library 
 queued: :func:`start_queued` (at the end of :func:`omniwmr_opt.solve.solve`, else when this process
 exits) hands the queue to one detached process at the lowest priority, which compiles the entries in
 turn. Beside the solve, even at the lowest priority, the compile slowed the cold command by 2-3 s on two
-cores (docs/decisions/0031-background-compile-priority-first.md). A worker process (a study's, a
-multi-start's) starts its compile at once: its parent may never build that structure. The next build of
+cores (docs/decisions/0031-background-compile-priority-first.md). A study's worker process starts its
+compile at once (its parent may never build that structure); a multi-start's worker builds with
+:data:`LOAD_ONLY` (its parent queued the same structure). The next build of
 the structure loads the library. ``wait`` compiles first and solves compiled (the studies' default);
 ``off`` always uses the VM.
 Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dynamics.batch.c_compiler`), or
@@ -61,8 +62,8 @@ LOAD_ONLY = "load"  # a caller's mode (not the environment's): the library if th
 def mode(default: str = "background") -> str:
     """``$OMNIWMR_OPT_COMPILE``: background, wait or off; ``default`` when it is not set (which may also be
     :data:`LOAD_ONLY`)."""
-    if MODE_ENV not in os.environ and default == LOAD_ONLY:
-        return LOAD_ONLY
+    if default == LOAD_ONLY:  # never a compile; the environment can only turn the library off
+        return "off" if os.environ.get(MODE_ENV, "").strip().lower() in ("off", "0", "no", "false", "vm") else LOAD_ONLY
     value = os.environ.get(MODE_ENV, default).strip().lower() or default
     if value in ("0", "no", "false", "vm"):
         return "off"
@@ -177,8 +178,12 @@ def take_lock(folder: Path) -> bool:
     except FileExistsError:
         if not _stale(lock):
             return False
-        with contextlib.suppress(OSError):
+        try:
             lock.unlink()
+        except FileNotFoundError:
+            pass
+        except OSError:
+            return False  # a stale lock that cannot be removed: the entry is not ours to compile
         return take_lock(folder)
     except OSError:
         return False  # not writable, or evicted meanwhile
@@ -193,8 +198,12 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
     the lock (:func:`start_queued`), and this process now holds it. True when the library is in place."""
     lock = folder / LOCK
     if locked:
-        with contextlib.suppress(OSError):
-            lock.write_text(str(os.getpid()))  # held by this process from now on (and no longer stale)
+        try:
+            if lock.read_text() != str(os.getpid()):
+                return False  # taken over meanwhile (it went stale): another process compiles it
+            lock.write_text(str(os.getpid()))  # touched: not stale while this process compiles it
+        except OSError:
+            return False
     elif not take_lock(folder):
         return False  # another process is compiling it
     if (folder / LIB).is_file():
@@ -314,6 +323,11 @@ def _compile_in_turn(cc: str, holder: str, folders: list[Path]) -> None:
     locked = holder != "free"
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # the finally below runs on a polite kill too
     remaining = list(folders)
+    if locked:  # the locks handed over are this process's now, and touched (the queue may take a while)
+        for folder in folders:
+            with contextlib.suppress(OSError):
+                if (folder / LOCK).read_text() == holder:
+                    (folder / LOCK).write_text(str(os.getpid()))
     try:
         while remaining:
             compile_entry(remaining[0], cc, locked=locked)
