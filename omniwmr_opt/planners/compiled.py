@@ -53,6 +53,7 @@ STALE_LOCK_S = 900.0  # a lock older than this is a killed compile's leftover
 FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: as fast as -O3 here, compiled in less time (decision 0023)
 MODE_ENV = "OMNIWMR_OPT_COMPILE"
 MODES = ("background", "wait", "off")
+OFF_VALUES = ("off", "0", "no", "false", "vm")  # $OMNIWMR_OPT_COMPILE values meaning "off"
 ORACLE_ADJOINT = "adj1_nlp"
 
 
@@ -63,9 +64,9 @@ def mode(default: str = "background") -> str:
     """``$OMNIWMR_OPT_COMPILE``: background, wait or off; ``default`` when it is not set (which may also be
     :data:`LOAD_ONLY`)."""
     if default == LOAD_ONLY:  # never a compile; the environment can only turn the library off
-        return "off" if os.environ.get(MODE_ENV, "").strip().lower() in ("off", "0", "no", "false", "vm") else LOAD_ONLY
+        return "off" if os.environ.get(MODE_ENV, "").strip().lower() in OFF_VALUES else LOAD_ONLY
     value = os.environ.get(MODE_ENV, default).strip().lower() or default
-    if value in ("0", "no", "false", "vm"):
+    if value in OFF_VALUES:
         return "off"
     if value not in MODES:
         warnings.warn(f"{MODE_ENV}={value!r} is none of {MODES}; compiling in the background", RuntimeWarning,
@@ -234,12 +235,10 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
     return True
 
 
-# the background process's first lines, before any import: the lowest priority, so that the solve it runs
-# beside (and its workers) keep the cores. Its own session is its own scheduling group where Linux groups
-# by session (autogroup), and a group's nice is what weighs it against the solve's group (the process's
-# nice alone would leave it half the machine). Lowered only after importing this package, the compile
-# took a core at full priority for its imports (1-2 s) and slowed the first round of parallel starts by
-# half (docs/decisions/0031-background-compile-priority-first.md)
+# the background process's first lines, before any import: the lowest priority, its imports (1-2 s)
+# included, so that whatever runs beside it keeps the cores. Its own session is its own scheduling group
+# where Linux groups by session (autogroup), and a group's nice is what weighs it against the other
+# groups (the process's nice alone would leave it half the machine); decision 0031
 BOOTSTRAP = """import os, runpy
 try:
     os.nice(19)
