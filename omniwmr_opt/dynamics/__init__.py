@@ -9,6 +9,7 @@ from .coupled import (
     bare_platform,
     dynamics_functions,
     evaluate_coupled,
+    prepare_evaluation,
     tool_poses,
     torque_decomposition,
     wheel_torque_parts,
@@ -23,6 +24,6 @@ __all__ = [
     "N_ARM", "N_DOF", "N_PLATFORM", "SKELETON_POINTS", "ArmChain", "IKSolution", "arm_chain", "arm_kinematics",
     "default_reference", "n_dof", "reach_margin", "skeleton_points", "torch_ik", "world_torch_ik",
     "arm_ik", "arm_skeletons", "bare_platform", "wheel_torque_parts", "check_joint_limits", "dynamics_functions",
-    "evaluate_coupled", "tool_poses", "torch_pitch", "torque_decomposition", "world_ik",
+    "evaluate_coupled", "prepare_evaluation", "tool_poses", "torch_pitch", "torque_decomposition", "world_ik",
     "world_to_mount", "wrist_reach",
 ]

@@ -19,8 +19,7 @@ the generalized forces of the *world* coordinates x, y, yaw; the plan table and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -51,9 +50,10 @@ PAPER_TERMS = ("M_r", "C_r", "G_r", "C_r1", "R_r", "M_p", "C_p", "M_p1", "C_p1",
 DECOMPOSITION_PARTS = ("gravity", "inertia", "coriolis", "coupling")
 
 
-@dataclass(frozen=True, eq=False)
 class DynamicsFunctions:
-    """CasADi functions of one robot model. Inputs are named ``q, qd, qdd, mount`` (subsets thereof).
+    """CasADi functions of one robot model, each built when first used (a command that plans and plots
+    uses two of them; building all takes as long as the baseline's evaluation). Inputs are named ``q, qd,
+    qdd, mount`` (subsets thereof).
 
     Attributes
     ----------
@@ -83,18 +83,105 @@ class DynamicsFunctions:
         (q, qd, qdd, mount) -> gravity, inertia, coriolis, coupling (each 3 + n; force rows in P frame).
     """
 
-    model: RobotModel
-    coupled: ca.Function
-    generalized_forces: ca.Function
-    tool_pose: ca.Function
-    tool_jacobian: ca.Function
-    mass_matrix: ca.Function
-    energy: ca.Function
-    centre_of_mass: ca.Function
-    wheel_parts: ca.Function
-    bare_platform: ca.Function
-    terms: dict
-    decomposition: ca.Function
+    def __init__(self, model: RobotModel):
+        self.model = model
+        self._q = ca.SX.sym("q", n_dof(model))
+        self._qd = ca.SX.sym("qd", n_dof(model))
+        self._qdd = ca.SX.sym("qdd", n_dof(model))
+        self._mount = ca.SX.sym("mount", 2)
+
+    def _state(self, *names: str) -> list:
+        return [getattr(self, f"_{n}") for n in names]
+
+    @cached_property
+    def _coupled_expressions(self) -> dict:
+        return coupled_expressions(self.model, *self._state("q", "qd", "qdd", "mount"))
+
+    @cached_property
+    def coupled(self) -> ca.Function:
+        # cse() merges the repeated forward-kinematics subexpressions (the TCP reuses the RNEA's poses)
+        return ca.Function("coupled", self._state("q", "qd", "qdd", "mount"),
+                           ca.cse([self._coupled_expressions[k] for k in COUPLED_OUTPUTS]),
+                           ["q", "qd", "qdd", "mount"], list(COUPLED_OUTPUTS))
+
+    @cached_property
+    def wheel_parts(self) -> ca.Function:
+        return ca.Function("wheel_parts", self._state("q", "qd", "qdd", "mount"),
+                           [self._coupled_expressions["wheel_parts"][k] for k in mecanum.WHEEL_TORQUE_PARTS],
+                           ["q", "qd", "qdd", "mount"], list(mecanum.WHEEL_TORQUE_PARTS))
+
+    @cached_property
+    def bare_platform(self) -> ca.Function:
+        q, qd, qdd = self._state("q", "qd", "qdd")
+        bare = coupled_expressions(self.model, q, qd, qdd, ca.DM.zeros(2), include_arm=False)
+        return ca.Function("bare_platform", [q, qd, qdd], [bare["tau_wheel"], bare["normal_loads"], bare["planar_wrench"]],
+                           ["q", "qd", "qdd"], ["tau_wheel", "normal_loads", "planar_wrench"])
+
+    @cached_property
+    def generalized_forces(self) -> ca.Function:
+        state = self._state("q", "qd", "qdd", "mount")
+        return ca.Function("generalized_forces", state, [generalized_forces(self.model, *state)],
+                           ["q", "qd", "qdd", "mount"], ["Q"])
+
+    @cached_property
+    def _tool_pose(self) -> tuple:
+        return tool_pose(self.model, self._q, self._mount)
+
+    @cached_property
+    def tool_pose(self) -> ca.Function:
+        return ca.Function("tool_pose", self._state("q", "mount"), list(self._tool_pose), ["q", "mount"],
+                           ["tcp", "axis"])
+
+    @cached_property
+    def tool_jacobian(self) -> ca.Function:
+        tcp, axis = self._tool_pose
+        return ca.Function("tool_jacobian", self._state("q", "mount"),
+                           [ca.jacobian(tcp, self._q), ca.jacobian(axis, self._q)], ["q", "mount"], ["J_tcp", "J_axis"])
+
+    @cached_property
+    def _terms(self) -> dict:
+        return _paper_terms(self.model, *self._state("q", "qd", "mount"))
+
+    @cached_property
+    def terms(self) -> dict:
+        return {name: ca.Function(name, self._state("q", "qd", "mount"), [self._terms[name]], ["q", "qd", "mount"],
+                                  [name]) for name in PAPER_TERMS}
+
+    @cached_property
+    def mass_matrix(self) -> ca.Function:
+        t = self._terms
+        full_mass = ca.vertcat(ca.horzcat(t["M_p"] + t["M_p1"], t["R_p"]), ca.horzcat(t["R_r"], t["M_r"]))
+        return ca.Function("mass_matrix", self._state("q", "mount"), [full_mass], ["q", "mount"], ["M"])
+
+    @cached_property
+    def energy(self) -> ca.Function:
+        q, qd, mount = self._state("q", "qd", "mount")
+        return ca.Function("energy", [q, qd, mount],
+                           [kinetic_energy(self.model, q, qd, mount), potential_energy(self.model, q, mount)],
+                           ["q", "qd", "mount"], ["kinetic", "potential"])
+
+    @cached_property
+    def centre_of_mass(self) -> ca.Function:
+        q, mount = self._state("q", "mount")
+        return ca.Function("centre_of_mass", [q, mount], [centre_of_mass(self.model, q, mount)], ["q", "mount"],
+                           ["com"])
+
+    @cached_property
+    def decomposition(self) -> ca.Function:
+        q, qdd = self._q, self._qdd
+        t = self._terms
+        qdd_p, qdd_r = qdd[PLATFORM], qdd[ARM]
+        parts = {
+            "gravity": ca.vertcat(ca.SX.zeros(N_PLATFORM), t["G_r"]),
+            "inertia": ca.vertcat(ca.mtimes(t["M_p"], qdd_p), ca.mtimes(t["M_r"], qdd_r)),
+            "coriolis": ca.vertcat(t["C_p"], t["C_r"]),
+            "coupling": ca.vertcat(
+                ca.mtimes(t["M_p1"], qdd_p) + t["C_p1"] + ca.mtimes(t["R_p"], qdd_r),
+                t["C_r1"] + ca.mtimes(t["R_r"], qdd_p)),
+        }
+        return ca.Function("decomposition", self._state("q", "qd", "qdd", "mount"),
+                           [_to_platform_frame(q[2], parts[k]) for k in DECOMPOSITION_PARTS],
+                           ["q", "qd", "qdd", "mount"], list(DECOMPOSITION_PARTS))
 
 
 def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool = True, sign_speed=None):
@@ -152,64 +239,27 @@ def _to_platform_frame(yaw, generalized):
 
 @lru_cache(maxsize=16)
 def dynamics_functions(model: RobotModel) -> DynamicsFunctions:
-    """Build (once per model) the CasADi functions of the coupled dynamics."""
-    q = ca.SX.sym("q", n_dof(model))
-    qd = ca.SX.sym("qd", n_dof(model))
-    qdd = ca.SX.sym("qdd", n_dof(model))
-    mount = ca.SX.sym("mount", 2)
-
-    coupled = coupled_expressions(model, q, qd, qdd, mount)
-    # cse() merges the repeated forward-kinematics subexpressions (the TCP reuses the RNEA's poses)
-    f_coupled = ca.Function("coupled", [q, qd, qdd, mount], ca.cse([coupled[k] for k in COUPLED_OUTPUTS]),
-                            ["q", "qd", "qdd", "mount"], list(COUPLED_OUTPUTS))
-    f_wheel_parts = ca.Function("wheel_parts", [q, qd, qdd, mount],
-                                [coupled["wheel_parts"][k] for k in mecanum.WHEEL_TORQUE_PARTS],
-                                ["q", "qd", "qdd", "mount"], list(mecanum.WHEEL_TORQUE_PARTS))
-    bare = coupled_expressions(model, q, qd, qdd, ca.DM.zeros(2), include_arm=False)
-    f_bare = ca.Function("bare_platform", [q, qd, qdd], [bare["tau_wheel"], bare["normal_loads"], bare["planar_wrench"]],
-                         ["q", "qd", "qdd"], ["tau_wheel", "normal_loads", "planar_wrench"])
-    gen = generalized_forces(model, q, qd, qdd, mount)
-    f_gen = ca.Function("generalized_forces", [q, qd, qdd, mount], [gen], ["q", "qd", "qdd", "mount"], ["Q"])
-    tcp, axis = tool_pose(model, q, mount)
-    f_tool = ca.Function("tool_pose", [q, mount], [tcp, axis], ["q", "mount"], ["tcp", "axis"])
-    f_jac = ca.Function("tool_jacobian", [q, mount], [ca.jacobian(tcp, q), ca.jacobian(axis, q)],
-                        ["q", "mount"], ["J_tcp", "J_axis"])
-    terms = _paper_terms(model, q, qd, mount)
-    f_terms = {name: ca.Function(name, [q, qd, mount], [terms[name]], ["q", "qd", "mount"], [name])
-               for name in PAPER_TERMS}
-    full_mass = ca.vertcat(
-        ca.horzcat(terms["M_p"] + terms["M_p1"], terms["R_p"]), ca.horzcat(terms["R_r"], terms["M_r"]))
-    f_mass = ca.Function("mass_matrix", [q, mount], [full_mass], ["q", "mount"], ["M"])
-    f_energy = ca.Function("energy", [q, qd, mount],
-                           [kinetic_energy(model, q, qd, mount), potential_energy(model, q, mount)],
-                           ["q", "qd", "mount"], ["kinetic", "potential"])
-    f_com = ca.Function("centre_of_mass", [q, mount], [centre_of_mass(model, q, mount)], ["q", "mount"], ["com"])
-
-    qdd_p, qdd_r = qdd[PLATFORM], qdd[ARM]
-    zeros3 = ca.SX.zeros(N_PLATFORM)
-    parts = {
-        "gravity": ca.vertcat(zeros3, terms["G_r"]),
-        "inertia": ca.vertcat(ca.mtimes(terms["M_p"], qdd_p), ca.mtimes(terms["M_r"], qdd_r)),
-        "coriolis": ca.vertcat(terms["C_p"], terms["C_r"]),
-        "coupling": ca.vertcat(
-            ca.mtimes(terms["M_p1"], qdd_p) + terms["C_p1"] + ca.mtimes(terms["R_p"], qdd_r),
-            terms["C_r1"] + ca.mtimes(terms["R_r"], qdd_p)),
-    }
-    f_dec = ca.Function("decomposition", [q, qd, qdd, mount],
-                        [_to_platform_frame(q[2], parts[k]) for k in DECOMPOSITION_PARTS],
-                        ["q", "qd", "qdd", "mount"], list(DECOMPOSITION_PARTS))
-    return DynamicsFunctions(model, f_coupled, f_gen, f_tool, f_jac, f_mass, f_energy, f_com, f_wheel_parts, f_bare,
-                             f_terms, f_dec)
+    """The CasADi functions of the coupled dynamics of ``model`` (one object per model, each function built
+    when first used)."""
+    return DynamicsFunctions(model)
 
 
-def evaluate_coupled(model: RobotModel, q, qd, qdd, mount, compiled: bool = True,
+def evaluate_coupled(model: RobotModel, q, qd, qdd, mount, compiled: bool | None = None,
                      threads: int = 1) -> dict[str, np.ndarray]:
     """Numeric coupled evaluation of N states (rows); returns arrays (N, k) named as COUPLED_OUTPUTS.
 
-    ``q, qd, qdd`` are (N, 3 + n), ``mount`` (2,) or (N, 2). ``compiled`` uses JIT-compiled code.
+    ``q, qd, qdd`` are (N, 3 + n), ``mount`` (2,) or (N, 2). ``compiled``: JIT-compiled code (True), CasADi's
+    VM (False) or compiled once it pays (None: :func:`.batch.kernel_when_it_pays`); the same numbers.
     """
     out = batch_call(dynamics_functions(model).coupled, q, qd, qdd, mount, compiled=compiled, threads=threads)
     return dict(zip(COUPLED_OUTPUTS, out))
+
+
+def prepare_evaluation(model: RobotModel) -> None:
+    """Build now, once per process, the function :func:`evaluate_coupled` evaluates for ``model``: a
+    process that will evaluate plans later (a worker waiting for its first start) then pays none of it
+    there."""
+    _ = dynamics_functions(model).coupled  # a cached property: built on first use
 
 
 def torque_decomposition(model: RobotModel, q, qd, qdd, mount) -> dict[str, np.ndarray]:
