@@ -284,6 +284,26 @@ def many_states(model):
     return q, qd, qdd, mounts, ref
 
 
+def test_kernel_compiled_once_it_pays(monkeypatch):
+    """By default a function is evaluated on the VM until its samples in this process reach
+    COMPILE_AFTER_SAMPLES, and with the compiled kernel from the batch that reaches it on, compiled once."""
+    if not batch.compiler_available():
+        pytest.skip("no C compiler")
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("pays_test", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[0] * x[1] + 1.0)])
+    monkeypatch.setattr(batch, "COMPILE_AFTER_SAMPLES", 1000)
+    compiled = []
+    monkeypatch.setattr(batch, "jit_compiled", lambda g, samples=1: compiled.append(g) or None)
+    rng = np.random.default_rng(3)
+    for n in (400, 500):  # 900 samples: below the bound, on the VM
+        batch.batch_call(f, rng.normal(size=(n, 2)))
+    assert compiled == []
+    batch.batch_call(f, rng.normal(size=(100, 2)))  # 1000: from this batch on, the compiled kernel
+    batch.batch_call(f, rng.normal(size=(10, 2)))
+    assert compiled == [f, f]  # asked each time (jit_compiled compiles once: it is cached)
+    assert batch.batch_call(f, rng.normal(size=(5, 2)), compiled=False) and compiled == [f, f]  # False: the VM
+
+
 @pytest.mark.parametrize("compiled, threads", [(True, 1), (True, 2), (False, 1)])
 def test_compiled_and_virtual_machine_agree(model, many_states, compiled, threads):
     """Batch evaluation (JIT chunks with padding, threads, or the VM) equals the per-state function in
@@ -297,6 +317,11 @@ def test_compiled_and_virtual_machine_agree(model, many_states, compiled, thread
     for name in COUPLED_OUTPUTS:
         assert out[name].shape == ref[name].shape, name
         np.testing.assert_allclose(out[name], ref[name], rtol=1e-11, atol=1e-11, err_msg=name)
+    # the compiled kernel gives the VM's numbers to the bit (no fused multiply-adds), so which of the two
+    # evaluates a batch changes nothing
+    vm = evaluate_coupled(model, q, qd, qdd, mounts, compiled=False)
+    for name in COUPLED_OUTPUTS:
+        assert np.array_equal(out[name], vm[name]), name
     # a shared mount (broadcast to every row) gives the same numbers as that mount repeated
     shared = evaluate_coupled(model, q[-300:], qd[-300:], qdd[-300:], mounts[-1], compiled=compiled, threads=threads)
     repeated = evaluate_coupled(model, q[-300:], qd[-300:], qdd[-300:], np.tile(mounts[-1], (300, 1)),

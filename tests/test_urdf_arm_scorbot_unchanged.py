@@ -38,7 +38,10 @@ def test_every_output_unchanged(stored, now):
     names = set(stored) - {"q", "qd", "qdd", "mount", "urdf"}
     assert names == set(now)
     for name in sorted(names):
-        np.testing.assert_array_equal(now[name], stored[name], err_msg=name)
+        # the compiled kernel's stored numbers had fused multiply-adds; it now gives the VM's to the bit
+        # (docs/decisions/0032-evaluation-compiled-when-it-pays.md), so it must equal the stored VM numbers
+        expected = stored[name.replace("coupled_jit.", "coupled.")]
+        np.testing.assert_array_equal(now[name], expected, err_msg=name)
 
 
 def test_exported_urdf_unchanged(stored):

@@ -20,11 +20,20 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-# -march=native is safe: the JIT compiles on the machine that runs the code. The shell compiler works
-# in the current directory unless told otherwise, and a killed run would leave its objects there.
+# -march=native is safe: the JIT compiles on the machine that runs the code. -ffp-contract=off: no fused
+# multiply-adds, so the kernel gives the VM's numbers to the bit and which of the two evaluates a batch
+# changes nothing (tests/test_dynamics_physics.py). The shell compiler works in the current directory
+# unless told otherwise, and a killed run would leave its objects there.
 JIT_OPTIONS = {"jit": True, "compiler": "shell",
-               "jit_options": {"flags": ["-O3", "-march=native"], "verbose": False, "directory": tempfile.gettempdir()}}
+               "jit_options": {"flags": ["-O3", "-march=native", "-ffp-contract=off"], "verbose": False,
+                               "directory": tempfile.gettempdir()}}
 CHUNK = 256  # samples per compiled kernel call
+# samples a function is evaluated at on the VM, in one process, before its kernel is compiled: about as
+# much VM time as the compile takes (0.2-0.4 s against ~7 µs a sample of the SCORBOT's coupled dynamics),
+# so a process spends at most twice what it would have had it known its batches beforehand
+# (docs/decisions/0032-evaluation-compiled-when-it-pays.md)
+COMPILE_AFTER_SAMPLES = 32_768
+_vm_samples: dict = {}  # function -> samples evaluated on the VM in this process (COMPILE_AFTER_SAMPLES: compiled)
 
 
 def compiler_available() -> bool:
@@ -58,15 +67,29 @@ def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
         return None
 
 
+def kernel_when_it_pays(f: ca.Function, samples: int) -> ca.Function | None:
+    """The compiled kernel to evaluate ``f`` at ``samples`` more samples with, once the VM's time on ``f`` in
+    this process would reach the compile's (:data:`COMPILE_AFTER_SAMPLES`); None before (the VM evaluates
+    them, to the same bits) or without a compiler."""
+    done = _vm_samples.get(f, 0)
+    if done + samples < COMPILE_AFTER_SAMPLES:
+        _vm_samples[f] = done + samples
+        return None
+    _vm_samples[f] = COMPILE_AFTER_SAMPLES
+    return jit_compiled(f, CHUNK)
+
+
 @lru_cache(maxsize=128)
 def _mapped(f: ca.Function, n: int, threads: int) -> ca.Function:
     return f.map(n, "thread", threads) if threads > 1 else f.map(n)
 
 
-def batch_call(f: ca.Function, *args, compiled: bool = True, threads: int = 1) -> list[np.ndarray]:
+def batch_call(f: ca.Function, *args, compiled: bool | None = None, threads: int = 1) -> list[np.ndarray]:
     """Evaluate ``f`` on N samples: each argument is (N, k) (one row per sample) or (k,) (shared).
 
     All inputs and outputs of ``f`` must be column vectors. Returns one (N, k_out) array per output.
+    ``compiled``: True evaluates with the compiled kernel (the VM without a compiler), False on the VM,
+    None (default) compiled once it pays (:func:`kernel_when_it_pays`); the numbers are the same.
     ``threads`` > 1 spreads the chunks over that many threads.
     """
     arrays = [np.atleast_2d(np.asarray(a, dtype=float)) for a in args]
@@ -76,7 +99,7 @@ def batch_call(f: ca.Function, *args, compiled: bool = True, threads: int = 1) -
         if a.ndim != 2 or a.shape[1] != f.size1_in(i):
             raise ValueError(f"{f.name()} input {f.name_in(i)} needs {f.size1_in(i)} columns, got shape {a.shape}")
     n = max(len(a) for a in arrays)
-    kernel = jit_compiled(f, CHUNK) if compiled else None
+    kernel = kernel_when_it_pays(f, n) if compiled is None else jit_compiled(f, CHUNK) if compiled else None
     if kernel is None:
         kernel, rows, calls = f, n, n
     else:

@@ -30,7 +30,7 @@ def states(rng, model, n):
 def reference(model, q, qd, qdd, mount) -> dict[str, np.ndarray]:
     """Every numeric output the planners read, for states (N, 8) and mounts (N, 2)."""
     out = {f"coupled.{k}": v for k, v in evaluate_coupled(model, q, qd, qdd, mount, compiled=False).items()}
-    out.update({f"coupled_jit.{k}": v for k, v in evaluate_coupled(model, q, qd, qdd, mount).items()})
+    out.update({f"coupled_jit.{k}": v for k, v in evaluate_coupled(model, q, qd, qdd, mount, compiled=True).items()})
     tcp, axis = tool_poses(model, q, mount)
     out["tool_pose.tcp"], out["tool_pose.axis"] = tcp, axis
     out["skeleton"] = arm_skeletons(model, q, mount)
