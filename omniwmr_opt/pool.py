@@ -38,6 +38,19 @@ def prestart(workers: int, *modules: str) -> None:
     _prestarted[workers] = pool
 
 
+def on_prestarted(fn, *args) -> int:
+    """Submit ``fn(*args)`` to every pool :func:`prestart` started, once per process, for its workers to do
+    before the tasks a solve gives them (e.g. build what the tasks will need, while this process does its
+    own first steps). Best effort: a process may take two (the pool hands tasks to whichever is free), and an
+    error stays in the task's result, which nobody asks for. Returns how many were submitted."""
+    submitted = 0
+    for size, pool in _prestarted.items():
+        for _ in range(size):
+            pool.submit(fn, *args)
+            submitted += 1
+    return submitted
+
+
 def started_pool(workers: int) -> ProcessPoolExecutor:
     """The smallest pool :func:`prestart` started with at least ``workers`` processes (handed over once: the
     caller owns it and shuts it down; it keeps ``workers`` of them busy at most), else a new one. A

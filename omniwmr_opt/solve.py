@@ -18,7 +18,7 @@ from .plan import PhasedPlan, Plan
 from .pool import beside
 from .planners import baseline_plan
 from .planners.compiled import start_queued
-from .planners.multistart import optimize, optimize_from, seams_first_start
+from .planners.multistart import optimize, optimize_from, prepare_workers, seams_first_start
 from .planners.nlp import TORQUE_TERMS, torque_objective
 from .planners.phases import single_job
 from .planners.solving import Solution, as_job_plan, resample
@@ -109,6 +109,8 @@ def plan_problem(problem: Problem | Job, planner: str = "both", warm_start: Plan
     job = as_job(problem)
     if warm_start is not None and not job.single:
         raise ValueError(f"a warm start takes a single-seam plan; {job.name} has {len(job.seams)} seams")
+    if planner in ("optimized", "both") and job.single and workers > 1:
+        prepare_workers(job.seams[0])  # the workers started ahead build its NLP while the baseline is planned
     results = {}
     base = None
     given_path = job.single and job.seams[0].platform is not None

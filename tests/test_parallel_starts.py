@@ -63,3 +63,37 @@ def test_an_iteration_budget_drops_only_lagging_starts_and_keeps_the_plan(tmp_pa
     assert "pruned" in statuses and any(r["iterations"] > rows[n]["iterations"] for n, r in got.items())  # both paths
     for field in ("q", "qd", "qdd", "tau_arm", "tau_wheel"):
         np.testing.assert_array_equal(getattr(free.plan, field), getattr(budgeted.plan, field))
+
+
+def _worker_nlp_cache_after(source: bytes):
+    """In a worker: its NLP of ``source``, and the cache's counts after it was asked for."""
+    from omniwmr_opt.planners import multistart
+
+    nlp = multistart.worker_nlp(source)
+    info = multistart.worker_nlp.cache_info()
+    return nlp.n_x, (info.hits, info.misses)
+
+
+def test_workers_started_ahead_build_the_nlp_their_starts_use(tmp_path, monkeypatch):
+    """``prepare_workers`` has a worker started ahead build the NLP of the problem at its own grid, under the
+    same key as the NLP the multi-start then hands it (:func:`nlp_source` of the NLP this process builds):
+    the starts find it built (a hit), and a problem at another grid does not (a miss)."""
+    from omniwmr_opt.planners.multistart import nlp_source, prepare_workers, problem_source
+    from omniwmr_opt.planners.nlp import build_nlp
+
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "cache"))
+    problem = problem_from_dict(problem_data("case1_straight_440", {"solver.nodes": 12}))
+    nlp = build_nlp(problem)
+    assert problem_source(problem) == nlp_source(nlp)
+    assert problem_source(problem, 16) == nlp_source(build_nlp(problem, 16)) != nlp_source(nlp)
+    assert prepare_workers(problem) == 0  # nothing started ahead: nothing asked
+    prestart(1, "omniwmr_opt.planners.multistart")
+    assert prepare_workers(problem) == 1
+    workers = pool.started_pool(1)
+    try:
+        n_x, info = workers.submit(_worker_nlp_cache_after, nlp_source(nlp)).result()
+        assert (n_x, info) == (nlp.n_x, (1, 1))  # built by the preparation, found by the start
+        _, info = workers.submit(_worker_nlp_cache_after, problem_source(problem, 16)).result()
+        assert info == (1, 2)
+    finally:
+        workers.shutdown()

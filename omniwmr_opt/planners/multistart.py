@@ -6,20 +6,24 @@ weld job of several seams from each seam optimized so (:func:`seams_first_start`
 
 from __future__ import annotations
 
+import pickle
 import threading
 from concurrent.futures import Future
 from dataclasses import replace
+from functools import lru_cache
 
 import numpy as np
 
+from ..dynamics import prepare_evaluation
 from ..errors import InfeasibleError, ReachError
-from ..pool import started_pool
+from ..pool import on_prestarted, started_pool
 from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
 from . import compiled
 from .baseline import baseline_plan
 from .evaluation import limit_violations
 from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
+from .transcription import transcription
 from .solving import Solution, diagnose, initial_guess, solve_nlp, start_transit_scales, verify
 from .starts import Start, candidate_starts, one_start_per_basin, require_usable, start_plan
 from .transits import continued_heading, job_with_transits
@@ -73,23 +77,52 @@ SOLUTION_FIELDS = ("x", "lam_x", "lam_g", "objective", "status", "success", "ite
                    "weights", "keepout", "starts", "smoothness", "time_weight", "transit_scales")
 
 
-def nlp_source(nlp) -> tuple:
-    """What rebuilds ``nlp`` in another process (from the on-disk cache where it is stored): the problem, a
-    single seam's number of intervals and its transcription."""
+def nlp_source(nlp) -> bytes:
+    """What rebuilds ``nlp`` in another process (from the on-disk cache where it is stored), pickled: the
+    problem, a single seam's number of intervals and its transcription (:func:`problem_source`)."""
     if nlp.single:
-        return nlp.problem, len(nlp.nodes) - 1, nlp.method.name
-    return nlp.job, None, nlp.method.name
+        return problem_source(nlp.problem, len(nlp.nodes) - 1, nlp.method.name)
+    return pickle.dumps((nlp.job, None, nlp.method.name))
+
+
+def problem_source(problem: Problem, n_intervals: int | None = None, method: str | None = None) -> bytes:
+    """The pickled source of the NLP :func:`.nlp.build_nlp` makes of a single seam ``problem`` (the defaults:
+    its ``solver.nodes`` and ``solver.transcription``): the same bytes as that NLP's :func:`nlp_source`, which a
+    worker's :func:`worker_nlp` is keyed by."""
+    method = transcription(method or problem.solver.transcription).name
+    return pickle.dumps((problem, n_intervals or problem.solver.nodes, method))
+
+
+@lru_cache(maxsize=2)
+def worker_nlp(source: bytes) -> CollocationNLP:
+    """A worker's NLP of ``source`` (:func:`nlp_source`), built once per process: every start it solves of
+    one multi-start, and the one :func:`prepare_workers` had it build first, are the same NLP (the same
+    bytes: built from the same object). With the library if the command's process compiled one; never a
+    compile of its own beside the starts (that process queues it for after the command:
+    compiled.start_queued)."""
+    problem, n_intervals, method = pickle.loads(source)
+    return build_nlp(problem, n_intervals, method, compile_mode=compiled.LOAD_ONLY)
+
+
+def _prepare_worker(source: bytes) -> None:
+    """A worker's first task: the NLP of ``source`` and the model's evaluation (a start's plan is evaluated
+    before it is solved) built before any start arrives."""
+    prepare_evaluation(worker_nlp(source).problem.model)
+
+
+def prepare_workers(problem: Problem) -> int:
+    """Have the worker processes started ahead (:func:`.pool.prestart`) build a single seam ``problem``'s
+    NLP (at its own grid and transcription) and its model's evaluation now, while this process plans the
+    baseline and builds its own: their first start then begins at once. Returns the number of workers
+    asked (0: none were started ahead)."""
+    return on_prestarted(_prepare_worker, problem_source(problem))
 
 
 def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
-    """A worker's :func:`solve_start`: the NLP rebuilt from its source, the start solved; the report row and
-    the solution's fields (:data:`SOLUTION_FIELDS`)."""
+    """A worker's :func:`solve_start`: the NLP from its source (:func:`worker_nlp`), the start solved; the
+    report row and the solution's fields (:data:`SOLUTION_FIELDS`)."""
     source, st, mount_offset, weights, max_iter = task
-    problem, n_intervals, method = source
-    # the library if the command's process compiled one; never a compile of its own beside the starts (that
-    # process queues it for after the command: compiled.start_queued)
-    nlp = build_nlp(problem, n_intervals, method, compile_mode=compiled.LOAD_ONLY)
-    sol, row = solve_start(nlp, st, mount_offset, False, weights, max_iter)
+    sol, row = solve_start(worker_nlp(source), st, mount_offset, False, weights, max_iter)
     return row, {k: getattr(sol, k) for k in SOLUTION_FIELDS}
 
 
@@ -353,4 +386,4 @@ def optimize_from(job: Job | Problem, start: PhasedPlan | Plan, nlp: Collocation
 
 
 __all__ = ["CONTINUATION", "CONTINUATION_TOLERANCE", "failure", "lighter_regularizer", "multistart", "optimize",
-           "optimize_from", "seams_first_start", "solution_key", "solve_starts"]
+           "optimize_from", "prepare_workers", "seams_first_start", "solution_key", "solve_starts"]
