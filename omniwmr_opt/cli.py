@@ -7,6 +7,7 @@ an infeasible optimization ends with exit code 3.
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from pathlib import Path
 
@@ -427,12 +428,18 @@ def attach_range_values(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command ``argv`` (None: the program's own arguments, the process exiting after it)."""
     args = build_parser().parse_args(attach_range_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.run(args)
     except OmniWMRError as exc:
         print(f"omniwmr-opt: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    finally:
+        if argv is None:
+            # the process exits next: the collector's passes over its whole heap at exit took 0.2 s of a
+            # solve, and the objects left need no collecting (docs/decisions/0032-evaluation-compiled-when-it-pays.md)
+            gc.freeze()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,6 +7,8 @@ task (a figure to render) in a forked child while this process goes on."""
 
 from __future__ import annotations
 
+import atexit
+import gc
 import importlib
 import multiprocessing
 import os
@@ -20,8 +22,17 @@ def worker_count(workers: int | None) -> int:
 
 
 def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
-    """A spawn-context pool of ``workers`` processes (None: all cores)."""
-    return ProcessPoolExecutor(worker_count(workers), mp_context=multiprocessing.get_context("spawn"))
+    """A spawn-context pool of ``workers`` processes (None: all cores), each exiting without the
+    collector's passes over its heap (:func:`_exit_uncollected`)."""
+    return ProcessPoolExecutor(worker_count(workers), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_exit_uncollected)
+
+
+def _exit_uncollected() -> None:
+    """In a worker: freeze the collector at exit. A spawned process ends with a full interpreter shutdown,
+    whose collections over a solver's heap took ~0.1 s that the pool's shutdown waited for; the objects
+    left then need no collecting (docs/decisions/0032-evaluation-compiled-when-it-pays.md)."""
+    atexit.register(gc.freeze)
 
 
 _prestarted: dict[int, ProcessPoolExecutor] = {}  # pools started ahead, by size, until a solve takes one
