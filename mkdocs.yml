@@ -80,6 +80,7 @@ nav:
       - decisions/0029-fatrop-trial.md
       - decisions/0030-heap-kept-for-reuse.md
       - decisions/0031-background-compile-priority-first.md
+      - decisions/0032-evaluation-compiled-when-it-pays.md
   - API reference:
       - reference/index.md
       - reference/model.md
