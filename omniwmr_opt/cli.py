@@ -428,7 +428,9 @@ def attach_range_values(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command ``argv`` (None: the program's own arguments, the process exiting after it)."""
+    """Run the command ``argv``. None: the program's own arguments, as the ``omniwmr-opt`` script runs it;
+    the process is taken to exit next, so the garbage collector is frozen at the end (a caller that goes on
+    should pass its list)."""
     args = build_parser().parse_args(attach_range_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.run(args)

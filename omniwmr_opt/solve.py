@@ -109,7 +109,7 @@ def plan_problem(problem: Problem | Job, planner: str = "both", warm_start: Plan
     job = as_job(problem)
     if warm_start is not None and not job.single:
         raise ValueError(f"a warm start takes a single-seam plan; {job.name} has {len(job.seams)} seams")
-    if planner in ("optimized", "both") and job.single and workers > 1:
+    if planner in ("optimized", "both") and job.single and workers > 1 and job.solver.starts != "single":
         prepare_workers(job.seams[0])  # the workers started ahead build its NLP while the baseline is planned
     results = {}
     base = None

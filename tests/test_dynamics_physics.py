@@ -287,8 +287,6 @@ def many_states(model):
 def test_kernel_compiled_once_it_pays(monkeypatch):
     """By default a function is evaluated on the VM until its samples in this process reach
     COMPILE_AFTER_SAMPLES, and with the compiled kernel from the batch that reaches it on, compiled once."""
-    if not batch.compiler_available():
-        pytest.skip("no C compiler")
     x = ca.SX.sym("x", 2)
     f = ca.Function("pays_test", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[0] * x[1] + 1.0)])
     monkeypatch.setattr(batch, "COMPILE_AFTER_SAMPLES", 1000)
@@ -319,9 +317,10 @@ def test_compiled_and_virtual_machine_agree(model, many_states, compiled, thread
         np.testing.assert_allclose(out[name], ref[name], rtol=1e-11, atol=1e-11, err_msg=name)
     # the compiled kernel gives the VM's numbers to the bit (no fused multiply-adds), so which of the two
     # evaluates a batch changes nothing
-    vm = evaluate_coupled(model, q, qd, qdd, mounts, compiled=False)
-    for name in COUPLED_OUTPUTS:
-        assert np.array_equal(out[name], vm[name]), name
+    if compiled:
+        vm = evaluate_coupled(model, q, qd, qdd, mounts, compiled=False)
+        for name in COUPLED_OUTPUTS:
+            assert np.array_equal(out[name], vm[name]), name
     # a shared mount (broadcast to every row) gives the same numbers as that mount repeated
     shared = evaluate_coupled(model, q[-300:], qd[-300:], qdd[-300:], mounts[-1], compiled=compiled, threads=threads)
     repeated = evaluate_coupled(model, q[-300:], qd[-300:], qdd[-300:], np.tile(mounts[-1], (300, 1)),

@@ -3,6 +3,7 @@
 import numpy as np
 
 from omniwmr_opt import pool
+from omniwmr_opt import solve as solve_module
 from omniwmr_opt.pool import prestart
 from omniwmr_opt.problem import problem_from_dict
 from omniwmr_opt.solve import plan_problem
@@ -20,7 +21,11 @@ def test_starts_in_two_processes_give_the_plan_of_one(tmp_path, monkeypatch):
     problem = problem_from_dict(problem_data("case1_straight_440", {"solver.nodes": 20}))
     serial, pooled = (plan_problem(problem, "optimized", progress=False, workers=w)["optimized"] for w in (1, 2))
     prestart(2, "omniwmr_opt.planners.multistart")
+    prepared = []
+    real_prepare = solve_module.prepare_workers
+    monkeypatch.setattr(solve_module, "prepare_workers", lambda p: prepared.append(p) or real_prepare(p))
     ahead = plan_problem(problem, "optimized", progress=False, workers=2)["optimized"]
+    assert len(prepared) == 1 and prepared[0] is problem  # the object the multi-start's tasks pickle
     assert not pool._prestarted  # taken (and shut down) by the multi-start
     solved = [r for r in serial.summary["starts"] if r.get("objective") is not None]
     assert len(solved) >= 2  # the pool had work to share
@@ -97,3 +102,14 @@ def test_workers_started_ahead_build_the_nlp_their_starts_use(tmp_path, monkeypa
         assert info == (1, 2)
     finally:
         workers.shutdown()
+
+
+def test_one_start_prepares_no_worker(tmp_path, monkeypatch):
+    """With ``solver.starts: single`` the one start is solved in the command's process: no worker is asked
+    to build an NLP it would never use (the exit would wait for it)."""
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "cache"))
+    prepared = []
+    monkeypatch.setattr(solve_module, "prepare_workers", prepared.append)
+    problem = problem_from_dict(problem_data("case1_straight_440", {"solver.nodes": 20, "solver.starts": "single"}))
+    assert plan_problem(problem, "optimized", progress=False, workers=2)["optimized"].plan is not None
+    assert prepared == []

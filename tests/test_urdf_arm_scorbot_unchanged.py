@@ -38,7 +38,8 @@ def test_every_output_unchanged(stored, now):
     names = set(stored) - {"q", "qd", "qdd", "mount", "urdf"}
     assert names == set(now)
     for name in sorted(names):
-        # the compiled kernel's stored numbers had fused multiply-adds; it now gives the VM's to the bit
+        # the compiled kernel's stored numbers had fused multiply-adds (they stay in the file, from the
+        # revision before the change, unread); it now gives the VM's to the bit
         # (docs/decisions/0032-evaluation-compiled-when-it-pays.md), so it must equal the stored VM numbers
         expected = stored[name.replace("coupled_jit.", "coupled.")]
         np.testing.assert_array_equal(now[name], expected, err_msg=name)

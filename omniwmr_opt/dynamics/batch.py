@@ -15,6 +15,7 @@ import os
 import shutil
 import tempfile
 import warnings
+import weakref
 from functools import lru_cache
 
 import casadi as ca
@@ -33,7 +34,9 @@ CHUNK = 256  # samples per compiled kernel call
 # so a process spends at most twice what it would have had it known its batches beforehand
 # (docs/decisions/0032-evaluation-compiled-when-it-pays.md)
 COMPILE_AFTER_SAMPLES = 32_768
-_vm_samples: dict = {}  # function -> samples evaluated on the VM in this process (COMPILE_AFTER_SAMPLES: compiled)
+# function -> samples evaluated on the VM in this process (COMPILE_AFTER_SAMPLES: compiled); weak, so a
+# model's functions evicted from their cache are not kept alive here
+_vm_samples: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def compiler_available() -> bool:
