@@ -48,6 +48,7 @@ COUPLED_OUTPUTS = (
 )
 PAPER_TERMS = ("M_r", "C_r", "G_r", "C_r1", "R_r", "M_p", "C_p", "M_p1", "C_p1", "R_p")
 DECOMPOSITION_PARTS = ("gravity", "inertia", "coriolis", "coupling")
+STATE = ("q", "qd", "qdd", "mount")  # the inputs of the functions of a full state
 
 
 class DynamicsFunctions:
@@ -85,90 +86,86 @@ class DynamicsFunctions:
 
     def __init__(self, model: RobotModel):
         self.model = model
-        self._q = ca.SX.sym("q", n_dof(model))
-        self._qd = ca.SX.sym("qd", n_dof(model))
-        self._qdd = ca.SX.sym("qdd", n_dof(model))
-        self._mount = ca.SX.sym("mount", 2)
+        n = n_dof(model)
+        self._sym = {"q": ca.SX.sym("q", n), "qd": ca.SX.sym("qd", n), "qdd": ca.SX.sym("qdd", n),
+                     "mount": ca.SX.sym("mount", 2)}
 
-    def _state(self, *names: str) -> list:
-        return [getattr(self, f"_{n}") for n in names]
+    def _function(self, name: str, inputs: tuple[str, ...], outputs, output_names) -> ca.Function:
+        """A function of the named state symbols (which name its inputs too)."""
+        return ca.Function(name, [self._sym[i] for i in inputs], list(outputs), list(inputs), list(output_names))
 
     @cached_property
     def _coupled_expressions(self) -> dict:
-        return coupled_expressions(self.model, *self._state("q", "qd", "qdd", "mount"))
+        return coupled_expressions(self.model, *(self._sym[i] for i in STATE))
 
     @cached_property
     def coupled(self) -> ca.Function:
         # cse() merges the repeated forward-kinematics subexpressions (the TCP reuses the RNEA's poses)
-        return ca.Function("coupled", self._state("q", "qd", "qdd", "mount"),
-                           ca.cse([self._coupled_expressions[k] for k in COUPLED_OUTPUTS]),
-                           ["q", "qd", "qdd", "mount"], list(COUPLED_OUTPUTS))
+        return self._function("coupled", STATE, ca.cse([self._coupled_expressions[k] for k in COUPLED_OUTPUTS]),
+                              COUPLED_OUTPUTS)
 
     @cached_property
     def wheel_parts(self) -> ca.Function:
-        return ca.Function("wheel_parts", self._state("q", "qd", "qdd", "mount"),
-                           [self._coupled_expressions["wheel_parts"][k] for k in mecanum.WHEEL_TORQUE_PARTS],
-                           ["q", "qd", "qdd", "mount"], list(mecanum.WHEEL_TORQUE_PARTS))
+        parts = self._coupled_expressions["wheel_parts"]
+        return self._function("wheel_parts", STATE, [parts[k] for k in mecanum.WHEEL_TORQUE_PARTS],
+                              mecanum.WHEEL_TORQUE_PARTS)
 
     @cached_property
     def bare_platform(self) -> ca.Function:
-        q, qd, qdd = self._state("q", "qd", "qdd")
-        bare = coupled_expressions(self.model, q, qd, qdd, ca.DM.zeros(2), include_arm=False)
-        return ca.Function("bare_platform", [q, qd, qdd], [bare["tau_wheel"], bare["normal_loads"], bare["planar_wrench"]],
-                           ["q", "qd", "qdd"], ["tau_wheel", "normal_loads", "planar_wrench"])
+        s = self._sym
+        bare = coupled_expressions(self.model, s["q"], s["qd"], s["qdd"], ca.DM.zeros(2), include_arm=False)
+        names = ("tau_wheel", "normal_loads", "planar_wrench")
+        return self._function("bare_platform", ("q", "qd", "qdd"), [bare[k] for k in names], names)
 
     @cached_property
     def generalized_forces(self) -> ca.Function:
-        state = self._state("q", "qd", "qdd", "mount")
-        return ca.Function("generalized_forces", state, [generalized_forces(self.model, *state)],
-                           ["q", "qd", "qdd", "mount"], ["Q"])
+        return self._function("generalized_forces", STATE,
+                              [generalized_forces(self.model, *(self._sym[i] for i in STATE))], ["Q"])
 
     @cached_property
     def _tool_pose(self) -> tuple:
-        return tool_pose(self.model, self._q, self._mount)
+        return tool_pose(self.model, self._sym["q"], self._sym["mount"])
 
     @cached_property
     def tool_pose(self) -> ca.Function:
-        return ca.Function("tool_pose", self._state("q", "mount"), list(self._tool_pose), ["q", "mount"],
-                           ["tcp", "axis"])
+        return self._function("tool_pose", ("q", "mount"), self._tool_pose, ["tcp", "axis"])
 
     @cached_property
     def tool_jacobian(self) -> ca.Function:
         tcp, axis = self._tool_pose
-        return ca.Function("tool_jacobian", self._state("q", "mount"),
-                           [ca.jacobian(tcp, self._q), ca.jacobian(axis, self._q)], ["q", "mount"], ["J_tcp", "J_axis"])
+        q = self._sym["q"]
+        return self._function("tool_jacobian", ("q", "mount"), [ca.jacobian(tcp, q), ca.jacobian(axis, q)],
+                              ["J_tcp", "J_axis"])
 
     @cached_property
     def _terms(self) -> dict:
-        return _paper_terms(self.model, *self._state("q", "qd", "mount"))
+        return _paper_terms(self.model, self._sym["q"], self._sym["qd"], self._sym["mount"])
 
     @cached_property
     def terms(self) -> dict:
-        return {name: ca.Function(name, self._state("q", "qd", "mount"), [self._terms[name]], ["q", "qd", "mount"],
-                                  [name]) for name in PAPER_TERMS}
+        return {name: self._function(name, ("q", "qd", "mount"), [self._terms[name]], [name]) for name in PAPER_TERMS}
 
     @cached_property
     def mass_matrix(self) -> ca.Function:
         t = self._terms
         full_mass = ca.vertcat(ca.horzcat(t["M_p"] + t["M_p1"], t["R_p"]), ca.horzcat(t["R_r"], t["M_r"]))
-        return ca.Function("mass_matrix", self._state("q", "mount"), [full_mass], ["q", "mount"], ["M"])
+        return self._function("mass_matrix", ("q", "mount"), [full_mass], ["M"])
 
     @cached_property
     def energy(self) -> ca.Function:
-        q, qd, mount = self._state("q", "qd", "mount")
-        return ca.Function("energy", [q, qd, mount],
-                           [kinetic_energy(self.model, q, qd, mount), potential_energy(self.model, q, mount)],
-                           ["q", "qd", "mount"], ["kinetic", "potential"])
+        q, qd, mount = self._sym["q"], self._sym["qd"], self._sym["mount"]
+        return self._function("energy", ("q", "qd", "mount"),
+                              [kinetic_energy(self.model, q, qd, mount), potential_energy(self.model, q, mount)],
+                              ["kinetic", "potential"])
 
     @cached_property
     def centre_of_mass(self) -> ca.Function:
-        q, mount = self._state("q", "mount")
-        return ca.Function("centre_of_mass", [q, mount], [centre_of_mass(self.model, q, mount)], ["q", "mount"],
-                           ["com"])
+        return self._function("centre_of_mass", ("q", "mount"),
+                              [centre_of_mass(self.model, self._sym["q"], self._sym["mount"])], ["com"])
 
     @cached_property
     def decomposition(self) -> ca.Function:
-        q, qdd = self._q, self._qdd
+        q, qdd = self._sym["q"], self._sym["qdd"]
         t = self._terms
         qdd_p, qdd_r = qdd[PLATFORM], qdd[ARM]
         parts = {
@@ -179,9 +176,8 @@ class DynamicsFunctions:
                 ca.mtimes(t["M_p1"], qdd_p) + t["C_p1"] + ca.mtimes(t["R_p"], qdd_r),
                 t["C_r1"] + ca.mtimes(t["R_r"], qdd_p)),
         }
-        return ca.Function("decomposition", self._state("q", "qd", "qdd", "mount"),
-                           [_to_platform_frame(q[2], parts[k]) for k in DECOMPOSITION_PARTS],
-                           ["q", "qd", "qdd", "mount"], list(DECOMPOSITION_PARTS))
+        return self._function("decomposition", STATE, [_to_platform_frame(q[2], parts[k]) for k in DECOMPOSITION_PARTS],
+                              DECOMPOSITION_PARTS)
 
 
 def coupled_expressions(model: RobotModel, q, qd, qdd, mount, include_arm: bool = True, sign_speed=None):
