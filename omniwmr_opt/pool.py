@@ -44,8 +44,7 @@ def prestart(workers: int, *modules: str) -> None:
     if workers < 1 or workers in _prestarted:
         return
     pool = process_pool(workers)
-    for _ in range(workers):  # one submission per process: the executor spawns a process for each
-        pool.submit(_import, modules)
+    _once_per_process(pool, workers, _import, modules)
     _prestarted[workers] = pool
 
 
@@ -54,12 +53,16 @@ def on_prestarted(fn, *args) -> int:
     before the tasks a solve gives them (e.g. build what the tasks will need, while this process does its
     own first steps). Best effort: a process may take two (the pool hands tasks to whichever is free), and an
     error stays in the task's result, which nobody asks for. Returns how many were submitted."""
-    submitted = 0
     for size, pool in _prestarted.items():
-        for _ in range(size):
-            pool.submit(fn, *args)
-            submitted += 1
-    return submitted
+        _once_per_process(pool, size, fn, *args)
+    return sum(_prestarted)
+
+
+def _once_per_process(pool: ProcessPoolExecutor, size: int, fn, *args) -> None:
+    """``fn(*args)`` submitted ``size`` times to a pool of ``size`` processes: one each while they start (the
+    executor spawns a process per waiting task), whichever is free once they run."""
+    for _ in range(size):
+        pool.submit(fn, *args)
 
 
 def started_pool(workers: int) -> ProcessPoolExecutor:
