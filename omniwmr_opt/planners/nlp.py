@@ -54,6 +54,7 @@ from ..paths import mean_square_tip_acceleration
 from ..problem import Problem
 from ..problem.job import Job, check_job_transcription
 from . import compiled, nlp_cache
+from .blas import one_blas_thread
 from .heap import keep_freed_memory
 from .phases import (N_POINT_PARAMETERS, N_TIP_CONSTANTS, Phase, job_phases, keepout_edges, keepout_parameters,
                      n_points, owners, point_data, single_job)
@@ -346,6 +347,7 @@ def ipopt_solver(name: str, functions: dict, n_x: int, lbg, ubg, max_iter: int,
     :func:`.structured.nlp_derivatives` makes them; ``n_x`` variables, constraint bounds ``lbg``,
     ``ubg``), and the progress reporter it calls every iteration."""
     keep_freed_memory()  # MUMPS's workspace reused between iterations, not faulted in again (heap.py)
+    one_blas_thread()  # MUMPS's dense fronts on this thread: the other cores run the other starts (blas.py)
     reporter = IterationProgress(f"{name}_progress", (n_x, len(lbg)), lbg, ubg, max_iter)
     solver = ca.nlpsol(name, "ipopt", functions["nlp"],
                        {"grad_f": functions["grad_f"], "jac_g": functions["jac_g"], "hess_lag": functions["hess_lag"],
