@@ -17,7 +17,9 @@ cores (docs/decisions/0031-background-compile-priority-first.md). A study's work
 compile at once (its parent may never build that structure); a multi-start's worker builds with
 :data:`LOAD_ONLY` (its parent queued the same structure). The next build of
 the structure loads the library. ``wait`` compiles first and solves compiled (the studies' default);
-``off`` always uses the VM.
+``off`` always uses the VM. A multi-start long enough for it compiles a quick library (``-O0``,
+:data:`QUICK_LIB`) before its starts instead (:mod:`.compile_first`); it serves until the optimized one
+replaces it.
 Without a C compiler (``$CC``, else ``gcc`` or ``cc`` on the PATH: :func:`..dynamics.batch.c_compiler`), or
 when the compilation or the loading fails, the VM's functions are used. :func:`backend_of` says which
 the functions are: ``"compiled"`` or ``"vm"``.
@@ -32,8 +34,10 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
 import multiprocessing
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -43,14 +47,17 @@ import warnings
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from ..dynamics.batch import c_compiler
 from . import nlp_cache
 
 LIB = "derivatives.so"
+QUICK_LIB = "derivatives-O0.so"  # compiled unoptimized, in less than half the time: for the command that waits for it
 LOCK = ".compiling"  # in the entry folder while a process compiles it (holds its pid)
 STALE_LOCK_S = 900.0  # a lock older than this is a killed compile's leftover
 FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: as fast as -O3 here, compiled in less time (decision 0023)
+QUICK_FLAGS = ("-O0", "-fPIC", "-shared")  # ~3x the VM's speed instead of ~10x (decision 0033)
 MODE_ENV = "OMNIWMR_OPT_COMPILE"
 MODES = ("background", "wait", "off")
 OFF_VALUES = ("off", "0", "no", "false", "vm")  # $OMNIWMR_OPT_COMPILE values meaning "off"
@@ -83,9 +90,10 @@ def backend_of(functions: dict) -> str:
 def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
     """``functions`` (the VM's, as :func:`.nlp_cache.functions` returned them for ``key``) replaced by the
     compiled library of that cache entry when it exists; else, as ``mode(default_mode)`` says, compiled
-    now, compiled in the background (the VM's returned), or the VM's. ``wait`` while another process
-    compiles the entry returns the VM's (:meth:`.nlp.CollocationNLP.adopt_library` takes the library
-    later). Never raises for a missing or broken compiler."""
+    now, compiled in the background (meanwhile the entry's :data:`QUICK_LIB` if a command compiled one for
+    its starts, else the VM's), or the VM's. ``wait`` while another process compiles the entry returns the
+    VM's (:meth:`.nlp.CollocationNLP.adopt_library` takes the library later). Never raises for a missing or
+    broken compiler."""
     how = mode(default_mode)
     root = nlp_cache.cache_dir()
     cc = c_compiler()
@@ -99,17 +107,20 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
             return loaded
         with contextlib.suppress(OSError):
             lib.unlink()  # a damaged library: compiled again below
-    if not (folder / nlp_cache.FILE).is_file() or how == LOAD_ONLY:
+    if not (folder / nlp_cache.FILE).is_file():
         return functions  # no library to put where the cache could not store the entry (read-only, evicted)
     if how == "wait":
         if compile_entry(folder, cc, functions):
             return load(lib, functions) or functions
         return functions
+    quick = load(folder / QUICK_LIB, functions) if (folder / QUICK_LIB).is_file() else None
+    if how == LOAD_ONLY:
+        return quick or functions
     if multiprocessing.parent_process() is None:
         queue_compile(folder, cc)
     else:
         start_background([folder], cc)
-    return functions
+    return quick or functions
 
 
 # the functions' own names (planners/structured.py, planners/nlp.py): the library's symbols
@@ -127,8 +138,8 @@ def load_entry(key: str, n_x: int, n_g: int, n_p: int, default_mode: str = "back
     if mode(default_mode) == "off" or root is None or c_compiler() is None:
         return None
     folder = root / key
-    lib = folder / LIB
-    if not (lib.is_file() and (folder / nlp_cache.FILE).is_file()):
+    lib = library_file(folder)
+    if lib is None or not (folder / nlp_cache.FILE).is_file():
         return None
     try:
         out = {k: ca.external(NAMES[k], str(lib)) for k in nlp_cache.FUNCTIONS}
@@ -141,6 +152,26 @@ def load_entry(key: str, n_x: int, n_g: int, n_p: int, default_mode: str = "back
     with contextlib.suppress(OSError):
         os.utime(folder)  # used now (least recently used entries are evicted first)
     return out
+
+
+def compile_target(key: str) -> tuple[Path, str] | None:
+    """(the entry's folder, the C compiler) when this process may compile cache entry ``key`` now: the mode
+    is ``background``, there is a compiler, the entry is stored, it has no library and no live process
+    compiles it; else None."""
+    root, cc = nlp_cache.cache_dir(), c_compiler()
+    if mode() != "background" or root is None or cc is None:
+        return None
+    folder = root / key
+    if not (folder / nlp_cache.FILE).is_file() or library_file(folder) is not None:
+        return None
+    if (folder / LOCK).exists() and not _stale(folder / LOCK):
+        return None
+    return folder, cc
+
+
+def library_file(folder: Path) -> Path | None:
+    """The entry's compiled library: :data:`LIB`, else :data:`QUICK_LIB`, else None."""
+    return next((folder / name for name in (LIB, QUICK_LIB) if (folder / name).is_file()), None)
 
 
 def load(lib: Path, functions: dict) -> dict | None:
@@ -161,13 +192,53 @@ def load(lib: Path, functions: dict) -> dict | None:
 
 
 def generate(functions: dict, path: Path) -> Path:
-    """Write the C source of the four functions (and the oracle's adjoint) to ``path``."""
-    cg = ca.CodeGenerator(path.name, {"with_header": False})
+    """Write the C source of the four functions (and the oracle's adjoint) to ``path``, its large constant
+    arrays as string literals (:func:`literal_arrays`)."""
+    cg = ca.CodeGenerator(path.name, {"with_header": False, "verbose": False})  # no comment per operation
     for k in nlp_cache.FUNCTIONS:
         cg.add(functions[k])
     cg.add(functions["nlp"].reverse(1))  # named adj1_nlp: external("nlp") finds it and can be differentiated
     cg.generate(str(path.parent) + os.sep)
+    path.write_text(literal_arrays(path.read_text()))
     return path
+
+
+# a constant array of CasADi's generated C: the sparsity patterns and index lists (casadi_s*), the
+# constant matrices (casadi_c*), one number per element
+_ARRAY = re.compile(r"static const (casadi_int|casadi_real) (casadi_[sc]\d+)\[(\d+)\] = \s*\{([^{}]*)\};")
+_TYPES = {"long long int": "i8", "long int": f"i{ctypes.sizeof(ctypes.c_long)}", "int": "i4", "double": "f8",
+          "float": "f4"}  # the C types CasADi may write for casadi_int and casadi_real, as NumPy's
+_OCTAL = np.array([f"\\{i:03o}".encode() for i in range(256)])  # byte -> its escape, of fixed width
+LITERAL_MIN = 256  # elements: below this, an array stays as CasADi wrote it
+
+
+def literal_arrays(source: str) -> str:
+    """CasADi's generated C with each constant array of at least :data:`LITERAL_MIN` elements written as one
+    string literal of its bytes, in a union with the array (the same values, the array's alignment): a
+    compiler reads one literal far faster than one number per element, which were most of the compile at
+    a long grid's hundreds of thousands of indices (docs/decisions/0033-one-blas-thread-compile-in-the-command.md). The bytes are
+    this machine's, for the library compiled here. An array it cannot read (an element that is not a plain
+    number, a type it does not know) stays as it was."""
+    dtypes = {}
+    for name in ("casadi_int", "casadi_real"):
+        found = re.search(rf"#define {name} (.+)", source)
+        if found and found.group(1).strip() in _TYPES:
+            dtypes[name] = np.dtype(_TYPES[found.group(1).strip()])
+
+    def literal(match: re.Match) -> str:
+        kind, name, count, body = match.group(1), match.group(2), int(match.group(3)), match.group(4)
+        items = body.split(",")
+        if count < LITERAL_MIN or kind not in dtypes or len(items) != count:
+            return match.group(0)
+        try:
+            values = np.array(items, dtype=dtypes[kind])
+        except ValueError:
+            return match.group(0)
+        data = _OCTAL[np.frombuffer(values.tobytes(), np.uint8)].tobytes().decode("ascii")
+        return (f"static const union {{ char bytes[{values.nbytes}]; {kind} values[{count}]; }} {name}_data = "
+                f"{{\"{data}\"}};\n#undef {name}\n#define {name} ({name}_data.values)")
+
+    return _ARRAY.sub(literal, source)
 
 
 def take_lock(folder: Path) -> bool:
@@ -193,11 +264,15 @@ def take_lock(folder: Path) -> bool:
     return True
 
 
-def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: bool = False) -> bool:
+def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: bool = False,
+                  quick: bool = False) -> bool:
     """Generate and compile the entry in ``folder`` into its ``LIB`` (atomically; the lock file held
-    meanwhile, then removed). ``functions``: the entry's, if already loaded; ``locked``: the caller took
-    the lock (:func:`start_queued`), and this process now holds it. True when the library is in place."""
+    meanwhile, then removed), or with ``quick`` into its :data:`QUICK_LIB` (``QUICK_FLAGS``; the ``LIB``
+    serves instead when it is there). ``functions``: the entry's, if already loaded; ``locked``: the
+    caller took the lock (:func:`start_queued`), and this process now holds it. True when the library is in
+    place. A ``LIB`` put in place replaces the quick one."""
     lock = folder / LOCK
+    name, flags = (QUICK_LIB, QUICK_FLAGS) if quick else (LIB, FLAGS)
     if locked:
         try:
             if lock.read_text() != str(os.getpid()):
@@ -207,7 +282,7 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
             return False
     elif not take_lock(folder):
         return False  # another process is compiling it
-    if (folder / LIB).is_file():
+    if (folder / LIB).is_file() or (folder / name).is_file():
         with contextlib.suppress(OSError):
             lock.unlink()
         return True  # compiled meanwhile by another process
@@ -216,14 +291,17 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
             functions = dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(folder / nlp_cache.FILE)).unpack()))
         with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
             source = generate(functions, Path(tmp) / "derivatives.c")
-            target = Path(tmp) / LIB
-            done = subprocess.run([cc, *FLAGS, str(source), "-o", str(target), "-lm"], stdout=subprocess.DEVNULL,
+            target = Path(tmp) / name
+            done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], stdout=subprocess.DEVNULL,
                                   stderr=subprocess.PIPE, text=True)
             if done.returncode != 0 or not target.is_file():
                 warnings.warn(f"compiling the NLP derivatives with {cc} failed; using CasADi's VM "
                               f"({done.stderr.strip()[-500:]})", RuntimeWarning, stacklevel=2)
                 return False
-            os.replace(target, folder / LIB)
+            os.replace(target, folder / name)
+            if not quick:
+                with contextlib.suppress(OSError):
+                    (folder / QUICK_LIB).unlink()
     except (OSError, RuntimeError) as exc:  # an evicted entry, a full disk, a damaged entry file
         warnings.warn(f"compiling the NLP derivatives failed; using CasADi's VM ({exc})", RuntimeWarning, stacklevel=2)
         return False

@@ -21,6 +21,7 @@ from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
 from . import compiled
 from .baseline import baseline_plan
+from .compile_first import compile_first
 from .evaluation import limit_violations
 from .nlp import CollocationNLP, build_nlp, smoothness_weight, torque_objective
 from .transcription import transcription
@@ -68,7 +69,7 @@ def solve_start(nlp, st: Start, mount_offset=None, progress: bool = True, weight
     row.update(status=sol.status, success=sol.success, objective=sol.objective, iterations=iterations,
                time_s=sol.solve_time, peak_joint=float(np.max(np.abs(sol.plan.tau_arm) / lim.joint_torque)),
                peak_wheel=float(np.max(np.abs(sol.plan.tau_wheel)) / lim.wheel_torque),
-               mount_offset=[float(v) for v in sol.mount_offset])
+               mount_offset=[float(v) for v in sol.mount_offset], derivatives=compiled.backend_of(nlp.functions))
     return sol, row
 
 
@@ -122,7 +123,9 @@ def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
     """A worker's :func:`solve_start`: the NLP from its source (:func:`worker_nlp`), the start solved; the
     report row and the solution's fields (:data:`SOLUTION_FIELDS`)."""
     source, st, mount_offset, weights, max_iter = task
-    sol, row = solve_start(worker_nlp(source), st, mount_offset, False, weights, max_iter)
+    nlp = worker_nlp(source)
+    nlp.adopt_library()  # the command's process may have compiled it for the starts (compile_first)
+    sol, row = solve_start(nlp, st, mount_offset, False, weights, max_iter)
     return row, {k: getattr(sol, k) for k in SOLUTION_FIELDS}
 
 
@@ -130,7 +133,8 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
                        max_iter: int | None = None) -> list[tuple[Solution, dict]]:
     """:func:`solve_start` of every start, ``workers`` at once: this process (which has ``nlp`` already) and
     ``workers`` - 1 spawned ones (the NLP loaded there from the disk cache) each take the next unsolved
-    start as they come free. Every solution is verified here on ``nlp``, so it is the one a serial solve
+    start as they come free; this process may first compile the derivatives (:func:`.compile_first.compile_first`),
+    which the workers then adopt. Every solution is verified here on ``nlp``, so it is the one a serial solve
     gives; the results are in the order of ``starts``."""
     source = nlp_source(nlp)
     n_remote = min(workers, len(starts)) - 1
@@ -168,6 +172,7 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
     try:
         for _ in range(n_remote):
             submit(pool)
+        compile_first(nlp, len(starts), n_remote + 1)  # instead of a start, when the later ones then end sooner
         while (i := claim()) is not None:
             local[i] = solve_start(nlp, starts[i], mount_offset, False, weights, max_iter)
         with changed:
@@ -194,9 +199,11 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
 def solve_each(nlp, starts: list[Start], mount_offset, progress: bool, weights, workers: int,
                max_iter: int | None = None) -> list[tuple[Solution, dict]]:
     """:func:`solve_start` of each of ``starts`` (all feasible), in up to ``workers`` processes at once
-    (:func:`solve_in_processes`: the same solutions), in order."""
+    (:func:`solve_in_processes`: the same solutions), in order; the derivatives compiled first where the
+    starts then end sooner (:func:`.compile_first.compile_first`: the same numbers)."""
     if workers > 1 and len(starts) > 1:
         return solve_in_processes(nlp, starts, mount_offset, weights, workers, max_iter)
+    compile_first(nlp, len(starts), 1)
     return [solve_start(nlp, st, mount_offset, progress, weights, max_iter) for st in starts]
 
 
