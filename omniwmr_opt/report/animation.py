@@ -282,26 +282,24 @@ def _swatches(width: int, height: int = 8) -> np.ndarray:
     return np.repeat(rgba, -(-width // len(rgba)), axis=0)[:width][None].repeat(height, axis=0)
 
 
-def gif_palette(drawn: AnimationFigure) -> Image.Image:
-    """One palette of 255 colours for a whole clip, from its first and last frame (the last one holds the
-    welded seam and the longest torque bars) and every colour drawn (thin bars get few pixels).
+def gif_palette(first: np.ndarray, last: np.ndarray) -> Image.Image:
+    """One palette of 255 colours for a whole clip, from its ``first`` and ``last`` frame ((H, W, 4) uint8; the
+    last one holds the welded seam and the longest torque bars) and every colour drawn (thin bars get few
+    pixels).
 
     Each frame's own palette (what Pillow picks) fills all 256 colours with a 3-D plot's anti-aliasing:
     every frame then differs from the last almost everywhere and is stored whole. With one palette an
     unchanged pixel keeps its index, and ``optimize`` stores it as the free 256th (transparent) index:
     a frame costs about what moved (docs/decisions/0015-animation-encoding.md)."""
-    first = _render_rgba(drawn.fig)
-    drawn.update(drawn.n_frames - 1)
-    last = _render_rgba(drawn.fig)
-    drawn.update(0)
     strip = np.concatenate([first, last, _swatches(first.shape[1])])[..., :3]
     return Image.fromarray(np.ascontiguousarray(strip), "RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT)
 
 
-def rendered_frames(drawn: AnimationFigure):
-    """The clip's frames, (H, W, 4) uint8 each (a view valid until the next one), drawn by blitting: the
-    figure without its moving panels is rendered once, and each frame restores that image and draws only
-    the moving panels on it (what a full redraw gives, without re-rendering the background image)."""
+def frame_renderer(drawn: AnimationFigure) -> Callable[[int], np.ndarray]:
+    """``render(k)``: frame k of the clip, (H, W, 4) uint8 (a view valid until the next call), drawn by
+    blitting: the figure without its moving panels is rendered once, here, and each frame restores that
+    image and draws only the moving panels on it (what a full redraw gives, without re-rendering the
+    background image)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig = drawn.fig
@@ -314,21 +312,34 @@ def rendered_frames(drawn: AnimationFigure):
     for ax in moving:
         ax.set_visible(True)
     renderer = canvas.get_renderer()
-    for k in range(drawn.n_frames):
+
+    def render(k: int) -> np.ndarray:
         drawn.update(k)
         canvas.restore_region(background)
         for ax in moving:
             ax.draw(renderer)
-        yield np.asarray(canvas.buffer_rgba())
+        return np.asarray(canvas.buffer_rgba())
+
+    return render
+
+
+def rendered_frames(drawn: AnimationFigure):
+    """The clip's frames in order, (H, W, 4) uint8 each (a view valid until the next one): :func:`frame_renderer`."""
+    render = frame_renderer(drawn)
+    for k in range(drawn.n_frames):
+        yield render(k)
 
 
 def write_gif(drawn: AnimationFigure, path: Path, fps: float, progress: Callable[[], None] = lambda: None) -> None:
     """``drawn``'s frames as a GIF at ``fps`` frames/s, in one fixed palette without dithering
-    (:func:`gif_palette`), 1 byte a pixel in memory; ``progress()`` after each frame."""
-    palette = gif_palette(drawn)
+    (:func:`gif_palette`, from the blitted first and last frames), 1 byte a pixel in memory; ``progress()``
+    after each frame."""
+    render = frame_renderer(drawn)
+    last = render(drawn.n_frames - 1).copy()
+    palette = gif_palette(render(0).copy(), last)
     frames = []
-    for rgba in rendered_frames(drawn):
-        frames.append(Image.fromarray(rgba[..., :3]).quantize(palette=palette, dither=Image.Dither.NONE))
+    for k in range(drawn.n_frames):
+        frames.append(Image.fromarray(render(k)[..., :3]).quantize(palette=palette, dither=Image.Dither.NONE))
         progress()
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(round(1000 / fps)), loop=0,
                    optimize=True)
