@@ -81,6 +81,7 @@ nav:
       - decisions/0030-heap-kept-for-reuse.md
       - decisions/0031-background-compile-priority-first.md
       - decisions/0032-evaluation-compiled-when-it-pays.md
+      - decisions/0033-one-blas-thread-compile-in-the-command.md
   - API reference:
       - reference/index.md
       - reference/model.md
