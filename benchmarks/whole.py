@@ -152,7 +152,7 @@ def run_case(case: dict, tree: Path, cache: Path, out: Path, instrumented: bool 
     else:
         cmd = [sys.executable, "-c", "import sys; from omniwmr_opt.cli import main; sys.exit(main())", *argv]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, env=env, cwd=tree, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
@@ -201,9 +201,10 @@ def measure(rev: str | None, names: list[str] | None, repeat: int,
                         out = Path(tempfile.mkdtemp(prefix="out-", dir=tmp))
                         states = ("cold", "warm") if case.get("warm", True) else ("cold",)
                         for state in states:
-                            # the next command comes after a background compile the last one started
-                            # has finished (what a user's next solve of the structure finds)
-                            waited = _wait_for_compiles(cache) if state == "warm" else 0.0
+                            # the next command comes after every background compile the last ones
+                            # started has finished: a warm run finds its library (what a user's next
+                            # solve of the structure finds), a cold one the cores free
+                            waited = _wait_for_compiles(tmp)
                             r = run_case(case, tree, cache, out, instrumented=not plain, env=env)
                             r.update(case=case["name"], title=case["title"], side=label, state=state,
                                      plain=plain, round=round_, waited_for_compile=waited)
@@ -212,10 +213,11 @@ def measure(rev: str | None, names: list[str] | None, repeat: int,
     return rows, [label for label, _, _ in sides]
 
 
-def _wait_for_compiles(cache: Path, limit: float = 600.0) -> float:
-    """Seconds waited until no background compile holds a lock in ``cache`` (at most ``limit``)."""
+def _wait_for_compiles(tmp: Path, limit: float = 600.0) -> float:
+    """Seconds waited until no background compile holds a lock in any cache under ``tmp`` (at most
+    ``limit``)."""
     t0 = time.perf_counter()
-    while list(cache.glob("*/.compiling")) and time.perf_counter() - t0 < limit:
+    while list(tmp.glob("cache-*/*/.compiling")) and time.perf_counter() - t0 < limit:
         time.sleep(0.5)
     return time.perf_counter() - t0
 

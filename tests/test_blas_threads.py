@@ -3,6 +3,7 @@ $OPENBLAS_NUM_THREADS says otherwise; the numbers are the same whatever the numb
 
 import json
 import os
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -10,19 +11,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omniwmr_opt.planners.blas import THREADS_ENV, casadi_openblas
+from omniwmr_opt.planners.blas import THREADS_ENV, USER_ENV, casadi_openblas
 
 ROOT = Path(__file__).resolve().parents[1]
 
 # one process: the thread count of CasADi's OpenBLAS before and after the first IPOPT solver is made, and a
 # dense MUMPS solve (its fronts large enough for OpenBLAS to split them over threads) on 1 and on 2 threads
 CHILD = """
-import ctypes, json, sys
+import ctypes, json, os, sys
 import casadi as ca
 import numpy as np
 from omniwmr_opt.planners.blas import casadi_openblas
 from omniwmr_opt.planners.nlp import ipopt_solver
 
+early = ca.Linsol("early", "mumps", ca.Sparsity.dense(2, 2))  # CasADi's OpenBLAS loaded first, by a plugin
 lib = casadi_openblas()
 lib.openblas_get_num_threads.restype = ctypes.c_int
 before = lib.openblas_get_num_threads()
@@ -41,18 +43,20 @@ n = 600
 a = rng.standard_normal((n, n)) + n * np.eye(n)
 b = rng.standard_normal((n, 4))
 solutions = []
+maps = open("/proc/self/maps").read().splitlines() if os.path.exists("/proc/self/maps") else []
+copies = sorted({line.split()[-1] for line in maps if "casadi-tp-openblas" in line})
 for threads in (1, 2):
     lib.openblas_set_num_threads(threads)
     solver = ca.Linsol("dense", "mumps", ca.Sparsity.dense(n, n))
     solutions.append(np.array(solver.solve(ca.DM(a), ca.DM(b))))
 np.save(sys.argv[1], np.stack(solutions))
-print(json.dumps({"before": before, "after": after}))
+print(json.dumps({"before": before, "after": after, "copies": len(copies)}))
 """
 
 
 def _child(tmp_path: Path, threads: str | None) -> tuple[dict, np.ndarray]:
     out = tmp_path / f"x_{threads}.npy"
-    env = {k: v for k, v in os.environ.items() if k != THREADS_ENV}
+    env = {k: v for k, v in os.environ.items() if k not in USER_ENV}
     if threads is not None:
         env[THREADS_ENV] = threads
     done = subprocess.run([sys.executable, "-c", CHILD, str(out)], cwd=ROOT, env=env, capture_output=True, text=True,
@@ -64,12 +68,15 @@ def _child(tmp_path: Path, threads: str | None) -> tuple[dict, np.ndarray]:
 pytestmark = pytest.mark.skipif(casadi_openblas() is None, reason="this CasADi ships no OpenBLAS")
 
 
-@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="OpenBLAS starts one thread on one core anyway")
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2 if hasattr(os, "sched_getaffinity") else True,
+                    reason="OpenBLAS starts one thread on one core anyway")
 def test_one_thread_unless_the_user_says_otherwise_and_the_same_numbers(tmp_path):
     own, x = _child(tmp_path, None)
-    assert own["before"] == min(os.cpu_count(), own["before"]) and own["before"] >= 2  # OpenBLAS's own default
+    assert own["before"] >= 2  # OpenBLAS's own default: a thread per core
     assert own["after"] == 1
+    if platform.system() == "Linux":  # the copy the plugin loaded was set, not a second one
+        assert own["copies"] == 1
     # the same solve on 1 and 2 threads: the same bits (MUMPS's fronts of a dense 600 x 600 matrix are split)
     np.testing.assert_array_equal(x[0], x[1])
     users, _ = _child(tmp_path, "2")
-    assert users == {"before": 2, "after": 2}
+    assert (users["before"], users["after"]) == (2, 2)

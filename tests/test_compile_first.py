@@ -2,6 +2,8 @@
 simulates, the library's numbers (the VM's, to the bit, so the plan does not depend on which starts ran
 compiled), and its place beside the optimized library (planners/compiled.py)."""
 
+import warnings
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -39,9 +41,13 @@ def test_the_schedule_is_each_start_taken_by_the_first_free_process():
     assert compile_first.compile_pays(4, 1, 2.0, 1.5, 1.9) and not compile_first.compile_pays(4, 1, 2.0, 1.5, 2.1)
 
 
-def test_two_rounds_or_fewer_are_not_even_timed(monkeypatch):
-    """No more starts than twice the processes: nothing timed, nothing compiled."""
+def test_two_rounds_or_fewer_are_not_even_timed(monkeypatch, tmp_path):
+    """No more starts than twice the processes: nothing timed, nothing compiled (with a structure that
+    could be compiled, and a rule that would say yes)."""
     monkeypatch.setattr(compile_first, "evaluation_time", lambda nlp: pytest.fail("timed"))
+    monkeypatch.setattr(compiled, "compile_target", lambda key: (tmp_path, "cc"))
+    monkeypatch.setattr(compile_first, "compile_pays", lambda *args: True)
+    monkeypatch.setattr(compiled, "compile_entry", lambda *args, **kwargs: pytest.fail("compiled"))
 
     class Stub:
         functions = {k: ca.Function("f", [], []) for k in ("nlp", "grad_f", "jac_g", "hess_lag", "objective_terms")}
@@ -49,6 +55,8 @@ def test_two_rounds_or_fewer_are_not_even_timed(monkeypatch):
 
     assert compile_first.compile_first(Stub(), 4, 2) is None
     assert compile_first.compile_first(Stub(), 2, 1) is None
+    with pytest.raises(BaseException, match="timed"):  # one start more: timed
+        compile_first.compile_first(Stub(), 5, 2)
 
 
 @needs_compiler
@@ -67,7 +75,7 @@ def test_a_multistart_compiled_first_gives_the_vms_plan(tmp_path, monkeypatch):
     (entry,) = (tmp_path / "compiled").glob(f"*/{compiled.QUICK_LIB}")
     assert entry.parent in compiled.queued()
     rows = [r for r in first.summary["starts"] if r.get("objective") is not None]
-    assert len(rows) > 4 and any(r["derivatives"] == "compiled" for r in rows)
+    assert len(rows) > 4 and any(r["derivatives"] == "compiled -O0" for r in rows)
     for a, b in zip(on_vm.summary["starts"], first.summary["starts"]):
         assert (a["start"], a.get("status"), a.get("iterations"), a.get("objective"), a.get("chosen")) == \
                (b["start"], b.get("status"), b.get("iterations"), b.get("objective"), b.get("chosen"))
@@ -83,24 +91,28 @@ def test_a_worker_adopts_the_library_compiled_for_the_starts(tmp_path, monkeypat
     monkeypatch.setenv(compiled.MODE_ENV, "background")
     problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
     source = multistart.problem_source(problem, 8)
-    worker = multistart.worker_nlp(source)
-    assert compiled.backend_of(worker.functions) == "vm"
-    folder, cc = compiled.compile_target(worker.cache_key)
-    assert compiled.compile_entry(folder, cc, worker.functions, quick=True)
-    assert compiled.compile_target(worker.cache_key) is None  # compiled: nothing left to compile now
-    from omniwmr_opt.planners.starts import candidate_starts
+    try:
+        worker = multistart.worker_nlp(source)
+        assert compiled.backend_of(worker.functions) == "vm"
+        folder, cc = compiled.compile_target(worker.cache_key)
+        assert compiled.compile_entry(folder, cc, worker.functions, quick=True)
+        assert compiled.compile_target(worker.cache_key) is None  # compiled: nothing left to compile now
+        from omniwmr_opt.planners.starts import candidate_starts
 
-    start = next(st for st in candidate_starts(problem, None) if st.feasible)
-    row, fields = multistart._solve_start_remotely((source, start, None, None, None))
-    assert row["derivatives"] == "compiled" and fields["success"]
-    multistart.worker_nlp.cache_clear()
+        start = next(st for st in candidate_starts(problem, None) if st.feasible)
+        row, fields = multistart._solve_start_remotely((source, start, None, None, None))
+        assert row["derivatives"] == "compiled -O0" and fields["success"]
+    finally:
+        multistart.worker_nlp.cache_clear()
 
 
 @needs_compiler
 def test_the_quick_library_serves_until_the_optimized_one_replaces_it(tmp_path, monkeypatch):
     """Quick, then optimized: a build loads the quick library while it is the only one (a multi-start
-    worker's too), and a background build still queues the optimized compile; once that is in place the
-    quick library is gone and the optimized one is loaded. Both give the VM's numbers to the bit."""
+    worker's too), and a background build still queues the optimized compile; a ``wait`` build compiles
+    the optimized one (from the entry's VM functions) rather than take the quick one; once it is in place
+    the quick library is gone, the optimized one is loaded, and an NLP on the quick one adopts it. Both give
+    the VM's numbers to the bit."""
     monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
     monkeypatch.setenv(compiled.MODE_ENV, "background")
     problem = load_problem(PROBLEMS / "case2_zigzag_offset.yaml")
@@ -112,10 +124,14 @@ def test_the_quick_library_serves_until_the_optimized_one_replaces_it(tmp_path, 
     quick = build_nlp(problem, n_intervals=8)
     assert compiled.backend_of(quick.functions) == "compiled" and folder in compiled.queued()
     loaded = build_nlp(problem, n_intervals=8, compile_mode=compiled.LOAD_ONLY)
-    assert compiled.backend_of(loaded.functions) == "compiled"
-    assert compiled.compile_entry(folder, compiled.c_compiler())
+    assert compiled.describe(loaded.functions) == "compiled -O0"
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "compiling failed" on the way
+        optimized = build_nlp(problem, n_intervals=8)
+    assert compiled.describe(optimized.functions) == "compiled"
     assert (folder / compiled.LIB).is_file() and not (folder / compiled.QUICK_LIB).exists()
-    optimized = build_nlp(problem, n_intervals=8)
+    assert loaded.adopt_library() and compiled.describe(loaded.functions) == "compiled"
     rng = np.random.default_rng(5)
     x, p = rng.normal(size=vm.n_x), np.r_[1.0, 0.5, rng.normal(size=len(vm.parameters()) - 2)]
     lam = rng.normal(size=len(vm.lbg))

@@ -19,7 +19,9 @@ first round ends, which it never is on the shipped problems, so nothing is timed
 
 from __future__ import annotations
 
+import multiprocessing
 import time
+import warnings
 
 import numpy as np
 
@@ -30,7 +32,7 @@ ITERATIONS = 40  # IPOPT iterations of a start, assumed (not known before it run
 EVALUATION_SHARE = 0.4  # the Jacobian's and Hessian's evaluations' share of a VM iteration (0.38-0.45)
 QUICK_RATIO = 0.35  # the quick library's evaluation time over the VM's (0.29-0.39)
 COMPILE_FIXED_S = 1.2  # s: a quick compile's time, estimated as this plus ...
-COMPILE_PER_EVALUATION = 40.0  # ... this many VM evaluations (generation, C compiler; within 30 %)
+COMPILE_PER_EVALUATION = 40.0  # ... this many VM evaluations (generation, C compiler; within 15 %)
 
 
 def makespan(n_starts: int, processes: int, vm_s: float, quick_s: float, ready_s: float | None = None) -> float:
@@ -78,19 +80,26 @@ def evaluation_time(nlp) -> float:
 def compile_first(nlp, n_starts: int, processes: int) -> float | None:
     """Compile ``nlp``'s quick library now, in this process, and switch ``nlp`` to it, when
     :func:`compile_pays` says that ``n_starts`` starts on ``processes`` processes then end sooner (and the
-    structure is this process's to compile: :func:`.compiled.compile_target`). Returns the seconds it took,
-    None when it did not compile."""
-    if n_starts <= 2 * processes or compiled.backend_of(nlp.functions) == "compiled" or nlp.cache_key is None:
+    structure is this process's to compile: :func:`.compiled.compile_target`). Only in a command's (or a
+    notebook's) own process: a study's worker has its own compile under way and shares the cores with
+    the other workers. Returns the seconds it took, None when it did not compile (a failure included: the
+    starts then solve on the VM, as they would have)."""
+    if (n_starts <= 2 * processes or compiled.backend_of(nlp.functions) == "compiled" or nlp.cache_key is None
+            or multiprocessing.parent_process() is not None):
         return None
     target = compiled.compile_target(nlp.cache_key)
     if target is None:
         return None
-    if not compile_pays(n_starts, processes, *start_estimates(evaluation_time(nlp))):
-        return None
-    start = time.perf_counter()
-    folder, cc = target
-    if compiled.compile_entry(folder, cc, nlp.functions, quick=True) and nlp.adopt_library():
-        return time.perf_counter() - start
+    try:
+        if not compile_pays(n_starts, processes, *start_estimates(evaluation_time(nlp))):
+            return None
+        start = time.perf_counter()
+        folder, cc = target
+        if compiled.compile_entry(folder, cc, nlp.functions, quick=True) and nlp.adopt_library():
+            return time.perf_counter() - start
+    except Exception as exc:  # noqa: BLE001 -- never the multi-start's failure: its starts solve on the VM
+        warnings.warn(f"compiling the derivatives before the starts failed; solving on CasADi's VM ({exc})",
+                      RuntimeWarning, stacklevel=2)
     return None
 
 

@@ -62,6 +62,7 @@ MODE_ENV = "OMNIWMR_OPT_COMPILE"
 MODES = ("background", "wait", "off")
 OFF_VALUES = ("off", "0", "no", "false", "vm")  # $OMNIWMR_OPT_COMPILE values meaning "off"
 ORACLE_ADJOINT = "adj1_nlp"
+COMPILE_TIMEOUT_S = 900.0  # s: a compiler still running then is stopped (the compiles measured take 2-25 s)
 
 
 LOAD_ONLY = "load"  # a caller's mode (not the environment's): the library if there is one, never a compile
@@ -82,9 +83,22 @@ def mode(default: str = "background") -> str:
     return value
 
 
+LIBRARY_KEY = "library"  # in a loaded library's functions: the file they came from (LIB or QUICK_LIB)
+
+
 def backend_of(functions: dict) -> str:
-    """"compiled" when the functions are the compiled library's, else "vm"."""
+    """"compiled" when the functions are the compiled library's (either), else "vm"."""
     return "compiled" if all(functions[k].is_a("External") for k in nlp_cache.FUNCTIONS) else "vm"
+
+
+def library_of(functions: dict) -> str | None:
+    """The library file the functions came from (:data:`LIB` or :data:`QUICK_LIB`), None for the VM's."""
+    return functions.get(LIBRARY_KEY) if backend_of(functions) == "compiled" else None
+
+
+def describe(functions: dict) -> str:
+    """"vm", "compiled" (the optimized library) or "compiled -O0" (the quick one)."""
+    return "compiled -O0" if library_of(functions) == QUICK_LIB else backend_of(functions)
 
 
 def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
@@ -110,10 +124,13 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
     if not (folder / nlp_cache.FILE).is_file():
         return functions  # no library to put where the cache could not store the entry (read-only, evicted)
     if how == "wait":
-        if compile_entry(folder, cc, functions):
+        if compile_entry(folder, cc, functions if backend_of(functions) == "vm" else None):
             return load(lib, functions) or functions
         return functions
     quick = load(folder / QUICK_LIB, functions) if (folder / QUICK_LIB).is_file() else None
+    if quick is None and (folder / QUICK_LIB).is_file():
+        with contextlib.suppress(OSError):
+            (folder / QUICK_LIB).unlink()  # a damaged quick library: the optimized one follows
     if how == LOAD_ONLY:
         return quick or functions
     if multiprocessing.parent_process() is None:
@@ -134,11 +151,13 @@ def load_entry(key: str, n_x: int, n_g: int, n_p: int, default_mode: str = "back
     (``n_x`` variables, ``n_g`` constraints, ``n_p`` parameters), or ``mode(default_mode)`` is ``off``. The
     entry is marked used. The library was compiled from that entry's functions (:func:`compile_entry`), so
     the sizes guard against a stale one."""
-    root = nlp_cache.cache_dir()
-    if mode(default_mode) == "off" or root is None or c_compiler() is None:
+    root, how = nlp_cache.cache_dir(), mode(default_mode)
+    if how == "off" or root is None or c_compiler() is None:
         return None
     folder = root / key
     lib = library_file(folder)
+    if how == "wait" and lib is not None and lib.name == QUICK_LIB:
+        return None  # waiting for the optimized library: the quick one does not do
     if lib is None or not (folder / nlp_cache.FILE).is_file():
         return None
     try:
@@ -151,7 +170,7 @@ def load_entry(key: str, n_x: int, n_g: int, n_p: int, default_mode: str = "back
         return None
     with contextlib.suppress(OSError):
         os.utime(folder)  # used now (least recently used entries are evicted first)
-    return out
+    return {**out, LIBRARY_KEY: lib.name}
 
 
 def compile_target(key: str) -> tuple[Path, str] | None:
@@ -188,7 +207,7 @@ def load(lib: Path, functions: dict) -> dict | None:
                 f.sparsity_in(i) != ref.sparsity_in(i) for i in range(ref.n_in())) or any(
                 f.sparsity_out(i) != ref.sparsity_out(i) for i in range(ref.n_out())):
             return None
-    return out
+    return {**out, LIBRARY_KEY: lib.name}
 
 
 def generate(functions: dict, path: Path) -> Path:
@@ -232,7 +251,7 @@ def literal_arrays(source: str) -> str:
             return match.group(0)
         try:
             values = np.array(items, dtype=dtypes[kind])
-        except ValueError:
+        except (ValueError, OverflowError):
             return match.group(0)
         data = _OCTAL[np.frombuffer(values.tobytes(), np.uint8)].tobytes().decode("ascii")
         return (f"static const union {{ char bytes[{values.nbytes}]; {kind} values[{count}]; }} {name}_data = "
@@ -285,6 +304,8 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
     if (folder / LIB).is_file() or (folder / name).is_file():
         with contextlib.suppress(OSError):
             lock.unlink()
+            if not quick and (folder / LIB).is_file():
+                (folder / QUICK_LIB).unlink(missing_ok=True)  # the optimized library serves now
         return True  # compiled meanwhile by another process
     try:
         if functions is None:
@@ -292,8 +313,8 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
         with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
             source = generate(functions, Path(tmp) / "derivatives.c")
             target = Path(tmp) / name
-            done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, text=True)
+            done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=COMPILE_TIMEOUT_S)
             if done.returncode != 0 or not target.is_file():
                 warnings.warn(f"compiling the NLP derivatives with {cc} failed; using CasADi's VM "
                               f"({done.stderr.strip()[-500:]})", RuntimeWarning, stacklevel=2)
@@ -302,7 +323,8 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
             if not quick:
                 with contextlib.suppress(OSError):
                     (folder / QUICK_LIB).unlink()
-    except (OSError, RuntimeError) as exc:  # an evicted entry, a full disk, a damaged entry file
+    except (OSError, RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:  # an evicted entry, a full
+        # disk, a damaged entry file or source, a compiler that hangs
         warnings.warn(f"compiling the NLP derivatives failed; using CasADi's VM ({exc})", RuntimeWarning, stacklevel=2)
         return False
     finally:

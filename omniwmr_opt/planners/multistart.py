@@ -69,7 +69,7 @@ def solve_start(nlp, st: Start, mount_offset=None, progress: bool = True, weight
     row.update(status=sol.status, success=sol.success, objective=sol.objective, iterations=iterations,
                time_s=sol.solve_time, peak_joint=float(np.max(np.abs(sol.plan.tau_arm) / lim.joint_torque)),
                peak_wheel=float(np.max(np.abs(sol.plan.tau_wheel)) / lim.wheel_torque),
-               mount_offset=[float(v) for v in sol.mount_offset], derivatives=compiled.backend_of(nlp.functions))
+               mount_offset=[float(v) for v in sol.mount_offset], derivatives=compiled.describe(nlp.functions))
     return sol, row
 
 

@@ -190,18 +190,18 @@ class CollocationNLP:
         return self._solvers[key]
 
     def adopt_library(self) -> bool:
-        """Switch this NLP's functions to its structure's compiled library when they are still the VM's and
-        another process has compiled it meanwhile (a study's workers: one compiles, the others solve on the
-        VM until it is there). The library computes the same numbers (:mod:`.compiled`), so what a solve
-        returns does not depend on when this happens. True when the functions are the library's."""
-        if compiled.backend_of(self.functions) == "compiled":
-            return True
-        if self.cache_key is None:
-            return False
+        """Switch this NLP's functions to its structure's compiled library when they are still the VM's (or
+        the quick library's, and the optimized one is there now) and another process has compiled it
+        meanwhile (a study's workers: one compiles, the others solve on the VM until it is there). The
+        library computes the same numbers (:mod:`.compiled`), so what a solve returns does not depend on
+        when this happens. True when the functions are a library's."""
+        current = compiled.library_of(self.functions)
+        if current == compiled.LIB or self.cache_key is None:
+            return current is not None
         loaded = compiled.load_entry(self.cache_key, self.n_x, len(self.lbg),
                                      n_parameters(self.n_seams, self.n_transits, self.n_points))
-        if loaded is None:
-            return False
+        if loaded is None or compiled.library_of(loaded) == current:
+            return current is not None
         object.__setattr__(self, "functions", loaded)  # the solvers hold the old functions: built anew on use
         self._solvers.clear()
         return True
@@ -320,8 +320,9 @@ class CollocationNLP:
         return nodes, vals["q"][:, cols].T, vals["v"][:, cols].T, vals["a"][:, cols].T
 
     def info(self) -> dict:
-        """Build facts for the summary: build time, cache use and which derivatives ran (``compiled`` or ``vm``)."""
-        return {"build_time_s": self.build_time, "cache": self.cache, "derivatives": compiled.backend_of(self.functions)}
+        """Build facts for the summary: build time, cache use and which derivatives ran (``compiled``, the quick
+        library's ``compiled -O0``, or ``vm``)."""
+        return {"build_time_s": self.build_time, "cache": self.cache, "derivatives": compiled.describe(self.functions)}
 
 
 def _scale_factors(transit: np.ndarray, power: np.ndarray, scales: np.ndarray) -> np.ndarray:
