@@ -5,6 +5,7 @@ import pytest
 import yaml
 
 from omniwmr_opt.model import default_robot_model
+from omniwmr_opt.planners import compiled
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -15,6 +16,18 @@ def vm_derivatives():
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("OMNIWMR_OPT_COMPILE", "off")
         yield
+
+
+@pytest.fixture
+def no_compile_queue_left():
+    """A test that fails between a build and ``compiled.start_queued`` leaves no queued compile for pytest's
+    exit (tests that compile: ``pytestmark = pytest.mark.usefixtures("no_compile_queue_left")``)."""
+    yield
+    compiled._queue.clear()
+    compiled.atexit.unregister(compiled.start_queued)
+
+
+needs_compiler = pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine")
 
 
 @pytest.fixture(scope="session")

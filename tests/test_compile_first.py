@@ -13,16 +13,9 @@ from omniwmr_opt.planners.nlp import build_nlp
 from omniwmr_opt.problem import load_problem, problem_from_dict
 from omniwmr_opt.solve import plan_problem
 
-from .conftest import PROBLEMS, problem_data
+from .conftest import PROBLEMS, needs_compiler, problem_data
 
-needs_compiler = pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine")
-
-
-@pytest.fixture(autouse=True)
-def no_queue_left():
-    yield
-    compiled._queue.clear()
-    compiled.atexit.unregister(compiled.start_queued)
+pytestmark = pytest.mark.usefixtures("no_compile_queue_left")
 
 
 def test_the_schedule_is_each_start_taken_by_the_first_free_process():

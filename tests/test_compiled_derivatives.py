@@ -11,18 +11,10 @@ from omniwmr_opt.planners.nlp_cache import FUNCTIONS
 from omniwmr_opt.planners.solving import initial_guess, solve_nlp
 from omniwmr_opt.problem import load_problem
 
-from .conftest import PROBLEMS
+from .conftest import PROBLEMS, needs_compiler
 
 N = 12  # intervals: a small NLP of case 2 (compiles in seconds; IPOPT converges on it)
-needs_compiler = pytest.mark.skipif(compiled.c_compiler() is None, reason="no C compiler on this machine")
-
-
-@pytest.fixture(autouse=True)
-def no_queue_left():
-    """A test that fails between a build and ``start_queued`` leaves no queued compile for pytest's exit."""
-    yield
-    compiled._queue.clear()
-    compiled.atexit.unregister(compiled.start_queued)
+pytestmark = pytest.mark.usefixtures("no_compile_queue_left")
 
 
 @pytest.fixture(scope="module")
