@@ -116,7 +116,8 @@ def worker(argv: list[str]) -> None:
                                "status": getattr(result, "status", None)})
             if stage == "NLP build" and isinstance(getattr(result, "functions", None), dict):
                 builds.append({"time": elapsed - nested, "cache": getattr(result, "cache", None),
-                               "derivatives": "compiled" if all(f.is_a("External") for f in result.functions.values())
+                               "derivatives": "compiled" if all(f.is_a("External") for f in result.functions.values()
+                                                                if hasattr(f, "is_a"))
                                else "vm"})
             return result
         wrapper._stage_timer = True

@@ -54,26 +54,30 @@ def test_two_rounds_or_fewer_are_not_even_timed(monkeypatch, tmp_path):
 
 @needs_compiler
 def test_a_multistart_compiled_first_gives_the_vms_plan(tmp_path, monkeypatch):
-    """Case 1a on a coarse grid, six starts on two processes, the rule made to compile: this process
-    compiles the quick library, solves its starts on it, and the plan and every start's status, iterations
-    and objective are the all-VM multi-start's to the last bit. The background queue still holds the
+    """Case 1a on a coarse grid, six starts, the rule made to compile. In one process every start then
+    solves on the quick library; on two, this process compiles while the worker solves on the VM (which
+    starts end up on which is a race). Either way the plan and every start's status, iterations and
+    objective are the all-VM multi-start's to the last bit, and the background queue still holds the
     structure (its optimized library after the command)."""
     problem = problem_from_dict(problem_data("case1_straight_440", {"solver.nodes": 20}))
     monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "vm"))
     on_vm = plan_problem(problem, "optimized", progress=False, workers=2)["optimized"]
-    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "compiled"))
     monkeypatch.setenv(compiled.MODE_ENV, "background")
     monkeypatch.setattr(compile_first, "compile_pays", lambda *args: True)
-    first = plan_problem(problem, "optimized", progress=False, workers=2)["optimized"]
-    (entry,) = (tmp_path / "compiled").glob(f"*/{compiled.QUICK_LIB}")
-    assert entry.parent in compiled.queued()
-    rows = [r for r in first.summary["starts"] if r.get("objective") is not None]
-    assert len(rows) > 4 and any(r["derivatives"] == "compiled -O0" for r in rows)
-    for a, b in zip(on_vm.summary["starts"], first.summary["starts"]):
-        assert (a["start"], a.get("status"), a.get("iterations"), a.get("objective"), a.get("chosen")) == \
-               (b["start"], b.get("status"), b.get("iterations"), b.get("objective"), b.get("chosen"))
-    for field in ("q", "qd", "qdd", "tau_arm", "tau_wheel"):
-        np.testing.assert_array_equal(getattr(on_vm.plan, field), getattr(first.plan, field))
+    for workers in (1, 2):
+        monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / f"compiled{workers}"))
+        first = plan_problem(problem, "optimized", progress=False, workers=workers)["optimized"]
+        (entry,) = (tmp_path / f"compiled{workers}").glob(f"*/{compiled.QUICK_LIB}")
+        assert entry.parent in compiled.queued()
+        rows = [r for r in first.summary["starts"] if r.get("objective") is not None]
+        assert len(rows) > 4
+        if workers == 1:
+            assert all(r["derivatives"] == "compiled -O0" for r in rows)
+        for a, b in zip(on_vm.summary["starts"], first.summary["starts"]):
+            assert (a["start"], a.get("status"), a.get("iterations"), a.get("objective"), a.get("chosen")) == \
+                   (b["start"], b.get("status"), b.get("iterations"), b.get("objective"), b.get("chosen"))
+        for field in ("q", "qd", "qdd", "tau_arm", "tau_wheel"):
+            np.testing.assert_array_equal(getattr(on_vm.plan, field), getattr(first.plan, field))
 
 
 @needs_compiler

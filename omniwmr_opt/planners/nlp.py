@@ -112,7 +112,8 @@ class CollocationNLP:
     job: Job
     phases: tuple
     method: object  # the welds' transcription
-    functions: dict  # nlp (the oracle), grad_f, jac_g, hess_lag, objective_terms: CasADi functions of (x, p, ...)
+    functions: dict  # nlp (the oracle), grad_f, jac_g, hess_lag, objective_terms: CasADi functions of (x, p, ...);
+    # loaded from a compiled library, also "library": its file name (compiled.LIBRARY_KEY)
     layout: dict  # variable name -> (slice, shape)
     n_x: int
     lbx: np.ndarray
