@@ -51,7 +51,7 @@ def _mapped_paths() -> set[str]:
     """The files mapped into this process (Linux's /proc/self/maps; empty elsewhere)."""
     try:
         with open("/proc/self/maps") as maps:
-            return {line.split(None, 5)[5].strip() for line in maps if len(line.split(None, 5)) == 6}
+            return {fields[5].strip() for fields in (line.split(None, 5) for line in maps) if len(fields) == 6}
     except OSError:
         return set()
 

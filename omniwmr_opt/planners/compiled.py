@@ -106,12 +106,13 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
     compiled library of that cache entry when it exists; else, as ``mode(default_mode)`` says, compiled
     now, compiled in the background (meanwhile the entry's :data:`QUICK_LIB` if a command compiled one for
     its starts, else the VM's), or the VM's. ``wait`` while another process compiles the entry returns the
-    VM's (:meth:`.nlp.CollocationNLP.adopt_library` takes the library later). Never raises for a missing or
-    broken compiler."""
+    VM's (:meth:`.nlp.CollocationNLP.adopt_library` takes the library later). ``functions`` that are
+    already a library's (:func:`load_entry` loaded them) are not loaded again. Never raises for a missing
+    or broken compiler."""
     how = mode(default_mode)
     root = nlp_cache.cache_dir()
     cc = c_compiler()
-    if how == "off" or root is None or cc is None:
+    if how == "off" or root is None or cc is None or library_of(functions) == LIB:
         return functions
     folder = root / key
     lib = folder / LIB
@@ -127,10 +128,11 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
         if compile_entry(folder, cc, functions if backend_of(functions) == "vm" else None):
             return load(lib, functions) or functions
         return functions
-    quick = load(folder / QUICK_LIB, functions) if (folder / QUICK_LIB).is_file() else None
+    quick = functions if library_of(functions) == QUICK_LIB else None
     if quick is None and (folder / QUICK_LIB).is_file():
-        with contextlib.suppress(OSError):
-            (folder / QUICK_LIB).unlink()  # a damaged quick library: the optimized one follows
+        quick = load(folder / QUICK_LIB, functions)
+        if quick is None:
+            _drop_quick(folder)  # a damaged quick library: the optimized one follows
     if how == LOAD_ONLY:
         return quick or functions
     if multiprocessing.parent_process() is None:
@@ -260,6 +262,12 @@ def literal_arrays(source: str) -> str:
     return _ARRAY.sub(literal, source)
 
 
+def _drop_quick(folder: Path) -> None:
+    """Remove the entry's quick library (replaced by the optimized one, or damaged), if it is there."""
+    with contextlib.suppress(OSError):
+        (folder / QUICK_LIB).unlink(missing_ok=True)
+
+
 def take_lock(folder: Path) -> bool:
     """Create the entry's lock, holding this process's pid; False when another process holds it (a lock
     older than ``STALE_LOCK_S`` is a killed compile's and is taken over) or the entry is not writable."""
@@ -304,8 +312,8 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
     if (folder / LIB).is_file() or (folder / name).is_file():
         with contextlib.suppress(OSError):
             lock.unlink()
-            if not quick and (folder / LIB).is_file():
-                (folder / QUICK_LIB).unlink(missing_ok=True)  # the optimized library serves now
+        if not quick and (folder / LIB).is_file():
+            _drop_quick(folder)  # the optimized library serves now
         return True  # compiled meanwhile by another process
     try:
         if functions is None:
@@ -321,8 +329,7 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
                 return False
             os.replace(target, folder / name)
             if not quick:
-                with contextlib.suppress(OSError):
-                    (folder / QUICK_LIB).unlink()
+                _drop_quick(folder)
     except (OSError, RuntimeError, ValueError, subprocess.TimeoutExpired) as exc:  # an evicted entry, a full
         # disk, a damaged entry file or source, a compiler that hangs
         warnings.warn(f"compiling the NLP derivatives failed; using CasADi's VM ({exc})", RuntimeWarning, stacklevel=2)
