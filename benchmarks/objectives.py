@@ -1,0 +1,102 @@
+"""Every shipped problem's chosen plan, this checkout beside another revision: objective and start.
+
+    python benchmarks/objectives.py --against REV [--problems problems/case2_zigzag_offset.yaml ...]
+
+For each ``problems/*.yaml`` (a seam or a job, this checkout's file) it runs the whole command, ``solve FILE
+--planner optimized`` in a fresh subprocess on an empty cache folder, with this checkout's package and with
+REV's (a temporary ``git worktree``), and lists the chosen start, its NLP objective and the verified torque
+objective from the ``summary.json`` each wrote, and their relative differences. Issue 25 asks that the speed
+work keep every chosen plan: this is the list it asks for. A problem REV cannot solve (its schema did not
+know a key yet, or the arm it names) is listed with the last line of REV's error. The derivatives are the
+VM's on both sides (``OMNIWMR_OPT_COMPILE=off``: the compiled library gives the VM's numbers, and no
+compile runs beside the next problem). The time is not a measurement here (the runs are not interleaved);
+``solve.py --whole`` is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from record import write_record  # noqa: E402
+from revision import ROOT, current_name, revision_name, worktree  # noqa: E402
+
+ENV = {"OMNIWMR_OPT_COMPILE": "off", "MPLBACKEND": "Agg"}
+
+
+def solve_problem(problem: Path, tree: Path, folder: Path) -> dict:
+    """``solve problem --planner optimized`` with ``tree``'s package, cold cache in ``folder``: the chosen
+    start, its objective, the torque objective, the wall time; or the error's last line."""
+    env = {**os.environ, **ENV, "OMNIWMR_OPT_CACHE": str(folder / "cache"),
+           "PYTHONPATH": os.pathsep.join([str(tree)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    out = folder / "out"
+    cmd = [sys.executable, "-c", "import sys; from omniwmr_opt.cli import main; sys.exit(main())",
+           "solve", str(problem), "--planner", "optimized", "--out", str(out), "--quiet"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
+    row = {"problem": problem.name, "wall_s": time.perf_counter() - t0}
+    summary = out / "optimized" / "summary.json"
+    if proc.returncode != 0 or not summary.is_file():
+        lines = [ln for ln in (proc.stderr or proc.stdout).strip().splitlines() if ln.strip()]
+        return {**row, "error": lines[-1][:300] if lines else f"exit status {proc.returncode}"}
+    s = json.loads(summary.read_text())
+    chosen = next((r for r in s.get("starts", ()) if r.get("chosen")), {})
+    return {**row, "start": chosen.get("start"), "objective": chosen.get("objective", s.get("solver", {}).get("objective")),
+            "torque_objective": s.get("torque_objective"), "iterations": s.get("solver", {}).get("iterations")}
+
+
+def relative(a, b) -> float | None:
+    if a is None or b is None:
+        return None
+    return (a - b) / abs(b) if b else None
+
+
+def compare(here: dict, there: dict) -> str:
+    """One line: the problem, both sides' chosen start and objectives, the relative differences."""
+    name = here["problem"]
+    if "error" in here:
+        return f"{name}: this checkout failed: {here['error']}"
+    if "error" in there:
+        return f"{name}: start {here['start']}, objective {here['objective']:.8g} (torque {here['torque_objective']:.6g}); " \
+               f"REV: no plan ({there['error']})"
+    d_obj, d_tq = relative(here["objective"], there["objective"]), relative(here["torque_objective"], there["torque_objective"])
+    same = "same start" if here["start"] == there["start"] else f"start {there['start']} at REV"
+    return (f"{name}: start {here['start']} ({same}), objective {here['objective']:.8g} against {there['objective']:.8g} "
+            f"(rel {d_obj:+.2e}), torque objective {here['torque_objective']:.6g} against {there['torque_objective']:.6g} "
+            f"(rel {d_tq:+.2e})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--against", required=True, help="git revision to solve the same problems with")
+    ap.add_argument("--problems", nargs="+", type=Path, help="problem files (default: every problems/*.yaml)")
+    ap.add_argument("--no-record", action="store_true", help="do not write the run to benchmarks/results/")
+    args = ap.parse_args()
+    problems = [p.resolve() for p in args.problems] if args.problems else sorted((ROOT / "problems").glob("*.yaml"))
+    here_name, rev_name = f"this checkout ({current_name()})", f"revision {revision_name(args.against)}"
+    rows_here, rows_rev, summary = [], [], []
+    with tempfile.TemporaryDirectory(prefix="omniwmr-objectives-") as tmp, worktree(args.against) as rev_tree:
+        for k, problem in enumerate(problems):
+            here = solve_problem(problem, ROOT, Path(tmp) / f"here-{k}")
+            there = solve_problem(problem, rev_tree, Path(tmp) / f"rev-{k}")
+            rows_here.append(here)
+            rows_rev.append(there)
+            line = compare(here, there).replace("REV", rev_name)
+            summary.append(line)
+            print(line, flush=True)
+    if not args.no_record:
+        path = write_record("objectives", [{"title": here_name, "rows": rows_here}, {"title": rev_name, "rows": rows_rev}],
+                            summary)
+        print(f"record: {path.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
