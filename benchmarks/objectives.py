@@ -49,7 +49,11 @@ def solve_problem(problem: Path, tree: Path, folder: Path) -> dict:
         return {**row, "error": lines[-1][:300] if lines else f"exit status {proc.returncode}"}
     s = json.loads(summary.read_text())
     chosen = next((r for r in s.get("starts", ()) if r.get("chosen")), {})
-    return {**row, "start": chosen.get("start"), "objective": chosen.get("objective", s.get("solver", {}).get("objective")),
+    start = chosen.get("start", s.get("start"))
+    if isinstance(start, dict):  # a job: each seam's chosen start
+        start = ", ".join(next((r.get("start") for r in seam.get("starts", ()) if r.get("chosen")), "?")
+                          for seam in start.get("seams", ())) or start.get("from")
+    return {**row, "start": start, "objective": chosen.get("objective", s.get("solver", {}).get("objective")),
             "torque_objective": s.get("torque_objective"), "iterations": s.get("solver", {}).get("iterations")}
 
 
@@ -59,19 +63,27 @@ def relative(a, b) -> float | None:
     return (a - b) / abs(b) if b else None
 
 
+def _g(value, digits: int = 8) -> str:
+    return "-" if value is None else f"{value:.{digits}g}"
+
+
+def _e(value) -> str:
+    return "-" if value is None else f"{value:+.2e}"
+
+
 def compare(here: dict, there: dict) -> str:
     """One line: the problem, both sides' chosen start and objectives, the relative differences."""
     name = here["problem"]
     if "error" in here:
         return f"{name}: this checkout failed: {here['error']}"
     if "error" in there:
-        return f"{name}: start {here['start']}, objective {here['objective']:.8g} (torque {here['torque_objective']:.6g}); " \
+        return f"{name}: start {here['start']}, objective {_g(here['objective'])} (torque {_g(here['torque_objective'], 6)}); " \
                f"REV: no plan ({there['error']})"
     d_obj, d_tq = relative(here["objective"], there["objective"]), relative(here["torque_objective"], there["torque_objective"])
     same = "same start" if here["start"] == there["start"] else f"start {there['start']} at REV"
-    return (f"{name}: start {here['start']} ({same}), objective {here['objective']:.8g} against {there['objective']:.8g} "
-            f"(rel {d_obj:+.2e}), torque objective {here['torque_objective']:.6g} against {there['torque_objective']:.6g} "
-            f"(rel {d_tq:+.2e})")
+    return (f"{name}: start {here['start']} ({same}), objective {_g(here['objective'])} against {_g(there['objective'])} "
+            f"(rel {_e(d_obj)}), torque objective {_g(here['torque_objective'], 6)} against "
+            f"{_g(there['torque_objective'], 6)} (rel {_e(d_tq)})")
 
 
 def main() -> None:
