@@ -35,6 +35,7 @@ from PIL import Image
 from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
+from .raster_text import CachedText, TextRow
 from .scene import BOX_EDGES, Scene, common_bounds, frame_indices, plan_scene, welded_cut, welded_part
 
 MAX_CLIP_SECONDS = 10.0  # the default speed-up plays a plan in at most this long
@@ -234,8 +235,11 @@ def _draw_moving(ax, name: str, scene: Scene):
     arm, = ax.plot([], [], [], color=_COLORS["arm"], lw=2.0, marker="o", ms=3.5, mfc="white", mew=1.0, zorder=7)
     torch, = ax.plot([], [], [], color=_COLORS["torch"], lw=2.0, zorder=8)
     tip, = ax.plot([], [], [], ls="none", marker="o", ms=4.5, color=_COLORS["tip"], zorder=9)
-    title = ax.text2D(0.5, 0.97, "", transform=ax.transAxes, ha="center", va="top", fontsize=8,
-                      family="monospace")
+    # the clock and the percentages from bitmaps rendered once per character or value: text rendering was
+    # two thirds of a frame's time (raster_text.py)
+    titles = [f"{name}  t = {t:5.1f} s" for t in scene.t]
+    title = TextRow(ax.figure, 0.5, 0.97, max(map(len, titles), default=1), ax.transAxes, fontsize=8)
+    ax.add_artist(title)
 
     # inset: largest |τ|/τ_max reached so far, joints and wheels, as bars on 0..100 %
     inset = ax.inset_axes(INSET)
@@ -243,7 +247,8 @@ def _draw_moving(ax, name: str, scene: Scene):
     inset.set_axis_off()  # its ticks and frame are in the background image
     bar_colors = (_COLORS["joint_bar"], _COLORS["wheel_bar"])
     bars = inset.barh([1, 0], [0.0, 0.0], height=0.7, color=bar_colors)
-    bar_text = [inset.text(102, y, "", fontsize=6, va="center", ha="left", clip_on=False) for y in (1, 0)]
+    bar_text = [inset.add_artist(CachedText(102, y, "", fontsize=6, va="center", ha="left", clip_on=False))
+                for y in (1, 0)]
 
     n = scene.n_frames
     cut = welded_cut(scene)
@@ -260,7 +265,7 @@ def _draw_moving(ax, name: str, scene: Scene):
         torch.set_data_3d(*a[-2:].T)
         tip.set_data_3d(*a[-1:].T)
         welded.set_data_3d(*welded_part(cut, i).T)
-        title.set_text(f"{name}  t = {scene.t[i]:5.1f} s")
+        title.set_text(titles[i])
         moved = [deck_outline, front, deck, wheels, arm, torch, tip, welded, title]
         for bar, color, text, value in zip(bars, bar_colors, bar_text, (scene.peak_joint[i], scene.peak_wheel[i])):
             pct = 100.0 * float(value)
