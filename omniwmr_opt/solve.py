@@ -20,6 +20,7 @@ from .planners import baseline_plan
 from .planners.compiled import start_queued
 from .planners.multistart import optimize, optimize_from, prepare_workers, seams_first_start
 from .planners.nlp import TORQUE_TERMS, torque_objective
+from .planners.nlp_cache import store_deferred, stores_deferred
 from .planners.phases import single_job
 from .planners.solving import Solution, as_job_plan, resample
 from .planners.starts import baseline_platform
@@ -229,6 +230,7 @@ def write_results(results: dict[str, PlannerResult], problem: Problem | Job, roo
         if animation is not None:
             abandon_animation(animation)
         raise
+    store_deferred()  # while the animation renders beside (nlp_cache.stores_deferred)
     if animation is not None:
         finish_animation(animation)
     return root
@@ -311,10 +313,11 @@ def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None 
     ``results/<name>/``; the optimizer's starts in up to ``workers`` processes. The structures it solved on
     the VM are then compiled in the background (:func:`.planners.compiled.start_queued`), after the solves
     and the figures they would slow."""
-    results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
-    if write:
-        rate = export_rate or as_job(problem).seams[0].export_rate
-        write_results(results, problem, results_directory(problem, out), rate, progress)
+    with stores_deferred():  # the NLPs built here are written to the cache while the animation renders
+        results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
+        if write:
+            rate = export_rate or as_job(problem).seams[0].export_rate
+            write_results(results, problem, results_directory(problem, out), rate, progress)
     start_queued()
     return results
 

@@ -25,7 +25,7 @@ import warnings
 
 import numpy as np
 
-from . import compiled
+from . import compiled, nlp_cache
 
 # the estimates' constants, measured on the shipped problems and the 10 m seam (decision 0033)
 ITERATIONS = 40  # IPOPT iterations of a start, assumed (not known before it runs; shipped starts take 17-70)
@@ -87,6 +87,7 @@ def compile_first(nlp, n_starts: int, processes: int) -> float | None:
     if (n_starts <= 2 * processes or compiled.backend_of(nlp.functions) == "compiled" or nlp.cache_key is None
             or multiprocessing.parent_process() is not None):
         return None
+    nlp_cache.store_deferred(nlp.cache_key)  # the library is compiled into the stored entry's folder
     target = compiled.compile_target(nlp.cache_key)
     if target is None:
         return None

@@ -122,7 +122,9 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
             return loaded
         with contextlib.suppress(OSError):
             lib.unlink()  # a damaged library: compiled again below
-    if not (folder / nlp_cache.FILE).is_file():
+    if how == "wait":
+        nlp_cache.store_deferred(key)  # compiled now, from the stored entry's folder
+    if not (folder / nlp_cache.FILE).is_file() and not nlp_cache.pending(key):
         return functions  # no library to put where the cache could not store the entry (read-only, evicted)
     if how == "wait":
         if compile_entry(folder, cc, functions if backend_of(functions) == "vm" else None):
@@ -402,14 +404,15 @@ def queued() -> list[Path]:
 def start_queued() -> None:
     """Compile the queued entries now, in the background (:func:`start_background`, one process per
     compiler). Each entry's lock is taken here first, so that a build meanwhile (another process's, the
-    next command's) sees it being compiled; an entry with its library, or whose lock another process
-    holds, is left out. Call it from a long-lived process (a notebook) to compile before it exits."""
+    next command's) sees it being compiled; an entry with its library, one not stored (a deferred store
+    that failed: :func:`.nlp_cache.stores_deferred`), or one whose lock another process holds, is left
+    out. Call it from a long-lived process (a notebook) to compile before it exits."""
     atexit.unregister(start_queued)
     queue = dict(_queue)
     _queue.clear()
     by_cc: dict[str, list[Path]] = {}
     for folder, cc in queue.items():
-        if not (folder / LIB).is_file() and take_lock(folder):
+        if (folder / nlp_cache.FILE).is_file() and not (folder / LIB).is_file() and take_lock(folder):
             by_cc.setdefault(cc, []).append(folder)
     for cc, folders in by_cc.items():
         start_background(folders, cc, locked=True)

@@ -190,14 +190,56 @@ def evict(root: Path, keep: str | None = None, bound: int | None = None) -> int:
     return freed
 
 
+_deferred: dict[str, dict] | None = None  # key -> functions built here, not stored yet (within stores_deferred)
+
+
+@contextlib.contextmanager
+def stores_deferred():
+    """Within it, an entry this process builds is written to the cache at :func:`store_deferred` (at the
+    latest on leaving) instead of at once: the command writes it while its animation renders, not before
+    its first start (docs/decisions/0034-cached-labels-deferred-store.md). Meanwhile this process takes the
+    functions from memory; another process that builds the same structure stores it itself."""
+    global _deferred
+    outer = _deferred is not None
+    if not outer:
+        _deferred = {}
+    try:
+        yield
+    finally:
+        if not outer:
+            try:
+                store_deferred()
+            finally:
+                _deferred = None
+
+
+def pending(key: str | None) -> bool:
+    """Whether entry ``key`` was built here and waits for :func:`store_deferred`."""
+    return _deferred is not None and key in _deferred
+
+
+def store_deferred(key: str | None = None) -> None:
+    """Write the entries waiting within :func:`stores_deferred` now (only ``key``'s, if given): one that
+    another process stored meanwhile is left as it is."""
+    if not _deferred:
+        return
+    root = cache_dir()
+    for name in ([key] if key is not None else list(_deferred)):
+        built = _deferred.pop(name, None)
+        if built is not None and root is not None and not (root / name / FILE).is_file():
+            _store(root, name, built)
+
+
 def functions(key: str, build) -> tuple[dict, str]:
     """The functions stored under ``key`` ("hit", the entry marked used), else ``build()``'s, stored and the
-    cache trimmed to its bound ("miss"), or built and not stored when the cache is off or not writable
-    ("off")."""
+    cache trimmed to its bound ("miss"; within :func:`stores_deferred`, stored later), or built and not
+    stored when the cache is off or not writable ("off")."""
     root = cache_dir()
     if root is None:
         return build(), "off"
     cache_bound()  # a malformed bound fails here, before the build
+    if pending(key):
+        return _deferred[key], "hit"
     folder = root / key
     if (folder / FILE).is_file():
         try:
@@ -211,6 +253,16 @@ def functions(key: str, build) -> tuple[dict, str]:
                 os.utime(folder)
             return dict(zip(FUNCTIONS, loaded)), "hit"
     built = build()
+    if _deferred is not None:
+        _deferred[key] = built
+        return built, "miss"
+    return built, _store(root, key, built)
+
+
+def _store(root: Path, key: str, built: dict) -> str:
+    """Write ``built`` as entry ``key`` (atomically) and trim the cache to its bound: "miss", or "off" when
+    the cache is not writable."""
+    folder = root / key
     try:
         root.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=root))
@@ -223,11 +275,11 @@ def functions(key: str, build) -> tuple[dict, str]:
         except OSError:
             shutil.rmtree(tmp, ignore_errors=True)  # another process stored it first
     except OSError:
-        return built, "off"
+        return "off"
     with contextlib.suppress(OSError):  # (evicted meanwhile by another process: nothing to mark)
         os.utime(folder)  # used now (the renamed folder's time is when its file was created)
     evict(root, keep=key)
-    return built, "miss"
+    return "miss"
 
 
 def usage() -> tuple[Path | None, int, int]:
