@@ -4,8 +4,9 @@
 
 For each ``problems/*.yaml`` (a seam or a job, this checkout's file) it runs the whole command, ``solve FILE
 --planner optimized`` in a fresh subprocess on an empty cache folder, with this checkout's package and with
-REV's (a temporary ``git worktree``), and lists the chosen start, its NLP objective and the verified torque
-objective from the ``summary.json`` each wrote, and their relative differences. Issue 25 asks that the speed
+REV's (a temporary ``git worktree``), and lists the chosen start, its NLP objective, the verified torque
+objective (where REV's summary has it) and the peaks |τ|/τ_max of the joints and the wheels from the
+``summary.json`` each wrote, and their relative differences. Issue 25 asks that the speed
 work keep every chosen plan: this is the list it asks for. A problem REV cannot solve (its schema did not
 know a key yet, or the arm it names) is listed with the last line of REV's error. The derivatives are the
 VM's on both sides (``OMNIWMR_OPT_COMPILE=off``: the compiled library gives the VM's numbers, and no
@@ -54,7 +55,8 @@ def solve_problem(problem: Path, tree: Path, folder: Path) -> dict:
         start = ", ".join(next((r.get("start") for r in seam.get("starts", ()) if r.get("chosen")), "?")
                           for seam in start.get("seams", ())) or start.get("from")
     return {**row, "start": start, "objective": chosen.get("objective", s.get("solver", {}).get("objective")),
-            "torque_objective": s.get("torque_objective"), "iterations": s.get("solver", {}).get("iterations")}
+            "torque_objective": s.get("torque_objective"), "peak_joint": s.get("peak_joint_torque_normalized"),
+            "peak_wheel": s.get("peak_wheel_torque_normalized"), "iterations": s.get("solver", {}).get("iterations")}
 
 
 def relative(a, b) -> float | None:
@@ -79,11 +81,13 @@ def compare(here: dict, there: dict) -> str:
     if "error" in there:
         return f"{name}: start {here['start']}, objective {_g(here['objective'])} (torque {_g(here['torque_objective'], 6)}); " \
                f"REV: no plan ({there['error']})"
-    d_obj, d_tq = relative(here["objective"], there["objective"]), relative(here["torque_objective"], there["torque_objective"])
     same = "same start" if here["start"] == there["start"] else f"start {there['start']} at REV"
-    return (f"{name}: start {here['start']} ({same}), objective {_g(here['objective'])} against {_g(there['objective'])} "
-            f"(rel {_e(d_obj)}), torque objective {_g(here['torque_objective'], 6)} against "
-            f"{_g(there['torque_objective'], 6)} (rel {_e(d_tq)})")
+    line = f"{name}: start {here['start']} ({same})"
+    for key, label, digits in (("objective", "objective", 8), ("torque_objective", "torque objective", 6),
+                               ("peak_joint", "joint peak", 5), ("peak_wheel", "wheel peak", 5)):
+        line += (f", {label} {_g(here[key], digits)} against {_g(there[key], digits)}"
+                 f" (rel {_e(relative(here[key], there[key]))})")
+    return line
 
 
 def main() -> None:
