@@ -45,7 +45,8 @@ STAGES = {
     "plan_summary": "summary", "job_summary": "summary",
     "write_results": "writing", "write_planner": "writing", "write_job_results": "writing", "resample": "writing",
     "resample_job": "writing",
-    "plan_plots": "plots", "job_plan_plots": "plots", "comparison_plot": "plots", "plot_timeline": "plots",
+    "plan_plots": "plots", "split_beside": "plots", "job_plan_plots": "plots", "comparison_plot": "plots",
+    "plot_timeline": "plots",
     "animate_plans": "animation", "start_animation": "animation", "finish_animation": "animation",
     "write_plan_viewer": "viewer",
 }

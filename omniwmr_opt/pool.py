@@ -3,7 +3,8 @@ in the *spawn* context — CasADi and IPOPT hold state that must not be forked f
 them. Each worker builds (or loads from the on-disk cache) what it needs. A command that will need a pool
 can :func:`prestart` it, so that the workers' interpreter start-up and imports run while the command does
 its own first steps, and hand it to the solve that needs it (:func:`started_pool`). And :func:`beside`: one
-task (a figure to render) in a forked child while this process goes on."""
+task (a figure to render) in a forked child while this process goes on; :func:`split_beside`: a list of
+them, half there and half here."""
 
 from __future__ import annotations
 
@@ -95,6 +96,25 @@ def beside(fn, *args) -> Future:
     future = pool.submit(fn, *args)
     pool.shutdown(wait=False)  # the child exits once its one task is done
     return future
+
+
+def split_beside(tasks: list[tuple]) -> list:
+    """Every ``fn(*args)`` of ``tasks`` (``(fn, args)`` pairs of independent tasks, figures to render: plain
+    data in, as for :func:`beside`), the odd ones in one child beside this process and the even ones here
+    meanwhile; their results in the order of ``tasks``. An error in either half is raised here, after both
+    ended."""
+    far = beside(_each, tasks[1::2]) if len(tasks) > 1 else None
+    try:
+        near = _each(tasks[::2])
+    finally:
+        done = far.result() if far is not None else []
+    out = [None] * len(tasks)
+    out[::2], out[1::2] = near, done
+    return out
+
+
+def _each(tasks: list[tuple]) -> list:
+    return [fn(*args) for fn, args in tasks]
 
 
 class _Deferred(Future):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import ReachError
 from .plan import PhasedPlan, Plan
-from .pool import beside
+from .pool import beside, split_beside
 from .planners import baseline_plan
 from .planners.compiled import start_queued
 from .planners.multistart import optimize, optimize_from, prepare_workers, seams_first_start
@@ -29,7 +29,7 @@ from .problem import Job, Problem
 from .report.comparison import comparison_markdown, comparison_plot
 from .report.job_report import summarize
 from .report.output import atomic_directory, atomic_file, temporary_file, write_json
-from .report.plots import plan_plots
+from .report.plots import plot_tasks
 from .report.timeline import plot_timeline
 
 PLANNERS = ("baseline", "optimized", "both")
@@ -195,8 +195,8 @@ def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path
         if result.plan is None:  # an infeasible baseline: its reason only
             return directory
         result.plan.to_csv(tmp / "plan.csv")
-        if plots:
-            plan_plots(result.job_plan, job, tmp, result.planner)
+        if plots:  # half of them rendered beside (with the animation there: three processes on two cores)
+            split_beside(plot_tasks(result.job_plan, job, tmp, result.planner))
         if export_rate and result.solution is not None:
             resample(result.solution, export_rate).plan.to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
     return directory

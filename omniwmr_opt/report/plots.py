@@ -200,19 +200,25 @@ def plot_seam_error(job_plan: PhasedPlan, path: Path, title: str = "") -> Path:
     return save_figure(fig, path)
 
 
-def plan_plots(job_plan: PhasedPlan, job, directory: Path, label: str) -> list[Path]:
-    """All standard plots of a plan by phase (a single seam's or a job's) into ``directory``: a job's
-    timeline, the top view, the joint angles and torques, the wheels, the normal loads and the seam error."""
+def plot_tasks(job_plan: PhasedPlan, job, directory: Path, label: str) -> list[tuple]:
+    """The standard plots of a plan by phase (a single seam's or a job's) into ``directory``, as ``(fn, args)``
+    pairs to call (each writes one PNG and returns its path; independent of the others): a job's timeline,
+    the top view, the joint angles and torques, the wheels, the normal loads and the seam error."""
     d = Path(directory)
     name = f"{job.name} ({label})"
     plan = job_plan.plan
-    timeline = [plot_timeline({label: job_plan}, d / "timeline.png", f"{name}: timeline", limits=job.limits)] \
+    timeline = [(plot_timeline, ({label: job_plan}, d / "timeline.png", f"{name}: timeline", job.limits))] \
         if job_plan.transit_count else []
     return timeline + [
-        plot_top_view(job_plan, job, d / "top_view.png", f"{name}: top view"),
-        plot_joint_angles(plan, d / "joint_angles.png", f"{name}: arm joint angles", job.model),
-        plot_joint_torques(plan, d / "joint_torques.png", f"{name}: arm joint torques", job.model),
-        plot_wheels(plan, d / "wheels.png", f"{name}: wheel torques and speeds"),
-        plot_normal_loads(plan, d / "normal_loads.png", job.limits.min_normal_load, f"{name}: wheel normal loads"),
-        plot_seam_error(job_plan, d / "seam_error.png", f"{name}: torch tip error"),
+        (plot_top_view, (job_plan, job, d / "top_view.png", f"{name}: top view")),
+        (plot_joint_angles, (plan, d / "joint_angles.png", f"{name}: arm joint angles", job.model)),
+        (plot_joint_torques, (plan, d / "joint_torques.png", f"{name}: arm joint torques", job.model)),
+        (plot_wheels, (plan, d / "wheels.png", f"{name}: wheel torques and speeds")),
+        (plot_normal_loads, (plan, d / "normal_loads.png", job.limits.min_normal_load, f"{name}: wheel normal loads")),
+        (plot_seam_error, (job_plan, d / "seam_error.png", f"{name}: torch tip error")),
     ]
+
+
+def plan_plots(job_plan: PhasedPlan, job, directory: Path, label: str) -> list[Path]:
+    """All standard plots of a plan by phase into ``directory`` (:func:`plot_tasks`), here, in turn."""
+    return [fn(*args) for fn, args in plot_tasks(job_plan, job, directory, label)]
