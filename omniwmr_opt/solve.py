@@ -29,7 +29,7 @@ from .problem import Job, Problem
 from .report.comparison import comparison_markdown, comparison_plot
 from .report.job_report import summarize
 from .report.output import atomic_directory, atomic_file, temporary_file, write_json
-from .report.plots import plot_tasks
+from .report.plots import plan_plots, plot_tasks
 from .report.timeline import plot_timeline
 
 PLANNERS = ("baseline", "optimized", "both")
@@ -182,9 +182,11 @@ def against_baseline(problem: Problem | Job, base: PlannerResult | None, opt: Pl
 
 
 def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path, plots: bool = True,
-                  export_rate: float | None = None) -> Path:
+                  export_rate: float | None = None, plots_beside: bool = False) -> Path:
     """Write ``plan.csv`` (a job's with its ``phase`` column), ``summary.json``, the plots (and the resampled
-    export; and, with ``output.simulate``, a single seam's closed loop) into ``directory``."""
+    export; and, with ``output.simulate``, a single seam's closed loop) into ``directory``; with
+    ``plots_beside``, half of the plots rendered in a child beside this process (:func:`.pool.split_beside`:
+    the same files)."""
     job = as_job(problem)
     with atomic_directory(directory) as tmp:
         if result.plan is not None and job.single and job.seams[0].spec.output.simulate:  # closed loop: in the summary
@@ -195,8 +197,10 @@ def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path
         if result.plan is None:  # an infeasible baseline: its reason only
             return directory
         result.plan.to_csv(tmp / "plan.csv")
-        if plots:  # half of them rendered beside (with the animation there: three processes on two cores)
+        if plots and plots_beside:
             split_beside(plot_tasks(result.job_plan, job, tmp, result.planner))
+        elif plots:
+            plan_plots(result.job_plan, job, tmp, result.planner)
         if export_rate and result.solution is not None:
             resample(result.solution, export_rate).plan.to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
     return directory
@@ -212,8 +216,11 @@ def write_results(results: dict[str, PlannerResult], problem: Problem | Job, roo
     root.mkdir(parents=True, exist_ok=True)
     animation = start_animation(results, job, root, progress)
     try:
-        for name, res in results.items():
-            write_planner(res, job, root / name, plots, export_rate if name == "optimized" else None)
+        for k, (name, res) in enumerate(results.items()):
+            # every planner's plots but the last one's half beside: the last ones take as long here as the
+            # animation there (docs/decisions/0034-cached-labels-deferred-store.md)
+            write_planner(res, job, root / name, plots, export_rate if name == "optimized" else None,
+                          plots_beside=k < len(results) - 1)
         if {"baseline", "optimized"} <= set(results):
             b, o = results["baseline"].summary, results["optimized"].summary
             from .report.closed_loop import closed_loop_markdown
