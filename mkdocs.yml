@@ -82,6 +82,7 @@ nav:
       - decisions/0031-background-compile-priority-first.md
       - decisions/0032-evaluation-compiled-when-it-pays.md
       - decisions/0033-one-blas-thread-compile-in-the-command.md
+      - decisions/0034-cached-labels-deferred-store.md
   - API reference:
       - reference/index.md
       - reference/model.md

@@ -24,8 +24,9 @@ def _canvas(artists_of, face="#9bb7d4"):
     return canvas, np.asarray(canvas.buffer_rgba()).copy()
 
 
-def _ink_box(pixels: np.ndarray, background: np.ndarray) -> tuple[int, int, int, int]:
-    rows, cols = np.nonzero(np.abs(pixels.astype(int) - background.astype(int)).max(axis=2))
+def _ink_box(pixels: np.ndarray, blank: np.ndarray) -> tuple[int, int, int, int]:
+    """The bounding box (rows, columns) of the pixels that differ from the same figure without the text."""
+    rows, cols = np.nonzero(np.abs(pixels.astype(int) - blank.astype(int)).max(axis=2))
     return rows.min(), rows.max(), cols.min(), cols.max()
 
 
@@ -87,8 +88,7 @@ def test_text_row_lays_out_a_monospace_line_where_the_text_would_be():
         ax.add_artist(row)
 
     _, row = _canvas(add_row)
-    background = blank[0, 0]
-    assert np.allclose(_ink_box(row, background), _ink_box(direct, background), atol=1)
+    assert np.allclose(_ink_box(row, blank), _ink_box(direct, blank), atol=1)
     inked = lambda px: np.abs(px.astype(int) - blank.astype(int)).max(axis=2) > 64  # noqa: E731
     assert abs(int(inked(row).sum()) - int(inked(direct).sum())) <= 0.05 * inked(direct).sum()
 
@@ -100,3 +100,27 @@ def test_text_row_keeps_its_text_and_its_width():
     assert row.get_text() == "t = 1"
     with pytest.raises(ValueError, match="longer"):
         row.set_text("t = 100")
+
+
+def test_text_row_keeps_its_layout_when_saved_at_another_dpi():
+    """Built at the figure's 100 dpi and saved at 200: the row still covers the whole text's pixels there."""
+    text = "t =  42.5 s"
+
+    def saved(add) -> np.ndarray:
+        fig = Figure(figsize=(3.0, 1.0), dpi=100, facecolor="white")
+        ax = fig.add_axes((0.1, 0.1, 0.8, 0.8))
+        add(fig, ax)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="rgba", dpi=200)
+        return np.frombuffer(buf.getvalue(), np.uint8).reshape(200, 600, 4)
+
+    def add_row(fig, ax):
+        row = TextRow(fig, 0.5, 0.9, len(text), ax.transAxes, fontsize=8)
+        row.set_text(text)
+        ax.add_artist(row)
+
+    blank = saved(lambda fig, ax: None)
+    direct = saved(lambda fig, ax: ax.add_artist(Text(0.5, 0.9, text, transform=ax.transAxes, fontsize=8,
+                                                      family="monospace", ha="center", va="top")))
+    row = saved(add_row)
+    assert np.allclose(_ink_box(row, blank), _ink_box(direct, blank), atol=2)

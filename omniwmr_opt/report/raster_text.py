@@ -66,7 +66,8 @@ class CachedText(Text):
 class TextRow(Artist):
     """A one-line monospace label of up to ``width`` characters, centred at (``x``, ``y``) of ``transform``
     with its top there (as ``va="top"``), each character cell a :class:`CachedText` (``text_kwargs``:
-    ``fontsize``, ``color``, ...; the family is monospace). ``set_text``/``get_text`` as a Text's."""
+    ``fontsize``, ``color``, ...; the family is monospace). ``set_text``/``get_text`` as a Text's. The cells
+    are placed for the dpi they are drawn at (hinted advances do not scale with it)."""
 
     zorder = 3  # a Text's
 
@@ -74,20 +75,29 @@ class TextRow(Artist):
         super().__init__()
         self._text = ""
         self._width = width
-        prop = FontProperties(family="monospace", size=text_kwargs.get("fontsize"))
-        measure = RendererAgg(1, 1, fig.dpi)
-        # monospace: the advance is a run's width over its length; the ascent puts the row's top at y
-        wide, _, _ = measure.get_text_width_height_descent("0" * 20, prop, False)
-        narrow, _, _ = measure.get_text_width_height_descent("0" * 10, prop, False)
-        advance = (wide - narrow) / 10.0
-        _, height, descent = measure.get_text_width_height_descent("Ag0123456789", prop, False)
-        ascent = height - descent
-        self._cells = [CachedText(x, y, "", transform=offset_copy(transform, fig=fig, x=(i - (width - 1) / 2) * advance,
-                                                                   y=-ascent, units="dots"),
-                                  ha="center", va="baseline", family="monospace", **text_kwargs)
-                       for i in range(width)]
+        self._anchor = transform
+        self._prop = FontProperties(family="monospace", size=text_kwargs.get("fontsize"))
+        self._placed_at = None  # the dpi the cells are placed for
+        self._cells = [CachedText(x, y, "", transform=transform, ha="center", va="baseline", family="monospace",
+                                  **text_kwargs) for _ in range(width)]
+        self.set_figure(fig)
         for cell in self._cells:
             cell.set_figure(fig)
+
+    def _place(self, dpi: float) -> None:
+        """Each cell at its place for ``dpi``: the monospace advance (a run's width over its length) apart,
+        on the baseline an ascent below the row's top."""
+        if self._placed_at == dpi:
+            return
+        measure = RendererAgg(1, 1, dpi)
+        wide, _, _ = measure.get_text_width_height_descent("0" * 20, self._prop, False)
+        narrow, _, _ = measure.get_text_width_height_descent("0" * 10, self._prop, False)
+        advance = (wide - narrow) / 10.0
+        _, height, descent = measure.get_text_width_height_descent("Ag0123456789", self._prop, False)
+        for i, cell in enumerate(self._cells):
+            cell.set_transform(offset_copy(self._anchor, fig=self.figure, x=(i - (self._width - 1) / 2) * advance,
+                                           y=descent - height, units="dots"))
+        self._placed_at = dpi
 
     def set_text(self, text: str) -> None:
         """Show ``text`` (at most the row's width), left-aligned in the row."""
@@ -104,6 +114,7 @@ class TextRow(Artist):
     def draw(self, renderer) -> None:
         if not self.get_visible():
             return
+        self._place(renderer.dpi)
         for cell in self._cells:
             cell.draw(renderer)
         self.stale = False
