@@ -60,9 +60,12 @@ def solve_problem(problem: Path, tree: Path, folder: Path) -> dict:
 
 
 def relative(a, b) -> float | None:
+    """(a - b) / |b|; 0 when both are 0; None when either is missing, or only b is 0."""
     if a is None or b is None:
         return None
-    return (a - b) / abs(b) if b else None
+    if b == 0:
+        return 0.0 if a == 0 else None
+    return (a - b) / abs(b)
 
 
 def _g(value, digits: int = 8) -> str:

@@ -9,6 +9,7 @@ them, half there and half here."""
 from __future__ import annotations
 
 import atexit
+import contextlib
 import gc
 import importlib
 import multiprocessing
@@ -88,26 +89,31 @@ def _release_prestarted() -> None:
 def beside(fn, *args) -> Future:
     """``fn(*args)`` run beside this process, as a Future: in a forked child where the system forks (Linux),
     which starts with this process's modules loaded, so it pays no imports (``fn`` must not use CasADi or
-    IPOPT there: hand it plain data, e.g. figures to render); elsewhere inline, when its result is asked."""
+    IPOPT there: hand it plain data, e.g. figures to render); elsewhere inline, when its result is asked.
+    The child is a bare forked process with a pipe for its result: this process runs no helper thread
+    meanwhile, so a second child forked beside the first copies none."""
     if not sys.platform.startswith("linux"):
         return _Deferred(fn, args)
     _release_prestarted()
-    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
-    future = pool.submit(fn, *args)
-    pool.shutdown(wait=False)  # the child exits once its one task is done
-    return future
+    return _Forked(fn, args)
 
 
 def split_beside(tasks: list[tuple]) -> list:
     """Every ``fn(*args)`` of ``tasks`` (``(fn, args)`` pairs of independent tasks, figures to render: plain
     data in, as for :func:`beside`), the odd ones in one child beside this process and the even ones here
-    meanwhile; their results in the order of ``tasks``. An error in either half is raised here, after both
-    ended."""
+    meanwhile; their results in the order of ``tasks``. An error here is raised once the child ended (a
+    half not started yet is not run); an error there, once this half is done."""
     far = beside(_each, tasks[1::2]) if len(tasks) > 1 else None
     try:
         near = _each(tasks[::2])
-    finally:
-        done = far.result() if far is not None else []
+    except BaseException:
+        # a half computed only when asked for (not Linux) is not run at all; a forked one is waited for, its
+        # own error dropped for this one
+        if far is not None and not far.cancel():
+            with contextlib.suppress(Exception):
+                far.result()
+        raise
+    done = far.result() if far is not None else []
     out = [None] * len(tasks)
     out[::2], out[1::2] = near, done
     return out
@@ -117,12 +123,62 @@ def _each(tasks: list[tuple]) -> list:
     return [fn(*args) for fn, args in tasks]
 
 
+class _Forked(Future):
+    """``fn(*args)`` in a forked child, its result (or error) pickled back through a pipe; :meth:`result`
+    waits for it. The child never returns into this process's code: it exits at once after sending."""
+
+    def __init__(self, fn, args):
+        super().__init__()
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child_end = ctx.Pipe(duplex=False)
+        self._process = ctx.Process(target=_run_and_send, args=(child_end, fn, args), daemon=True)
+        self._process.start()
+        child_end.close()
+
+    def cancel(self) -> bool:
+        return False  # already running
+
+    def result(self, timeout=None):
+        if not self.done():
+            try:
+                ok, value = self._conn.recv()
+            except EOFError:
+                ok, value = False, None
+            finally:
+                self._conn.close()
+                self._process.join()
+            if not ok and value is None:
+                value = RuntimeError(f"the child rendering beside this process exited with code "
+                                     f"{self._process.exitcode} before its result")
+            self.set_result(value) if ok else self.set_exception(value)
+        return super().result(timeout)
+
+
+def _run_and_send(conn, fn, args) -> None:
+    try:
+        conn.send((True, fn(*args)))
+    except BaseException as exc:  # noqa: BLE001 -- every error goes back to the parent, which raises it
+        try:
+            conn.send((False, exc))
+        except Exception:  # noqa: BLE001 -- an error that does not pickle: its text
+            conn.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+    finally:
+        conn.close()
+
+
 class _Deferred(Future):
     """A Future computed in this process when its result is first asked for."""
 
     def __init__(self, fn, args):
         super().__init__()
         self._call = (fn, args)
+
+    def cancel(self) -> bool:
+        """Never run it (when its result was not asked for yet)."""
+        if self._call is None:
+            return False
+        self._call = None
+        return super().cancel()
 
     def result(self, timeout=None):
         if self._call is not None:

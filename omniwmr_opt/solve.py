@@ -233,11 +233,11 @@ def write_results(results: dict[str, PlannerResult], problem: Problem | Job, roo
         if plots and plans and not job.single:
             atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
         write_viewer(results, job, root)
+        store_deferred()  # while the animation renders beside (nlp_cache.stores_deferred)
     except BaseException:
         if animation is not None:
             abandon_animation(animation)
         raise
-    store_deferred()  # while the animation renders beside (nlp_cache.stores_deferred)
     if animation is not None:
         finish_animation(animation)
     return root

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import pytest
 
 from omniwmr_opt.planners import compiled, nlp_cache
 from omniwmr_opt.planners.nlp import build_nlp
@@ -15,11 +16,18 @@ PROBLEM = Path(__file__).resolve().parent / "data" / "gravity_posture.yaml"
 NODES = 4
 
 
-def _evaluate(functions: dict, n_x: int, n_p: int) -> list[np.ndarray]:
-    x = np.linspace(0.1, 0.9, n_x)
-    p = np.linspace(-0.2, 0.3, n_p)
-    f, g = functions["nlp"](x, p)
-    return [np.asarray(f), np.asarray(g), np.asarray(functions["jac_g"](x, p)[1].full())]
+def _stored(path: Path) -> dict:
+    return dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(path)).unpack()))
+
+
+def _outputs(functions: dict) -> list[np.ndarray]:
+    """Every stored function evaluated at the same inputs (each input a fixed ramp of its size)."""
+    out = []
+    for name in nlp_cache.FUNCTIONS:
+        f = functions[name]
+        args = [np.linspace(-0.3, 0.7, f.numel_in(i)).reshape(f.size_in(i), order="F") for i in range(f.n_in())]
+        out += [np.asarray(v.full()) for v in f.call([ca.DM(a) for a in args])]
+    return out
 
 
 def test_a_deferred_entry_is_written_on_leaving_and_is_the_immediate_one(tmp_path, monkeypatch):
@@ -37,9 +45,8 @@ def test_a_deferred_entry_is_written_on_leaving_and_is_the_immediate_one(tmp_pat
     monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "immediate"))
     direct = build_nlp(problem, NODES)
     assert direct.cache == "miss" and direct.cache_key == nlp.cache_key
-    stored = dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(entry)).unpack()))
-    n_p = stored["nlp"].size1_in(1)
-    for a, b in zip(_evaluate(stored, nlp.n_x, n_p), _evaluate(direct.functions, nlp.n_x, n_p)):
+    immediate = tmp_path / "immediate" / nlp.cache_key / nlp_cache.FILE
+    for a, b in zip(_outputs(_stored(entry)), _outputs(_stored(immediate)), strict=True):
         np.testing.assert_array_equal(a, b)
     monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "deferred"))
     assert build_nlp(problem, NODES).cache == "hit"  # the next command loads it
@@ -84,3 +91,11 @@ def test_an_entry_that_was_never_stored_is_not_handed_to_the_compile(tmp_path, m
     monkeypatch.setattr(compiled, "start_background", lambda folders, cc, locked=False: handed.extend(folders))
     compiled.start_queued()
     assert handed == []
+
+
+def test_an_entry_is_written_when_the_command_fails_after_building_it(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path))
+    with pytest.raises(RuntimeError, match="after the build"), nlp_cache.stores_deferred():
+        nlp = build_nlp(load_problem(PROBLEM), NODES)
+        raise RuntimeError("after the build")
+    assert (tmp_path / nlp.cache_key / nlp_cache.FILE).is_file() and not nlp_cache.pending(nlp.cache_key)

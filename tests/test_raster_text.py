@@ -124,3 +124,22 @@ def test_text_row_keeps_its_layout_when_saved_at_another_dpi():
                                                       family="monospace", ha="center", va="top")))
     row = saved(add_row)
     assert np.allclose(_ink_box(row, blank), _ink_box(direct, blank), atol=2)
+
+
+def test_a_label_restyled_after_its_first_draw_is_drawn_anew():
+    """The torque percentage turns red above 100 %: the bitmap of the black one must not be reused, nor the
+    one of another size or alignment."""
+    label = {}
+
+    def add(fig, ax):
+        label["t"] = CachedText(0.3, 0.5, "99 %", transform=ax.transAxes, fontsize=8, color="black")
+        ax.add_artist(label["t"])
+
+    canvas, _ = _canvas(add)
+    style = {"fontsize": 8, "color": "black"}
+    for change in ({"color": "#d62728"}, {"fontsize": 11}, {"ha": "right"}):
+        label["t"].set(**change)
+        style.update(change)
+        canvas.draw()
+        _, direct = _canvas(lambda fig, ax: ax.add_artist(Text(0.3, 0.5, "99 %", transform=ax.transAxes, **style)))
+        np.testing.assert_array_equal(np.asarray(canvas.buffer_rgba()), direct)

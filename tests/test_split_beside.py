@@ -4,10 +4,12 @@ plots the same files as rendered in turn."""
 import filecmp
 import os
 import sys
+import threading
 from pathlib import Path
 
 import pytest
 
+from omniwmr_opt import pool
 from omniwmr_opt.pool import split_beside
 from omniwmr_opt.problem import load_problem
 from omniwmr_opt.report.plots import plan_plots, plot_tasks
@@ -54,3 +56,42 @@ def test_the_plots_rendered_half_beside_are_the_files_rendered_in_turn(tmp_path)
     assert [p.name for p in split] == [p.name for p in in_turn] and len(split) >= 6
     for a, b in zip(in_turn, split):
         assert filecmp.cmp(a, b, shallow=False), a.name
+
+
+def _write_after(path, seconds):
+    import time
+
+    time.sleep(seconds)
+    Path(path).write_text("done")
+    return path
+
+
+def test_an_error_here_is_raised_once_the_child_has_ended(tmp_path):
+    marker = tmp_path / "child.txt"
+    with pytest.raises(ValueError, match="here"):
+        split_beside([(_fail, ("here",)), (_write_after, (marker, 0.5))])
+    assert marker.read_text() == "done"
+
+
+def test_where_nothing_forks_a_failed_half_leaves_the_other_unrun(tmp_path, monkeypatch):
+    monkeypatch.setattr(pool.sys, "platform", "darwin")
+    marker = tmp_path / "never.txt"
+    with pytest.raises(ValueError, match="here"):
+        split_beside([(_fail, ("here",)), (_write_after, (marker, 0.0))])
+    assert not marker.exists()
+    assert split_beside([(_pid_and, (0,)), (_pid_and, (1,))]) == [(os.getpid(), 0), (os.getpid(), 1)]
+
+
+def test_a_child_beside_leaves_no_helper_thread_here(tmp_path):
+    """A second child forked while the first renders copies no thread of this process (Python warns of forks
+    from a multi-threaded process, and a lock held by a thread stays held in the child)."""
+    before = threading.active_count()
+    first = pool.beside(_write_after, tmp_path / "a.txt", 0.5)
+    assert threading.active_count() == before
+    second = pool.beside(_write_after, tmp_path / "b.txt", 0.0)
+    assert second.result() == tmp_path / "b.txt" and first.result() == tmp_path / "a.txt"
+
+
+def test_a_child_that_dies_is_an_error_here():
+    with pytest.raises(RuntimeError, match="exited with code 3"):
+        pool.beside(os._exit, 3).result()

@@ -87,13 +87,13 @@ def compile_first(nlp, n_starts: int, processes: int) -> float | None:
     if (n_starts <= 2 * processes or compiled.backend_of(nlp.functions) == "compiled" or nlp.cache_key is None
             or multiprocessing.parent_process() is not None):
         return None
-    nlp_cache.store_deferred(nlp.cache_key)  # the library is compiled into the stored entry's folder
     target = compiled.compile_target(nlp.cache_key)
     if target is None:
         return None
     try:
         if not compile_pays(n_starts, processes, *start_estimates(evaluation_time(nlp))):
             return None
+        nlp_cache.store_deferred(nlp.cache_key)  # the library goes into the stored entry's folder
         start = time.perf_counter()
         folder, cc = target
         if compiled.compile_entry(folder, cc, nlp.functions, quick=True) and nlp.adopt_library():

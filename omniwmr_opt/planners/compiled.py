@@ -140,6 +140,7 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
     if multiprocessing.parent_process() is None:
         queue_compile(folder, cc)
     else:
+        nlp_cache.store_deferred(key)  # compiled from the stored entry, now
         start_background([folder], cc)
     return quick or functions
 
@@ -179,13 +180,14 @@ def load_entry(key: str, n_x: int, n_g: int, n_p: int, default_mode: str = "back
 
 def compile_target(key: str) -> tuple[Path, str] | None:
     """(the entry's folder, the C compiler) when this process may compile cache entry ``key`` now: the mode
-    is ``background``, there is a compiler, the entry is stored, it has no library and no live process
-    compiles it; else None."""
+    is ``background``, there is a compiler, the entry is stored (or this process stores it when asked:
+    :func:`.nlp_cache.store_deferred`), it has no library and no live process compiles it; else None."""
     root, cc = nlp_cache.cache_dir(), c_compiler()
     if mode() != "background" or root is None or cc is None:
         return None
     folder = root / key
-    if not (folder / nlp_cache.FILE).is_file() or library_file(folder) is not None:
+    stored = (folder / nlp_cache.FILE).is_file() or nlp_cache.pending(key)
+    if not stored or library_file(folder) is not None:
         return None
     if (folder / LOCK).exists() and not _stale(folder / LOCK):
         return None

@@ -274,7 +274,7 @@ def _store(root: Path, key: str, built: dict) -> str:
             tmp.rename(folder)  # atomic: parallel workers building the same entry cannot mix files
         except OSError:
             shutil.rmtree(tmp, ignore_errors=True)  # another process stored it first
-    except OSError:
+    except (OSError, RuntimeError):  # not writable, a full disk (CasADi's serializer raises RuntimeError)
         return "off"
     with contextlib.suppress(OSError):  # (evicted meanwhile by another process: nothing to mark)
         os.utime(folder)  # used now (the renamed folder's time is when its file was created)

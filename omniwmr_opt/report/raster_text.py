@@ -14,9 +14,11 @@ import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.backends.backend_agg import RendererAgg
 from matplotlib.colors import to_rgba
-from matplotlib.font_manager import FontProperties
 from matplotlib.text import Text
 from matplotlib.transforms import offset_copy
+
+
+MAX_BITMAPS = 256  # per label: a clock cell needs 12, a percentage about a hundred
 
 
 class CachedText(Text):
@@ -29,15 +31,22 @@ class CachedText(Text):
         self._bitmaps: dict[tuple, tuple[np.ndarray, int, int] | None] = {}
 
     def _key(self, renderer: RendererAgg) -> tuple:
+        """Everything the pixels depend on: the string, its look, its place, the clip and the canvas."""
         x, y = self.get_transform().transform(self.get_unitless_position())
-        return (self.get_text(), to_rgba(self.get_color()), self.get_alpha(), round(float(x), 6), round(float(y), 6),
-                renderer.width, renderer.height, renderer.dpi)
+        clip_box = self.get_clip_box()
+        return (self.get_text(), to_rgba(self.get_color()), self.get_alpha(), hash(self.get_fontproperties()),
+                self.get_rotation(), self.get_rotation_mode(), self.get_horizontalalignment(),
+                self.get_verticalalignment(), self.get_linespacing(), self.get_wrap(), self.get_usetex(),
+                id(self.get_bbox_patch()), tuple(map(id, self.get_path_effects())), self.get_clip_on(),
+                None if clip_box is None else tuple(clip_box.bounds), id(self.get_clip_path()),
+                round(float(x), 6), round(float(y), 6), renderer.width, renderer.height, renderer.dpi)
 
     def _render(self, renderer: RendererAgg) -> tuple[np.ndarray, int, int] | None:
-        """The text's pixels drawn alone on a transparent canvas of ``renderer``'s size: (RGBA rows top
-        down, left and bottom pixel), or None when it has no ink (blanks)."""
+        """The text's pixels drawn alone on a transparent canvas of ``renderer``'s size: (RGBA rows bottom
+        up, as ``draw_image`` reads them; left and bottom pixel), or None when it has no ink (blanks)."""
         scratch = RendererAgg(renderer.width, renderer.height, renderer.dpi)
         super().draw(scratch)
+        self._renderer = renderer  # Text keeps the renderer it drew on: not the scratch canvas's megabytes
         rgba = np.asarray(scratch.buffer_rgba())
         rows, cols = np.nonzero(rgba[..., 3].any(axis=1))[0], np.nonzero(rgba[..., 3].any(axis=0))[0]
         if not len(rows):
@@ -53,6 +62,8 @@ class CachedText(Text):
             return
         key = self._key(renderer)
         if key not in self._bitmaps:
+            if len(self._bitmaps) >= MAX_BITMAPS:  # a label that keeps moving: no cache without bound
+                self._bitmaps.clear()
             self._bitmaps[key] = self._render(renderer)
         bitmap = self._bitmaps[key]
         if bitmap is not None:
@@ -76,10 +87,11 @@ class TextRow(Artist):
         self._text = ""
         self._width = width
         self._anchor = transform
-        self._prop = FontProperties(family="monospace", size=text_kwargs.get("fontsize"))
         self._placed_at = None  # the dpi the cells are placed for
-        self._cells = [CachedText(x, y, "", transform=transform, ha="center", va="baseline", family="monospace",
-                                  **text_kwargs) for _ in range(width)]
+        text_kwargs = {**text_kwargs, "family": "monospace"}  # the layout needs one advance for every character
+        self._cells = [CachedText(x, y, "", transform=transform, ha="center", va="baseline", **text_kwargs)
+                       for _ in range(width)]
+        self._prop = self._cells[0].get_fontproperties()  # measured as drawn (size, weight, ...)
         self.set_figure(fig)
         for cell in self._cells:
             cell.set_figure(fig)
