@@ -122,11 +122,10 @@ def attach(functions: dict, key: str, default_mode: str = "background") -> dict:
             return loaded
         with contextlib.suppress(OSError):
             lib.unlink()  # a damaged library: compiled again below
-    if how == "wait":
-        nlp_cache.store_deferred(key)  # compiled now, from the stored entry's folder
     if not (folder / nlp_cache.FILE).is_file() and not nlp_cache.pending(key):
         return functions  # no library to put where the cache could not store the entry (read-only, evicted)
     if how == "wait":
+        nlp_cache.store_deferred(key)  # compiled now, from the stored entry's folder
         if compile_entry(folder, cc, functions if backend_of(functions) == "vm" else None):
             return load(lib, functions) or functions
         return functions
