@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -28,7 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from record import write_record  # noqa: E402
-from revision import ROOT, current_name, revision_name, worktree  # noqa: E402
+from revision import ROOT, current_name, package_env, revision_name, worktree  # noqa: E402
 
 ENV = {"OMNIWMR_OPT_COMPILE": "off", "MPLBACKEND": "Agg"}
 
@@ -36,8 +35,7 @@ ENV = {"OMNIWMR_OPT_COMPILE": "off", "MPLBACKEND": "Agg"}
 def solve_problem(problem: Path, tree: Path, folder: Path) -> dict:
     """``solve problem --planner optimized`` with ``tree``'s package, cold cache in ``folder``: the chosen
     start, its objective, the torque objective, the wall time; or the error's last line."""
-    env = {**os.environ, **ENV, "OMNIWMR_OPT_CACHE": str(folder / "cache"),
-           "PYTHONPATH": os.pathsep.join([str(tree)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    env = package_env(tree, {**ENV, "OMNIWMR_OPT_CACHE": str(folder / "cache")})
     out = folder / "out"
     cmd = [sys.executable, "-c", "import sys; from omniwmr_opt.cli import main; sys.exit(main())",
            "solve", str(problem), "--planner", "optimized", "--out", str(out), "--quiet"]

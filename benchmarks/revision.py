@@ -32,10 +32,16 @@ def worktree(rev: str):
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)], check=False)
 
 
+def package_env(package_root: Path, env: dict | None = None) -> dict:
+    """This process's environment with ``env`` added and ``package_root``'s package first on ``PYTHONPATH``:
+    for a subprocess that imports that revision's ``omniwmr_opt``."""
+    return {**os.environ, **(env or {}), "PYTHONPATH": os.pathsep.join(
+        [str(package_root)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+
+
 def run_worker(script: Path, args: list[str], package_root: Path, env: dict | None = None) -> list[dict]:
     """Run ``script --worker ARGS`` with ``package_root``'s package imported first; its rows."""
-    full_env = {**os.environ, **(env or {}), "PYTHONPATH": os.pathsep.join(
-        [str(package_root)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    full_env = package_env(package_root, env)
     out = subprocess.run([sys.executable, str(script), "--worker", *args], env=full_env, check=True,
                          stdout=subprocess.PIPE, text=True).stdout
     return [json.loads(line[len(ROW):]) for line in out.splitlines() if line.startswith(ROW)]

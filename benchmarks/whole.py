@@ -22,14 +22,13 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from revision import ROOT, ROW, current_name, emit, revision_name, worktree
+from revision import ROOT, ROW, current_name, emit, package_env, revision_name, worktree
 
 # function name (in any omniwmr_opt module, this revision's or REV's) -> stage
 STAGES = {
@@ -146,8 +145,7 @@ def worker(argv: list[str]) -> None:
 def run_case(case: dict, tree: Path, cache: Path, out: Path, instrumented: bool = True, env: dict | None = None) -> dict:
     """One subprocess of the CLI on ``tree``'s package (``env`` added to the environment); its wall time,
     and the stages if instrumented."""
-    env = {**os.environ, **(env or {}), "OMNIWMR_OPT_CACHE": str(cache), "MPLBACKEND": "Agg",
-           "PYTHONPATH": os.pathsep.join([str(tree)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))}
+    env = package_env(tree, {**(env or {}), "OMNIWMR_OPT_CACHE": str(cache), "MPLBACKEND": "Agg"})
     argv = ["solve", *case["args"], "--out", str(out), "--quiet"]
     if instrumented:
         cmd = [sys.executable, str(Path(__file__).with_name("solve.py")), "--worker", "--whole", "--", *argv]
