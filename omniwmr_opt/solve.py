@@ -10,6 +10,7 @@ is replaced atomically, so a failed or infeasible solve leaves the previous resu
 from __future__ import annotations
 
 import contextlib
+import gc
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -324,9 +325,24 @@ def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None 
         results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
         if write:
             rate = export_rate or as_job(problem).seams[0].export_rate
-            write_results(results, problem, results_directory(problem, out), rate, progress)
+            with heap_frozen():
+                write_results(results, problem, results_directory(problem, out), rate, progress)
     start_queued()
     return results
+
+
+@contextlib.contextmanager
+def heap_frozen():
+    """The objects alive now left out of the garbage collector's passes until the block ends (``gc.freeze``).
+    The figures' many short-lived objects trigger full collections, and each full pass went over the whole
+    heap the planning left (modules, NLPs, solutions), which no figure frees: 0.15 s of case 2's writing
+    (docs/decisions/0035-heap-frozen-gif-deltas.md). What the block itself leaves as garbage is still
+    collected; what was frozen is collectable again afterwards."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 __all__ = ["PLANNERS", "PlannerResult", "against_baseline", "as_job", "baseline_check", "plan_problem",

@@ -35,6 +35,7 @@ from PIL import Image
 from ..model import RobotModel
 from ..plan import Plan
 from ..problem import Problem
+from .gif import write_indexed_gif
 from .raster_text import CachedText, TextRow
 from .scene import BOX_EDGES, Scene, common_bounds, frame_indices, plan_scene, welded_cut, welded_part
 
@@ -337,17 +338,21 @@ def rendered_frames(drawn: AnimationFigure):
 
 def write_gif(drawn: AnimationFigure, path: Path, fps: float, progress: Callable[[], None] = lambda: None) -> None:
     """``drawn``'s frames as a GIF at ``fps`` frames/s, in one fixed palette without dithering
-    (:func:`gif_palette`, from the blitted first and last frames), 1 byte a pixel in memory; ``progress()``
-    after each frame."""
+    (:func:`gif_palette`, from the blitted first and last frames), each frame after the first stored as
+    what changed (:func:`.gif.write_indexed_gif`); ``progress()`` after each frame."""
     render = frame_renderer(drawn)
-    last = render(drawn.n_frames - 1).copy()
-    palette = gif_palette(render(0).copy(), last)
-    frames = []
-    for k in range(drawn.n_frames):
-        frames.append(Image.fromarray(render(k)[..., :3]).quantize(palette=palette, dither=Image.Dither.NONE))
-        progress()
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(round(1000 / fps)), loop=0,
-                   optimize=True)
+    n = drawn.n_frames
+    last = render(n - 1).copy()
+    first = render(0).copy()
+    palette = gif_palette(first, last)
+
+    def indexed():
+        for k in range(n):
+            rgba = first if k == 0 else last if k == n - 1 else render(k)
+            yield np.asarray(Image.fromarray(rgba[..., :3]).quantize(palette=palette, dither=Image.Dither.NONE))
+            progress()
+
+    write_indexed_gif(path, indexed(), palette.getpalette(), duration_ms=int(round(1000 / fps)))
 
 
 def write_animation(scenes: dict[str, Scene], path: str | Path, fps: float = 10.0, progress: bool = True,
