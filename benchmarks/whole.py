@@ -3,19 +3,19 @@
 Each case runs the command-line entry point (``omniwmr_opt.cli.main``) in a fresh Python subprocess, once
 with an empty cache folder (cold) and once more on the cache that run left (warm), this checkout and
 ``--against REV`` interleaved case by case. The process's wall time is taken from outside (interpreter
-start-up and imports included). Inside, the worker times stages without any change to the package: after
-the imports it wraps, in every loaded ``omniwmr_opt`` module, the functions named in ``STAGES`` (by name,
-so both revisions' layouts are covered) with a timer; a stage's time excludes the stages nested in it
-(a solve's verification is "verification", not "solve"). Every call of ``solve_nlp`` / ``solve_job_nlp`` is
-also listed with its label, iterations and time (the "each start's solve"). What no wrapped function
-covers (the CLI's own code, printing, the multi-start's bookkeeping) is "other"; the difference between
-the outside wall time and the worker's own clock is "startup" (interpreter, the benchmark's imports).
+start-up and imports included). Inside, the worker times stages without any change to the package: an
+import hook wraps, in each ``omniwmr_opt`` module as it is imported, the functions named in ``STAGES`` (by
+name, so both revisions' layouts are covered) with a timer; a stage's time excludes the stages nested in it
+(a solve's verification is "verification", not "solve"), and each ``omniwmr_opt`` module's import is
+"import" (what it imports in turn included). Every call of ``solve_nlp`` / ``solve_job_nlp`` is also listed
+with its label, iterations and time (the "each start's solve"). What no wrapped function covers (the CLI's
+own code, printing, the multi-start's bookkeeping) is "other"; the difference between the outside wall time
+and the worker's own clock is "startup" (interpreter, the benchmark's imports).
 
-The modules the CLI imports inside its commands (``solve``, ``jobs``, the animation and the viewer: every
-solve writes ``animation.gif`` unless the problem says otherwise) are imported up front, so their
-functions can be wrapped: their import counts as "import". For the headline case (case 2, N = 100, optimized) one
-more plain subprocess per revision and cache state (``python -c 'omniwmr_opt.cli.main()'``, no timers)
-checks that the timers cost nothing measurable.
+Nothing is imported ahead of the command: the CLI starts its workers while it imports (an up-front import
+of every module it would load put the workers' start after all of it, 0.9 s on case 2). For the headline
+case (case 2, N = 100, optimized) one more plain subprocess per revision and cache state (``python -c
+'omniwmr_opt.cli.main()'``, no timers) checks that the timers cost nothing measurable.
 """
 
 from __future__ import annotations
@@ -79,43 +79,40 @@ def case_list(tmp: Path) -> list[dict]:
 
 
 def worker(argv: list[str]) -> None:
-    """Run the CLI on ``argv`` with stage timers; emit one row."""
+    """Run the CLI on ``argv`` with stage timers; emit one row. The timers are put in as each ``omniwmr_opt``
+    module is imported (an import hook), so the CLI imports what it imports when it does: a module
+    imported up front would move the command's own order (the workers it starts while it imports)."""
     started = time.perf_counter()
-    import importlib
+    import importlib.abc
 
-    import omniwmr_opt.cli as cli
-    # what the CLI imports inside its commands (solve, jobs, the 3-D views: every solve writes an animation)
-    for name in ("omniwmr_opt.solve", "omniwmr_opt.jobs", "omniwmr_opt.plan", "omniwmr_opt.problem",
-                 "omniwmr_opt.report.animation", "omniwmr_opt.report.viewer", "omniwmr_opt.report.closed_loop"):
-        try:
-            importlib.import_module(name)
-        except ImportError:
-            pass
-    imported = time.perf_counter()
     times = dict.fromkeys(ORDER, 0.0)
     solves: list[dict] = []
     builds: list[dict] = []  # each NLP build: its time, cache status and derivatives (compiled or vm)
     stack: list[float] = []  # time spent in nested stages of each open call
 
+    def run_stage(stage, call):
+        stack.append(0.0)
+        t0 = time.perf_counter()
+        try:
+            result = call()
+        finally:
+            elapsed = time.perf_counter() - t0
+            nested = stack.pop()
+            times[stage] += elapsed - nested
+            if stack:
+                stack[-1] += elapsed
+        return result, elapsed - nested
+
     def timed(fn, stage):
         @functools.wraps(fn)
         def wrapper(*args, **kwargs):
-            stack.append(0.0)
-            t0 = time.perf_counter()
-            try:
-                result = fn(*args, **kwargs)
-            finally:
-                elapsed = time.perf_counter() - t0
-                nested = stack.pop()
-                times[stage] += elapsed - nested
-                if stack:
-                    stack[-1] += elapsed
+            result, own = run_stage(stage, lambda: fn(*args, **kwargs))
             if stage == "solve":
-                solves.append({"label": kwargs.get("label", ""), "time": elapsed - nested,
+                solves.append({"label": kwargs.get("label", ""), "time": own,
                                "iterations": getattr(result, "iterations", None),
                                "status": getattr(result, "status", None)})
             if stage == "NLP build" and isinstance(getattr(result, "functions", None), dict):
-                builds.append({"time": elapsed - nested, "cache": getattr(result, "cache", None),
+                builds.append({"time": own, "cache": getattr(result, "cache", None),
                                "derivatives": "compiled" if all(f.is_a("External") for f in result.functions.values()
                                                                 if hasattr(f, "is_a"))
                                else "vm"})
@@ -123,21 +120,39 @@ def worker(argv: list[str]) -> None:
         wrapper._stage_timer = True
         return wrapper
 
-    modules = [m for name, m in list(sys.modules.items()) if name.startswith("omniwmr_opt") and m is not None]
-    originals = {}
-    for module in modules:
-        for name, value in list(vars(module).items()):
-            if name in STAGES and callable(value) and getattr(value, "__module__", "").startswith("omniwmr_opt") \
-                    and not getattr(value, "_stage_timer", False):
-                originals.setdefault(id(value), timed(value, STAGES[name]))
-    for module in modules:
-        for name, value in list(vars(module).items()):
-            if id(value) in originals and not getattr(value, "_stage_timer", False):
-                setattr(module, name, originals[id(value)])
-    code = cli.main(argv)
+    class StageTimers(importlib.abc.MetaPathFinder):
+        """Each ``omniwmr_opt`` module's import timed ("import"), then its functions named in ``STAGES``
+        replaced by timed ones before any other module imports them."""
+
+        def find_spec(self, fullname, path, target=None):
+            if fullname.split(".")[0] != "omniwmr_opt":
+                return None
+            for finder in sys.meta_path:
+                if finder is self or not hasattr(finder, "find_spec"):
+                    continue
+                spec = finder.find_spec(fullname, path, target)
+                if spec is not None:
+                    break
+            else:
+                return None
+            execute = spec.loader.exec_module
+
+            def exec_module(module):
+                run_stage("import", lambda: execute(module))
+                for name, value in list(vars(module).items()):
+                    if name in STAGES and callable(value) and getattr(value, "__module__", None) == fullname:
+                        setattr(module, name, timed(value, STAGES[name]))
+
+            spec.loader.exec_module = exec_module
+            return spec
+
+    sys.meta_path.insert(0, StageTimers())
+    import omniwmr_opt.cli as cli
+
+    sys.argv = ["omniwmr-opt", *argv]
+    code = cli.main()  # as the script calls it (the collector frozen at the end)
     finished = time.perf_counter()
-    times["import"] = imported - started
-    times["other"] = (finished - imported) - sum(v for k, v in times.items() if k not in ("import", "other", "startup"))
+    times["other"] = (finished - started) - sum(v for k, v in times.items() if k not in ("other", "startup"))
     emit({"code": code, "inside": finished - started, "stages": times, "solves": solves, "builds": builds,
           "derivatives": "/".join(sorted({b["derivatives"] for b in builds})) or None})
 
