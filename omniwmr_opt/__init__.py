@@ -7,11 +7,16 @@ The layers, from the bottom: ``errors`` and ``paths`` (seams, time laws, keep-ou
 ``[tool.importlinter]`` in ``pyproject.toml``, checked by ``lint-imports``.
 """
 
-from .dynamics import dynamics_functions, evaluate_coupled, torque_decomposition
-from .errors import InfeasibleError, ModelError, OmniWMRError, ProblemError, ReachError
-from .model import RobotModel, default_robot_model, load_robot_model
-from .plan import Plan, plan_from_csv, plan_from_motion
-from .urdf import robot_urdf, write_urdf
+import importlib
+
+# the public names, each from its module, imported when first used: a command's first import (the CLI's)
+# then costs no CasADi, pydantic or model loading before the command starts its worker processes
+_EXPORTS = {
+    "dynamics_functions": "dynamics", "evaluate_coupled": "dynamics", "torque_decomposition": "dynamics",
+    "InfeasibleError": "errors", "ModelError": "errors", "OmniWMRError": "errors", "ProblemError": "errors",
+    "ReachError": "errors", "RobotModel": "model", "default_robot_model": "model", "load_robot_model": "model",
+    "Plan": "plan", "plan_from_csv": "plan", "plan_from_motion": "plan", "robot_urdf": "urdf", "write_urdf": "urdf",
+}
 
 __version__ = "0.2.0"
 
@@ -20,3 +25,16 @@ __all__ = [
     "default_robot_model", "dynamics_functions", "evaluate_coupled", "load_robot_model", "plan_from_csv",
     "plan_from_motion", "robot_urdf", "torque_decomposition", "write_urdf",
 ]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -4,7 +4,8 @@ them. Each worker builds (or loads from the on-disk cache) what it needs. A comm
 can :func:`prestart` it, so that the workers' interpreter start-up and imports run while the command does
 its own first steps, and hand it to the solve that needs it (:func:`started_pool`). And :func:`beside`: one
 task (a figure to render) in a forked child while this process goes on; :func:`split_beside`: a list of
-them, half there and half here."""
+them, half there and half here. :func:`while_waiting`: work for this process to do while it waits for its
+workers (:func:`waiting`)."""
 
 from __future__ import annotations
 
@@ -84,6 +85,31 @@ def _release_prestarted() -> None:
     """Shut down the pools started ahead that no solve took (a fork must not copy their threads)."""
     while _prestarted:
         _prestarted.popitem()[1].shutdown(wait=True, cancel_futures=True)
+
+
+_idle_work: list = []  # what this process does the next time it waits for its workers (while_waiting)
+
+
+@contextlib.contextmanager
+def while_waiting(fn):
+    """Within the block, ``fn()`` runs the first time this process has nothing to do but wait for its workers
+    (:func:`waiting`, e.g. for the last starts of a multi-start), if it does. For work it needs later that
+    nothing it waits for changes (an import): it may not run at all, so the caller does it again where it
+    needs it. Its error is dropped there for the same reason."""
+    _idle_work.append(fn)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(ValueError):
+            _idle_work.remove(fn)
+
+
+def waiting() -> None:
+    """Run, once, the work :func:`while_waiting` left for this process's waits."""
+    while _idle_work:
+        fn = _idle_work.pop(0)
+        with contextlib.suppress(Exception):
+            fn()
 
 
 def beside(fn, *args) -> Future:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .errors import ReachError
 from .plan import PhasedPlan, Plan
-from .pool import beside, split_beside
+from .pool import beside, split_beside, while_waiting
 from .planners import baseline_plan
 from .planners.compiled import start_queued
 from .planners.multistart import optimize, optimize_from, prepare_workers, seams_first_start
@@ -30,8 +30,6 @@ from .problem import Job, Problem
 from .report.comparison import comparison_markdown, comparison_plot
 from .report.job_report import summarize
 from .report.output import atomic_directory, atomic_file, temporary_file, write_json
-from .report.plots import plan_plots, plot_tasks
-from .report.timeline import plot_timeline
 
 PLANNERS = ("baseline", "optimized", "both")
 
@@ -198,10 +196,13 @@ def write_planner(result: PlannerResult, problem: Problem | Job, directory: Path
         if result.plan is None:  # an infeasible baseline: its reason only
             return directory
         result.plan.to_csv(tmp / "plan.csv")
-        if plots and plots_beside:
-            split_beside(plot_tasks(result.job_plan, job, tmp, result.planner))
-        elif plots:
-            plan_plots(result.job_plan, job, tmp, result.planner)
+        if plots:
+            from .report.plots import plan_plots, plot_tasks  # matplotlib: imported when there is something to plot
+
+            if plots_beside:
+                split_beside(plot_tasks(result.job_plan, job, tmp, result.planner))
+            else:
+                plan_plots(result.job_plan, job, tmp, result.planner)
         if export_rate and result.solution is not None:
             resample(result.solution, export_rate).plan.to_csv(tmp / f"trajectory_{export_rate:g}hz.csv")
     return directory
@@ -232,6 +233,8 @@ def write_results(results: dict[str, PlannerResult], problem: Problem | Job, roo
                 atomic_file(root / "comparison.png", lambda p: comparison_plot(job.name, b, o, p))
         plans = {name: res.job_plan for name, res in results.items() if res.job_plan is not None}
         if plots and plans and not job.single:
+            from .report.timeline import plot_timeline
+
             atomic_file(root / "timeline.png", lambda p: plot_timeline(plans, p, job.name, job.limits))
         write_viewer(results, job, root)
         store_deferred()  # while the animation renders beside (nlp_cache.stores_deferred)
@@ -321,14 +324,25 @@ def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None 
     ``results/<name>/``; the optimizer's starts in up to ``workers`` processes. The structures it solved on
     the VM are then compiled in the background (:func:`.planners.compiled.start_queued`), after the solves
     and the figures they would slow."""
-    with stores_deferred():  # the NLPs built here are written to the cache while the animation renders
-        results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
+    # the NLPs built here are written to the cache while the animation renders; matplotlib is imported while
+    # this process waits for the optimizer's last starts, if it does (it is not needed before the figures)
+    with stores_deferred():
+        with while_waiting(import_figures) if write else contextlib.nullcontext():
+            results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
         if write:
             rate = export_rate or as_job(problem).seams[0].export_rate
             with heap_frozen():
                 write_results(results, problem, results_directory(problem, out), rate, progress)
     start_queued()
     return results
+
+
+def import_figures() -> None:
+    """Import what the figures and the animation draw with (matplotlib: 0.3-0.5 s), ahead of them."""
+    import importlib
+
+    for name in ("omniwmr_opt.report.plots", "omniwmr_opt.report.timeline", "omniwmr_opt.report.animation"):
+        importlib.import_module(name)
 
 
 @contextlib.contextmanager

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..dynamics import prepare_evaluation
 from ..errors import InfeasibleError, ReachError
-from ..pool import on_prestarted, started_pool
+from ..pool import on_prestarted, started_pool, waiting
 from ..plan import PhasedPlan, Plan
 from ..problem import Job, Problem
 from . import compiled
@@ -176,6 +176,10 @@ def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers:
         compile_first(nlp, len(starts), n_remote + 1)  # instead of a start, when the later ones then end sooner
         while (i := claim()) is not None:
             local[i] = solve_start(nlp, starts[i], mount_offset, False, weights, max_iter)
+        with changed:
+            done = len(remote) + len(local) == len(starts)
+        if not done:
+            waiting()  # this process's share is done: what it was left to do meanwhile (pool.while_waiting)
         with changed:
             changed.wait_for(lambda: len(remote) + len(local) == len(starts))
     except BaseException:
