@@ -135,6 +135,8 @@ def worker(argv: list[str]) -> None:
                     break
             else:
                 return None
+            if spec.loader is None or not hasattr(spec.loader, "exec_module"):  # a namespace package
+                return spec
             execute = spec.loader.exec_module
 
             def exec_module(module):
