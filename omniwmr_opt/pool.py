@@ -1,8 +1,9 @@
 """Worker processes for independent solves (the starts of a multi-start, a study's tasks): a process pool
 in the *spawn* context — CasADi and IPOPT hold state that must not be forked from a parent that has used
 them. Each worker builds (or loads from the on-disk cache) what it needs. A command that will need a pool
-can :func:`prestart` it, so that the workers' interpreter start-up and imports run while the command does
-its own first steps, and hand it to the solve that needs it (:func:`started_pool`). And :func:`beside`: one
+can :func:`prestart` it, so that the workers' start-up and imports run while the command does its own
+first steps, and hand it to the solve that needs it (:func:`started_pool`); started before CasADi is
+loaded, on Linux, its workers are forked (no interpreter start-up, nothing imported twice). And :func:`beside`: one
 task (a figure to render) in a forked child while this process goes on; :func:`split_beside`: a list of
 them, half there and half here. :func:`while_waiting`: work for this process to do while it waits for its
 workers (:func:`waiting`)."""
@@ -24,11 +25,21 @@ def worker_count(workers: int | None) -> int:
     return workers or os.cpu_count() or 1
 
 
-def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
-    """A spawn-context pool of ``workers`` processes (None: all cores), each exiting without the
-    collector's passes over its heap (:func:`_exit_uncollected`)."""
-    return ProcessPoolExecutor(worker_count(workers), mp_context=multiprocessing.get_context("spawn"),
+def process_pool(workers: int | None = None, start_method: str = "spawn") -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes (None: all cores), started by ``start_method`` ("spawn", or "fork"
+    where nothing forked is unsafe to fork: :func:`fork_safe`), each exiting without the collector's passes
+    over its heap (:func:`_exit_uncollected`)."""
+    return ProcessPoolExecutor(worker_count(workers), mp_context=multiprocessing.get_context(start_method),
                                initializer=_exit_uncollected)
+
+
+def fork_safe() -> bool:
+    """Whether this process may fork its workers: on Linux (elsewhere a fork may copy a runtime that does
+    not survive it), before CasADi is loaded (what IPOPT and CasADi set up must not be copied) and with no
+    thread of this interpreter's own running (a fork copies only the calling one)."""
+    import threading
+
+    return sys.platform.startswith("linux") and "casadi" not in sys.modules and threading.active_count() == 1
 
 
 def _exit_uncollected() -> None:
@@ -43,10 +54,11 @@ _prestarted: dict[int, ProcessPoolExecutor] = {}  # pools started ahead, by size
 
 def prestart(workers: int, *modules: str) -> None:
     """Start a pool of ``workers`` processes now, each importing ``modules`` (e.g. the module of the function
-    it will run), for the next :func:`started_pool` of that size to take. Nothing for ``workers`` < 1."""
+    it will run), for the next :func:`started_pool` of that size to take: forked where :func:`fork_safe`
+    (a command's first step), else spawned. Nothing for ``workers`` < 1."""
     if workers < 1 or workers in _prestarted:
         return
-    pool = process_pool(workers)
+    pool = process_pool(workers, "fork" if fork_safe() else "spawn")
     _once_per_process(pool, workers, _import, modules)
     _prestarted[workers] = pool
 

@@ -113,3 +113,40 @@ def test_one_start_prepares_no_worker(tmp_path, monkeypatch):
     problem = problem_from_dict(problem_data("case1_straight_440", {"solver.nodes": 20, "solver.starts": "single"}))
     assert plan_problem(problem, "optimized", progress=False, workers=2)["optimized"].plan is not None
     assert prepared == []
+
+
+def test_workers_forked_at_a_commands_start_give_the_plan_of_one_process(tmp_path):
+    """The CLI starts its workers before CasADi is loaded, so on Linux they are forked
+    (:func:`omniwmr_opt.pool.fork_safe`): a solve in two processes that way writes the plan one process
+    writes, to the last digit."""
+    import subprocess
+    import sys
+
+    import yaml
+
+    problem = tmp_path / "case1.yaml"
+    problem.write_text(yaml.safe_dump(problem_data("case1_straight_440", {"solver.nodes": 20})))
+    code = ("import sys; from omniwmr_opt import pool; from omniwmr_opt.cli import main; "
+            "print('fork' if pool.fork_safe() else 'spawn'); sys.exit(main(sys.argv[1:]))")
+    env = {**__import__("os").environ, "OMNIWMR_OPT_CACHE": str(tmp_path / "cache"), "MPLBACKEND": "Agg"}
+    starts = []
+    for workers in (1, 2):
+        out = subprocess.run([sys.executable, "-c", code, "solve", str(problem), "--planner", "optimized", "--quiet",
+                              "--workers", str(workers), "--out", str(tmp_path / f"w{workers}")],
+                             env=env, check=True, capture_output=True, text=True).stdout
+        starts.append(out.splitlines()[0])
+    if sys.platform.startswith("linux"):
+        assert starts == ["fork", "fork"]
+    plans = [(tmp_path / f"w{w}" / "optimized" / "plan.csv").read_text() for w in (1, 2)]
+    assert plans[0] == plans[1]
+
+
+def test_forking_is_safe_only_before_casadi_and_beside_no_thread():
+    import subprocess
+    import sys
+
+    code = ("import threading, time; from omniwmr_opt import pool; a = pool.fork_safe(); "
+            "t = threading.Thread(target=time.sleep, args=(0.5,)); t.start(); b = pool.fork_safe(); t.join(); "
+            "import casadi; print(a, b, pool.fork_safe())")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.split()
+    assert out == [str(sys.platform.startswith("linux")), "False", "False"]
