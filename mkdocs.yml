@@ -83,6 +83,7 @@ nav:
       - decisions/0032-evaluation-compiled-when-it-pays.md
       - decisions/0033-one-blas-thread-compile-in-the-command.md
       - decisions/0034-cached-labels-deferred-store.md
+      - decisions/0035-heap-frozen-gif-deltas.md
   - API reference:
       - reference/index.md
       - reference/model.md
