@@ -7,7 +7,7 @@ The layers, from the bottom: ``errors`` and ``paths`` (seams, time laws, keep-ou
 ``[tool.importlinter]`` in ``pyproject.toml``, checked by ``lint-imports``.
 """
 
-import importlib
+import importlib as _importlib
 
 # the public names, each from its module, imported when first used: a command's first import (the CLI's)
 # then costs no CasADi, pydantic or model loading before the command starts its worker processes
@@ -31,10 +31,10 @@ def __getattr__(name: str):
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    value = getattr(_importlib.import_module(f".{module}", __name__), name)
     globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+    return sorted((set(globals()) - {"_importlib"}) | set(_EXPORTS))

@@ -36,7 +36,8 @@ def process_pool(workers: int | None = None, start_method: str = "spawn") -> Pro
 def fork_safe() -> bool:
     """Whether this process may fork its workers: on Linux (elsewhere a fork may copy a runtime that does
     not survive it), before CasADi is loaded (what IPOPT and CasADi set up must not be copied) and with no
-    thread of this interpreter's own running (a fork copies only the calling one)."""
+    thread of this interpreter's own running (a fork copies only the calling one). Threads of a library's own
+    (numpy's OpenBLAS) it cannot see; OpenBLAS shuts its down across a fork."""
     import threading
 
     return sys.platform.startswith("linux") and "casadi" not in sys.modules and threading.active_count() == 1

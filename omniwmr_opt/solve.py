@@ -327,7 +327,7 @@ def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None 
     # the NLPs built here are written to the cache while the animation renders; matplotlib is imported while
     # this process waits for the optimizer's last starts, if it does (it is not needed before the figures)
     with stores_deferred():
-        with while_waiting(import_figures) if write else contextlib.nullcontext():
+        with while_waiting(import_figures) if write and as_job(problem).seams[0].plots else contextlib.nullcontext():
             results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
         if write:
             rate = export_rate or as_job(problem).seams[0].export_rate
@@ -351,7 +351,11 @@ def heap_frozen():
     The figures' many short-lived objects trigger full collections, and each full pass went over the whole
     heap the planning left (modules, NLPs, solutions), which no figure frees: 0.15 s of case 2's writing
     (docs/decisions/0035-heap-frozen-gif-deltas.md). What the block itself leaves as garbage is still
-    collected; what was frozen is collectable again afterwards."""
+    collected; what was frozen is collectable again afterwards. Where something froze objects already (a
+    caller's own ``gc.freeze``), nothing is done: unfreezing would thaw its objects too."""
+    if gc.get_freeze_count():
+        yield
+        return
     gc.freeze()
     try:
         yield

@@ -101,3 +101,22 @@ def test_a_multistart_that_waits_for_its_workers_does_the_work_left(monkeypatch)
         solved = multistart.solve_in_processes(NLP(), ["s0", "s1"], None, None, workers=2)
     assert order == ["submitted", "local start", "waited", "worker done"]
     assert solved[1] == ("sol", {}) and solved[0] == (("remote", "verified"), {})
+
+
+def test_the_heap_is_frozen_only_while_writing_and_a_callers_freeze_is_kept():
+    import gc
+
+    from omniwmr_opt.solve import heap_frozen
+
+    assert gc.get_freeze_count() == 0
+    with heap_frozen():
+        assert gc.get_freeze_count() > 0
+    assert gc.get_freeze_count() == 0  # everything collectable again
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        with heap_frozen():
+            pass
+        assert gc.get_freeze_count() == frozen  # the caller's freeze left as it was
+    finally:
+        gc.unfreeze()

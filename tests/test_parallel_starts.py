@@ -117,26 +117,32 @@ def test_one_start_prepares_no_worker(tmp_path, monkeypatch):
 
 def test_workers_forked_at_a_commands_start_give_the_plan_of_one_process(tmp_path):
     """The CLI starts its workers before CasADi is loaded, so on Linux they are forked
-    (:func:`omniwmr_opt.pool.fork_safe`): a solve in two processes that way writes the plan one process
+    (:func:`omniwmr_opt.pool.fork_safe`): a solve in two processes started so writes the plan one process
     writes, to the last digit."""
+    import os
     import subprocess
     import sys
 
     import yaml
 
     problem = tmp_path / "case1.yaml"
-    problem.write_text(yaml.safe_dump(problem_data("case1_straight_440", {"solver.nodes": 20})))
-    code = ("import sys; from omniwmr_opt import pool; from omniwmr_opt.cli import main; "
-            "print('fork' if pool.fork_safe() else 'spawn'); sys.exit(main(sys.argv[1:]))")
-    env = {**__import__("os").environ, "OMNIWMR_OPT_CACHE": str(tmp_path / "cache"), "MPLBACKEND": "Agg"}
-    starts = []
+    problem.write_text(yaml.safe_dump(problem_data("case1_straight_440", {"solver.nodes": 20, "output.plots": False})))
+    # the child reports how each pool it starts is started, then runs the command as the script does
+    code = ("import sys; from omniwmr_opt import pool; from omniwmr_opt.cli import main\n"
+            "real = pool.process_pool\n"
+            "def recorded(workers=None, start_method='spawn'):\n"
+            "    print('pool', start_method, flush=True)\n"
+            "    return real(workers, start_method)\n"
+            "pool.process_pool = recorded\n"
+            "sys.exit(main(sys.argv[1:]))")
+    env = {**os.environ, "OMNIWMR_OPT_CACHE": str(tmp_path / "cache"), "MPLBACKEND": "Agg"}
+    pools = {}
     for workers in (1, 2):
         out = subprocess.run([sys.executable, "-c", code, "solve", str(problem), "--planner", "optimized", "--quiet",
                               "--workers", str(workers), "--out", str(tmp_path / f"w{workers}")],
                              env=env, check=True, capture_output=True, text=True).stdout
-        starts.append(out.splitlines()[0])
-    if sys.platform.startswith("linux"):
-        assert starts == ["fork", "fork"]
+        pools[workers] = [line.split()[1] for line in out.splitlines() if line.startswith("pool ")]
+    assert pools == {1: [], 2: ["fork" if sys.platform.startswith("linux") else "spawn"]}
     plans = [(tmp_path / f"w{w}" / "optimized" / "plan.csv").read_text() for w in (1, 2)]
     assert plans[0] == plans[1]
 

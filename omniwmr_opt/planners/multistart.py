@@ -132,11 +132,11 @@ def _solve_start_remotely(task: tuple) -> tuple[dict, dict]:
 def solve_in_processes(nlp, starts: list[Start], mount_offset, weights, workers: int,
                        max_iter: int | None = None) -> list[tuple[Solution, dict]]:
     """:func:`solve_start` of every start, ``workers`` at once: this process (which has ``nlp`` already) and
-    ``workers`` - 1 spawned ones (the NLP loaded there from the disk cache, or built there when this
-    process has not stored it yet: :func:`.nlp_cache.stores_deferred`) each take the next unsolved
-    start as they come free; this process may first compile the derivatives (:func:`.compile_first.compile_first`),
-    which the workers then adopt. Every solution is verified here on ``nlp``, so it is the one a serial solve
-    gives; the results are in the order of ``starts``."""
+    ``workers`` - 1 worker processes (:func:`.pool.started_pool`; the NLP loaded there from the disk cache,
+    or built there when this process has not stored it yet: :func:`.nlp_cache.stores_deferred`) each take
+    the next unsolved start as they come free; this process may first compile the derivatives
+    (:func:`.compile_first.compile_first`), which the workers then adopt. Every solution is verified here on
+    ``nlp``, so it is the one a serial solve gives; the results are in the order of ``starts``."""
     source = nlp_source(nlp)
     n_remote = min(workers, len(starts)) - 1
     pending = iter(range(len(starts)))

@@ -295,7 +295,7 @@ def gif_palette(first: np.ndarray, last: np.ndarray) -> Image.Image:
 
     Each frame's own palette (what Pillow picks) fills all 256 colours with a 3-D plot's anti-aliasing:
     every frame then differs from the last almost everywhere and is stored whole. With one palette an
-    unchanged pixel keeps its index, and ``optimize`` stores it as the free 256th (transparent) index:
+    unchanged pixel keeps its index, and :func:`.gif.write_indexed_gif` stores it as the free 256th (transparent) index:
     a frame costs about what moved (docs/decisions/0015-animation-encoding.md)."""
     strip = np.concatenate([first, last, _swatches(first.shape[1])])[..., :3]
     return Image.fromarray(np.ascontiguousarray(strip), "RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT)

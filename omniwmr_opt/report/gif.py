@@ -57,7 +57,7 @@ def write_indexed_gif(path: str | Path, frames: Iterable[np.ndarray], palette: b
     """Write ``frames`` ((H, W) uint8 palette indices, all below :data:`TRANSPARENT`, the same size) as an
     animated GIF at ``path`` in ``palette`` (R, G, B of at most 255 colours), each shown ``duration_ms``,
     looping ``loop`` times (0: forever). Returns the number of frames stored (equal neighbours merged)."""
-    stored, previous, pending = 0, None, None  # pending: the last frame's (indices, offset, transparent, ms)
+    stored, previous, pending = 0, None, None  # pending: the last frame's (indices, offset, ms, transparent)
     with open(path, "wb") as fp:
         for frame in frames:
             frame = np.asarray(frame, np.uint8)
@@ -65,7 +65,7 @@ def write_indexed_gif(path: str | Path, frames: Iterable[np.ndarray], palette: b
                 if int(frame.max(initial=0)) >= TRANSPARENT:
                     raise ValueError(f"a frame uses index {TRANSPARENT}, which the clip keeps for transparency")
                 fp.write(gif_header(frame.shape[1], frame.shape[0], palette, loop))
-                pending = (frame, (0, 0), duration_ms, False)
+                pending = (frame.copy(), (0, 0), duration_ms, False)
                 previous = frame.copy()
                 continue
             if frame.shape != previous.shape:
