@@ -17,6 +17,7 @@ import importlib
 import multiprocessing
 import os
 import sys
+import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 
 
@@ -38,8 +39,6 @@ def fork_safe() -> bool:
     not survive it), before CasADi is loaded (what IPOPT and CasADi set up must not be copied) and with no
     thread of this interpreter's own running (a fork copies only the calling one). Threads of a library's own
     (numpy's OpenBLAS) it cannot see; OpenBLAS shuts its down across a fork."""
-    import threading
-
     return sys.platform.startswith("linux") and "casadi" not in sys.modules and threading.active_count() == 1
 
 

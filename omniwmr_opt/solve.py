@@ -326,11 +326,12 @@ def solve(problem: Problem | Job, planner: str = "both", out: str | Path | None 
     and the figures they would slow."""
     # the NLPs built here are written to the cache while the animation renders; matplotlib is imported while
     # this process waits for the optimizer's last starts, if it does (it is not needed before the figures)
+    seam = as_job(problem).seams[0]
     with stores_deferred():
-        with while_waiting(import_figures) if write and as_job(problem).seams[0].plots else contextlib.nullcontext():
+        with while_waiting(import_figures) if write and seam.plots else contextlib.nullcontext():
             results = plan_problem(problem, planner, warm_start, progress, verbose, workers=workers)
         if write:
-            rate = export_rate or as_job(problem).seams[0].export_rate
+            rate = export_rate or seam.export_rate
             with heap_frozen():
                 write_results(results, problem, results_directory(problem, out), rate, progress)
     start_queued()

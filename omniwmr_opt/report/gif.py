@@ -35,7 +35,7 @@ def _frame_bytes(indices: np.ndarray, offset: tuple[int, int], duration_ms: int,
     """One frame's graphic control extension, image descriptor and compressed data: ``indices`` (h, w)
     uint8 placed at ``offset`` (x, y) px, shown for ``duration_ms`` (GIF keeps centiseconds)."""
     h, w = indices.shape
-    im = Image.frombytes("P", (w, h), np.ascontiguousarray(indices).tobytes())
+    im = Image.frombytes("P", (w, h), indices.tobytes())
     params = {"duration": duration_ms, "disposal": DO_NOT_DISPOSE}
     if transparent:
         params["transparency"] = TRANSPARENT
@@ -61,9 +61,9 @@ def write_indexed_gif(path: str | Path, frames: Iterable[np.ndarray], palette: b
     with open(path, "wb") as fp:
         for frame in frames:
             frame = np.asarray(frame, np.uint8)
+            if int(frame.max(initial=0)) >= TRANSPARENT:
+                raise ValueError(f"a frame uses index {TRANSPARENT}, which the clip keeps for transparency")
             if previous is None:
-                if int(frame.max(initial=0)) >= TRANSPARENT:
-                    raise ValueError(f"a frame uses index {TRANSPARENT}, which the clip keeps for transparency")
                 fp.write(gif_header(frame.shape[1], frame.shape[0], palette, loop))
                 pending = (frame.copy(), (0, 0), duration_ms, False)
                 previous = frame.copy()
@@ -77,11 +77,10 @@ def write_indexed_gif(path: str | Path, frames: Iterable[np.ndarray], palette: b
             fp.write(_frame_bytes(*pending))
             stored += 1
             rows, cols = box
-            if int(frame[box].max()) >= TRANSPARENT:
-                raise ValueError(f"a frame uses index {TRANSPARENT}, which the clip keeps for transparency")
-            part = np.where(frame[box] == previous[box], np.uint8(TRANSPARENT), frame[box])
-            pending = (part, (cols.start, rows.start), duration_ms, True)
-            previous[box] = frame[box]
+            new = frame[box]
+            pending = (np.where(new == previous[box], np.uint8(TRANSPARENT), new), (cols.start, rows.start), duration_ms,
+                       True)
+            previous[box] = new
         if pending is None:
             raise ValueError("a GIF needs at least one frame")
         fp.write(_frame_bytes(*pending))
