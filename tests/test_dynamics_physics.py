@@ -16,7 +16,7 @@ from omniwmr_opt.dynamics import batch
 from omniwmr_opt.dynamics.mecanum import traction_torques, wheel_matrix
 from omniwmr_opt.urdf import robot_urdf
 
-from .conftest import random_states
+from .conftest import needs_compiler, random_states
 
 
 def smooth_trajectory(rng, model, t):
@@ -300,6 +300,20 @@ def test_kernel_compiled_once_it_pays(monkeypatch):
     batch.batch_call(f, rng.normal(size=(10, 2)))
     assert compiled == [f, f]  # asked each time (jit_compiled compiles once: it is cached)
     assert batch.batch_call(f, rng.normal(size=(5, 2)), compiled=False) and compiled == [f, f]  # False: the VM
+
+
+@needs_compiler
+def test_one_output_function_compiles(recwarn):
+    """A function of one output is JIT-compiled too (not left on the VM with a warning), and the kernel gives
+    the VM's numbers to the bit at every sample, the padded last chunk's included."""
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("one_output_test", [x], [ca.vertcat(ca.sin(x[0]) * x[1], ca.exp(x[2]) / (1.0 + x[0] ** 2))])
+    assert batch.jit_compiled(f, batch.CHUNK) is not None
+    states = np.random.default_rng(5).normal(size=(batch.CHUNK + 7, 3))
+    (compiled,) = batch.batch_call(f, states, compiled=True)
+    (vm,) = batch.batch_call(f, states, compiled=False)
+    assert compiled.shape == (batch.CHUNK + 7, 2) and np.array_equal(compiled, vm)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 
 
 @pytest.mark.parametrize("compiled, threads", [(True, 1), (True, 2), (False, 1)])

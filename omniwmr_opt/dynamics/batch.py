@@ -63,7 +63,8 @@ def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
     kind = ca.MX if samples > 1 else ca.SX
     sym = [kind.sym(g.name_in(i), g.sparsity_in(i)) for i in range(g.n_in())]
     try:
-        return ca.Function(f"{f.name()}_jit{samples}", sym, g(*sym), g.name_in(), g.name_out(), JIT_OPTIONS)
+        # call, not g(*sym): a function of one output returns it bare, not in a list
+        return ca.Function(f"{f.name()}_jit{samples}", sym, g.call(sym), g.name_in(), g.name_out(), JIT_OPTIONS)
     except RuntimeError as exc:  # no working compiler: the VM gives the same numbers, slower
         warnings.warn(f"JIT compilation of {f.name()} failed, using CasADi's VM ({exc})", RuntimeWarning,
                       stacklevel=2)
