@@ -84,6 +84,7 @@ nav:
       - decisions/0033-one-blas-thread-compile-in-the-command.md
       - decisions/0034-cached-labels-deferred-store.md
       - decisions/0035-heap-frozen-gif-deltas.md
+      - decisions/0036-constant-arrays-as-binary.md
   - API reference:
       - reference/index.md
       - reference/model.md

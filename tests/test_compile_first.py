@@ -142,10 +142,14 @@ def test_the_quick_library_serves_until_the_optimized_one_replaces_it(tmp_path, 
 
 
 @needs_compiler
-def test_constant_arrays_as_literals_compile_to_the_same_numbers(tmp_path):
+@pytest.mark.parametrize("writer", ["literal", "binary"])
+def test_constant_arrays_rewritten_compile_to_the_same_numbers(tmp_path, writer):
     """A function whose generated C holds a long index list (with CasADi's -1 for a structural zero) and a
-    long constant vector: written as string literals, the arrays compile to the VM's outputs to the bit, and
-    a short array stays as CasADi wrote it."""
+    long constant vector: written as string literals, or as binary files the assembler includes (compiled
+    in their folder), the arrays compile to the VM's outputs to the bit, and a short array stays as CasADi
+    wrote it."""
+    if writer == "binary" and not compiled.ELF:
+        pytest.skip("binary arrays are written for ELF assemblers only")
     rng = np.random.default_rng(11)
     n = 1000
     x = ca.MX.sym("x", n)
@@ -157,13 +161,15 @@ def test_constant_arrays_as_literals_compile_to_the_same_numbers(tmp_path):
     cg.add(f)
     cg.generate(str(tmp_path) + "/")
     source = (tmp_path / "f.c").read_text()
-    rewritten = compiled.literal_arrays(source)
-    assert rewritten.count("_data.values)") >= 2 and "casadi_real casadi_c" in rewritten  # the 5-vector stays
+    rewritten = compiled.literal_arrays(source) if writer == "literal" else compiled.binary_arrays(source, tmp_path)
+    assert rewritten.count("_data)\n") >= 2 and "casadi_real casadi_c" in rewritten  # the 5-vector stays
+    if writer == "binary":
+        assert len(list(tmp_path.glob("*.bin"))) >= 2 and ".incbin" in rewritten
     (tmp_path / "f.c").write_text(rewritten)
     import subprocess
 
     subprocess.run([compiled.c_compiler(), *compiled.QUICK_FLAGS, str(tmp_path / "f.c"), "-o", str(tmp_path / "f.so")],
-                   check=True)
+                   check=True, cwd=tmp_path)
     lib = ca.external("f", str(tmp_path / "f.so"))
     arg = rng.normal(size=n)
     for want, got in zip(f(arg), lib(arg)):

@@ -217,13 +217,15 @@ def load(lib: Path, functions: dict) -> dict | None:
 
 def generate(functions: dict, path: Path) -> Path:
     """Write the C source of the four functions (and the oracle's adjoint) to ``path``, its large constant
-    arrays as string literals (:func:`literal_arrays`)."""
+    arrays as binary files beside it where the assembler includes them (:func:`binary_arrays`; compile it in
+    ``path``'s folder), else as string literals (:func:`literal_arrays`)."""
     cg = ca.CodeGenerator(path.name, {"with_header": False, "verbose": False})  # no comment per operation
     for k in nlp_cache.FUNCTIONS:
         cg.add(functions[k])
     cg.add(functions["nlp"].reverse(1))  # named adj1_nlp: external("nlp") finds it and can be differentiated
     cg.generate(str(path.parent) + os.sep)
-    path.write_text(literal_arrays(path.read_text()))
+    source = path.read_text()
+    path.write_text(binary_arrays(source, path.parent) if ELF else literal_arrays(source))
     return path
 
 
@@ -234,35 +236,67 @@ _TYPES = {"long long int": "i8", "long int": f"i{ctypes.sizeof(ctypes.c_long)}",
           "float": "f4"}  # the C types CasADi may write for casadi_int and casadi_real, as NumPy's
 _OCTAL = np.array([f"\\{i:03o}".encode() for i in range(256)])  # byte -> its escape, of fixed width
 LITERAL_MIN = 256  # elements: below this, an array stays as CasADi wrote it
+# the GNU assembler's ELF directives (.incbin, .hidden, .type) are what binary_arrays writes; gcc and clang
+# on Linux take them
+ELF = sys.platform.startswith("linux")
 
 
-def literal_arrays(source: str) -> str:
-    """CasADi's generated C with each constant array of at least :data:`LITERAL_MIN` elements written as one
-    string literal of its bytes, in a union with the array (the same values, the array's alignment): a
-    compiler reads one literal far faster than one number per element, which were most of the compile at
-    a long grid's hundreds of thousands of indices (docs/decisions/0033-one-blas-thread-compile-in-the-command.md). The bytes are
-    this machine's, for the library compiled here. An array it cannot read (an element that is not a plain
-    number, a type it does not know) stays as it was."""
+def rewrite_arrays(source: str, write) -> str:
+    """CasADi's generated C with each constant array of at least :data:`LITERAL_MIN` elements replaced by
+    ``write(kind, name, values)`` (``kind`` its C type name, ``values`` its elements as this machine's NumPy
+    array); the array's name then refers to the new definition. An array it cannot read (an element that
+    is not a plain number, a type it does not know) stays as it was."""
     dtypes = {}
     for name in ("casadi_int", "casadi_real"):
         found = re.search(rf"#define {name} (.+)", source)
         if found and found.group(1).strip() in _TYPES:
             dtypes[name] = np.dtype(_TYPES[found.group(1).strip()])
 
-    def literal(match: re.Match) -> str:
+    def replaced(match: re.Match) -> str:
         kind, name, count, body = match.group(1), match.group(2), int(match.group(3)), match.group(4)
-        items = body.split(",")
-        if count < LITERAL_MIN or kind not in dtypes or len(items) != count:
+        if count < LITERAL_MIN or kind not in dtypes:
             return match.group(0)
-        try:
-            values = np.array(items, dtype=dtypes[kind])
-        except (ValueError, OverflowError):
+        with warnings.catch_warnings():  # NumPy warns where it stops reading early: counted below
+            warnings.simplefilter("ignore", DeprecationWarning)
+            values = np.fromstring(body, dtype=dtypes[kind], sep=",")
+        if values.size != count or body.count(",") != count - 1:
             return match.group(0)
-        data = _OCTAL[np.frombuffer(values.tobytes(), np.uint8)].tobytes().decode("ascii")
-        return (f"static const union {{ char bytes[{values.nbytes}]; {kind} values[{count}]; }} {name}_data = "
-                f"{{\"{data}\"}};\n#undef {name}\n#define {name} ({name}_data.values)")
+        return f"{write(kind, name, values)}\n#undef {name}\n#define {name} ({name}_data)"
 
-    return _ARRAY.sub(literal, source)
+    return _ARRAY.sub(replaced, source)
+
+
+def literal_arrays(source: str) -> str:
+    """CasADi's generated C with its large constant arrays (:func:`rewrite_arrays`) written as one string
+    literal of their bytes each, in a union with the array (the same values, the array's alignment): a
+    compiler reads one literal far faster than one number per element, which were most of the compile at
+    a long grid's hundreds of thousands of indices (docs/decisions/0033-one-blas-thread-compile-in-the-command.md). The bytes are
+    this machine's, for the library compiled here."""
+
+    def literal(kind: str, name: str, values: np.ndarray) -> str:
+        data = _OCTAL[np.frombuffer(values.tobytes(), np.uint8)].tobytes().decode("ascii")
+        return (f"static const union {{ char bytes[{values.nbytes}]; {kind} values[{values.size}]; }} {name}_u = "
+                f"{{\"{data}\"}};\n#define {name}_data ({name}_u.values)")
+
+    return rewrite_arrays(source, literal)
+
+
+def binary_arrays(source: str, folder: Path) -> str:
+    """CasADi's generated C with its large constant arrays (:func:`rewrite_arrays`) written to ``folder`` as
+    this machine's bytes (``<name>.bin``), which the assembler copies into the library (``.incbin``, found
+    in the compiler's working directory: compile in ``folder``): nothing for the compiler to parse, half
+    the quick compile of a long grid's library (docs/decisions/0036-constant-arrays-as-binary.md). The
+    symbols are hidden: not exported from the library."""
+
+    def included(kind: str, name: str, values: np.ndarray) -> str:
+        (folder / f"{name}.bin").write_bytes(values.tobytes())
+        symbol = f"{name}_data"
+        return (f"extern const {kind} {symbol}[{values.size}] __attribute__((visibility(\"hidden\")));\n"
+                f"__asm__(\".section .rodata\\n.balign 16\\n.globl {symbol}\\n.hidden {symbol}\\n"
+                f".type {symbol}, @object\\n.size {symbol}, {values.nbytes}\\n{symbol}:\\n"
+                f".incbin \\\"{name}.bin\\\"\\n.previous\");")
+
+    return rewrite_arrays(source, included)
 
 
 def _drop_quick(folder: Path) -> None:
@@ -324,7 +358,7 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
         with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
             source = generate(functions, Path(tmp) / "derivatives.c")
             target = Path(tmp) / name
-            done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], stdin=subprocess.DEVNULL,
+            done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], cwd=tmp, stdin=subprocess.DEVNULL,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=COMPILE_TIMEOUT_S)
             if done.returncode != 0 or not target.is_file():
                 warnings.warn(f"compiling the NLP derivatives with {cc} failed; using CasADi's VM "

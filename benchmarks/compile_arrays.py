@@ -1,0 +1,134 @@
+"""The compile of an NLP's derivative library with its constant arrays as string literals or as binary files
+the assembler includes (``planners/compiled.py``: ``literal_arrays``, ``binary_arrays``), measured in one run.
+
+    python benchmarks/compile_arrays.py [--repeat 2] [--no-record]
+
+For case 2 at N = 100 and the 10 m seam (N = 300): CasADi's C generation once (``codegen``), then per
+writer and round the rewrite of the arrays (``rewrite``) and the compile (``gcc``) at the quick library's
+flags (``-O0``) and the optimized one's (``-O1``). Each library is loaded and its Jacobian and Hessian are
+evaluated at one point beside the VM's: ``same`` says they agree to the bit. Times are the fastest of
+``--repeat`` rounds, the two writers interleaved (the machine is shared). Ratios literal / binary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from record import write_record
+from revision import ROOT
+
+sys.path.insert(0, str(ROOT))
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
+
+from omniwmr_opt.planners import compiled, nlp_cache  # noqa: E402
+from omniwmr_opt.planners.nlp import build_nlp  # noqa: E402
+from omniwmr_opt.problem import load_problem  # noqa: E402
+
+CASES = {"case2-100": (ROOT / "problems" / "case2_zigzag_offset.yaml", 100),
+         "long": (ROOT / "benchmarks" / "problems" / "long_straight_10m.yaml", None)}
+WRITERS = {"literal": lambda source, folder: compiled.literal_arrays(source), "binary": compiled.binary_arrays}
+FLAGS = {"-O0": compiled.QUICK_FLAGS, "-O1": compiled.FLAGS}
+
+
+def raw_source(functions: dict, folder: Path) -> str:
+    """CasADi's generated C of the library's functions, as :func:`compiled.generate` makes it before the
+    arrays are rewritten."""
+    cg = ca.CodeGenerator("raw.c", {"with_header": False, "verbose": False})
+    for k in nlp_cache.FUNCTIONS:
+        cg.add(functions[k])
+    cg.add(functions["nlp"].reverse(1))
+    cg.generate(str(folder) + os.sep)
+    return (folder / "raw.c").read_text()
+
+
+def same_numbers(functions: dict, library: Path, nlp) -> bool:
+    """The library's Jacobian and Hessian at the middle of the bounds equal the VM's to the bit (a NaN where the
+    VM has one: some rows divide by a variable that is 0 there)."""
+    loaded = compiled.load(library, functions)
+    lo, hi = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
+    x = np.clip(0.0, lo, hi)
+    both = np.isfinite(lo) & np.isfinite(hi)
+    x[both] = 0.5 * (lo[both] + hi[both])
+    p = np.zeros(functions["jac_g"].size1_in(1))
+    lam = np.linspace(-1.0, 1.0, functions["hess_lag"].size1_in(3))
+    for name, args in (("jac_g", (x, p)), ("hess_lag", (x, p, 1.0, lam))):
+        for want, got in zip(functions[name].call(list(args)), loaded[name].call(list(args))):
+            if want.sparsity() != got.sparsity() or not np.array_equal(np.array(want.nonzeros()), np.array(got.nonzeros()),
+                                                                       equal_nan=True):
+                return False
+    return True
+
+
+def measure(case: str, repeat: int) -> list[dict]:
+    path, nodes = CASES[case]
+    nlp = build_nlp(load_problem(path), nodes, compile_mode="off")
+    functions = nlp.functions
+    rows = {}
+    with tempfile.TemporaryDirectory(prefix="omniwmr-compile-") as tmp:
+        folder = Path(tmp)
+        start = time.perf_counter()
+        source = raw_source(functions, folder)
+        codegen = time.perf_counter() - start
+        for _ in range(repeat):
+            for writer, rewrite in WRITERS.items():
+                for flag, flags in FLAGS.items():
+                    work = folder / f"{writer}{flag}"
+                    work.mkdir(exist_ok=True)
+                    start = time.perf_counter()
+                    text = rewrite(source, work)
+                    rewritten = time.perf_counter() - start
+                    (work / "derivatives.c").write_text(text)
+                    start = time.perf_counter()
+                    subprocess.run([compiled.c_compiler(), *flags, "derivatives.c", "-o", "lib.so", "-lm"], cwd=work,
+                                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                    gcc = time.perf_counter() - start
+                    row = rows.setdefault((writer, flag), {"case": case, "writer": writer, "flags": flag,
+                                                           "codegen_s": codegen, "rewrite_s": rewritten, "gcc_s": gcc,
+                                                           "source_MB": len(text) / 1e6})
+                    row["rewrite_s"], row["gcc_s"] = min(row["rewrite_s"], rewritten), min(row["gcc_s"], gcc)
+                    if "same" not in row:
+                        row["same"] = same_numbers(functions, work / "lib.so", nlp)
+    for row in rows.values():
+        row["total_s"] = row["codegen_s"] + row["rewrite_s"] + row["gcc_s"]
+        print(f"{case:10} {row['writer']:8} {row['flags']}  codegen {row['codegen_s']:5.2f} s  "
+              f"rewrite {row['rewrite_s']:5.2f} s  gcc {row['gcc_s']:5.2f} s  source {row['source_MB']:5.1f} MB  "
+              f"same numbers {row['same']}", flush=True)
+    return list(rows.values())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--no-record", action="store_true")
+    args = ap.parse_args()
+    if compiled.c_compiler() is None:
+        sys.exit("no C compiler on this machine")
+    if not compiled.ELF:
+        sys.exit("binary arrays are written for ELF assemblers only (Linux)")
+    rows = [row for case in CASES for row in measure(case, args.repeat)]
+    summary = []
+    for case in CASES:
+        for flag in FLAGS:
+            lit, binary = (next(r for r in rows if r["case"] == case and r["writer"] == w and r["flags"] == flag)
+                           for w in ("literal", "binary"))
+            summary.append(f"{case} {flag}: literal / binary, rewrite + gcc {(lit['rewrite_s'] + lit['gcc_s']):.2f} / "
+                           f"{(binary['rewrite_s'] + binary['gcc_s']):.2f} s = "
+                           f"{(lit['rewrite_s'] + lit['gcc_s']) / (binary['rewrite_s'] + binary['gcc_s']):.2f}x; "
+                           f"with the code generation ({lit['codegen_s']:.2f} s) {lit['total_s'] / binary['total_s']:.2f}x; "
+                           f"same numbers: {lit['same'] and binary['same']}")
+    for line in summary:
+        print(line)
+    if not args.no_record:
+        write_record("compile-arrays", [{"title": "the library's compile per writer", "rows": rows}], summary)
+
+
+if __name__ == "__main__":
+    main()
