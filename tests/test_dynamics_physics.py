@@ -1,5 +1,7 @@
 """Physical truths of the coupled dynamics: power balance, mass matrix, decomposition, normal loads."""
 
+import os
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
@@ -314,6 +316,43 @@ def test_one_output_function_compiles(recwarn):
     (vm,) = batch.batch_call(f, states, compiled=False)
     assert compiled.shape == (batch.CHUNK + 7, 2) and np.array_equal(compiled, vm)
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def _compile_in_worker(_) -> tuple[str, bool]:
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("worker_kernel_test", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[0] - x[1])])
+    assert batch.jit_compiled(f, batch.CHUNK) is not None
+    folder = batch.kernel_folder()
+    return str(folder), any(folder.glob("*.so"))
+
+
+@needs_compiler
+def test_kernels_leave_no_files_behind(tmp_path, monkeypatch):
+    """A forked pool worker (which leaves by os._exit) and a process that exits normally each compile their
+    kernels in a folder of their own, which is gone once they have exited; nothing else is left in the
+    temporary folder."""
+    import multiprocessing
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+    from concurrent.futures import ProcessPoolExecutor
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # inherited by the forked workers
+    monkeypatch.setattr(batch, "_kernel_folders", {})
+    own, _ = _compile_in_worker(None)  # this process's folder, made before the workers fork
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
+        made = list(pool.map(_compile_in_worker, range(2)))
+    assert all(had_library for _, had_library in made)
+    assert all(folder.startswith(str(tmp_path)) and folder != own for folder, _ in made)
+    assert [p.name for p in tmp_path.iterdir()] == [Path(own).name]  # the workers' gone, this process's kept
+    shutil.rmtree(own)
+    script = ("import casadi as ca; from omniwmr_opt.dynamics import batch; x = ca.SX.sym('x', 2); "
+              "f = ca.Function('exit_kernel_test', [x], [x * 2.0]); assert batch.jit_compiled(f, 8) is not None; "
+              "assert any(batch.kernel_folder().glob('*.so'))")
+    subprocess.run([sys.executable, "-c", script], check=True, env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("compiled, threads", [(True, 1), (True, 2), (False, 1)])

@@ -2,7 +2,7 @@
 
 A Python-level CasADi call, converting numpy arrays to ``DM`` and the virtual machine's dispatch in
 ``map`` each cost more than the dynamics themselves (docs/decisions/0017-batch-evaluation.md). So we
-(1) JIT-compile, with the system C compiler, a kernel that loops over a fixed chunk of samples in C
+(1) compile, with the system C compiler, a kernel that loops over a fixed chunk of samples in C
 (compiled once per function, whatever the batch size), (2) map that kernel over the chunks in one
 call, and (3) hand numpy buffers straight to CasADi: a C-ordered (N, k) array is exactly the
 column-major (k, N) matrix a mapped function reads, so nothing is copied. Without a compiler, the same
@@ -11,23 +11,25 @@ numbers come from CasADi's virtual machine, slower.
 
 from __future__ import annotations
 
+import itertools
+import multiprocessing.util
 import os
 import shutil
+import subprocess
 import tempfile
 import warnings
 import weakref
 from functools import lru_cache
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-# -march=native is safe: the JIT compiles on the machine that runs the code. -ffp-contract=off: no fused
+# -march=native is safe: the kernel is compiled on the machine that runs it. -ffp-contract=off: no fused
 # multiply-adds, so the kernel gives the VM's numbers to the bit and which of the two evaluates a batch
-# changes nothing (tests/test_dynamics_physics.py). The shell compiler works in the current directory
-# unless told otherwise, and a killed run would leave its objects there.
-JIT_OPTIONS = {"jit": True, "compiler": "shell",
-               "jit_options": {"flags": ["-O3", "-march=native", "-ffp-contract=off"], "verbose": False,
-                               "directory": tempfile.gettempdir()}}
+# changes nothing (tests/test_dynamics_physics.py)
+KERNEL_FLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+KERNEL_TIMEOUT_S = 300.0  # s: a compiler still running then is stopped (a kernel compiles in 0.2-0.4 s)
 CHUNK = 256  # samples per compiled kernel call
 # samples a function is evaluated at on the VM, in one process, before its kernel is compiled: about as
 # much VM time as the compile takes (0.2-0.4 s against ~7 µs a sample of the SCORBOT's coupled dynamics),
@@ -40,8 +42,8 @@ _vm_samples: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def compiler_available() -> bool:
-    """True when a C compiler for CasADi's JIT is on the PATH."""
-    return shutil.which("gcc") is not None or shutil.which("cc") is not None
+    """True when a C compiler to build the kernels with is found (:func:`c_compiler`)."""
+    return c_compiler() is not None
 
 
 def c_compiler() -> str | None:
@@ -53,21 +55,57 @@ def c_compiler() -> str | None:
     return shutil.which("gcc") or shutil.which("cc")
 
 
+_kernel_folders: dict[int, Path] = {}  # pid -> that process's kernel folder (a forked child inherits its parent's entry)
+_kernel_names = itertools.count()
+
+
+def kernel_folder() -> Path:
+    """This process's folder for the kernels it compiles: made at its first compile, removed with what is in it
+    when the process exits, a pool's forked worker included. Such a worker leaves by ``os._exit``, which runs
+    no destructor, so CasADi's own JIT left its source and library in the temporary folder on every exit."""
+    pid = os.getpid()
+    folder = _kernel_folders.get(pid)
+    if folder is None:
+        folder = _kernel_folders[pid] = Path(tempfile.mkdtemp(prefix="omniwmr-opt-kernels-"))
+        # run by multiprocessing's exit function: at interpreter exit, and in a worker before its os._exit
+        multiprocessing.util.Finalize(None, _remove_kernel_folder, args=(folder, pid), exitpriority=0)
+    return folder
+
+
+def _remove_kernel_folder(folder: Path, pid: int) -> None:
+    if os.getpid() == pid:  # the process that made it, never a child it forked
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 @lru_cache(maxsize=64)
 def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
-    """``f`` mapped over ``samples`` and JIT-compiled (the loop in C); None if no compiler works."""
-    if not compiler_available():
+    """``f`` mapped over ``samples`` and compiled (the loop in C, :data:`KERNEL_FLAGS`, in
+    :func:`kernel_folder`), loaded as an external function; None if no compiler works."""
+    cc = c_compiler()
+    if cc is None:
         return None
     g = f.map(samples) if samples > 1 else f
     # a map is an MX construct; a single sample is inlined as SX, which compiles to flat code
     kind = ca.MX if samples > 1 else ca.SX
     sym = [kind.sym(g.name_in(i), g.sparsity_in(i)) for i in range(g.n_in())]
+    name = f"{f.name()}_jit{samples}"
+    # call, not g(*sym): a function of one output returns it bare, not in a list
+    kernel = ca.Function(name, sym, g.call(sym), g.name_in(), g.name_out())
     try:
-        # call, not g(*sym): a function of one output returns it bare, not in a list
-        return ca.Function(f"{f.name()}_jit{samples}", sym, g.call(sym), g.name_in(), g.name_out(), JIT_OPTIONS)
-    except RuntimeError as exc:  # no working compiler: the VM gives the same numbers, slower
-        warnings.warn(f"JIT compilation of {f.name()} failed, using CasADi's VM ({exc})", RuntimeWarning,
-                      stacklevel=2)
+        folder = kernel_folder()
+        # one file per compile: loading a second library from a path already loaded would hand back the first
+        stem = f"{name}_{next(_kernel_names)}"
+        generator = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
+        generator.add(kernel)
+        generator.generate(str(folder) + os.sep)
+        library = folder / f"{stem}.so"
+        done = subprocess.run([cc, *KERNEL_FLAGS, str(folder / f"{stem}.c"), "-o", str(library), "-lm"],
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=KERNEL_TIMEOUT_S)
+        if done.returncode != 0:
+            raise RuntimeError(done.stderr.strip()[-500:])
+        return ca.external(name, str(library))
+    except (RuntimeError, OSError, subprocess.TimeoutExpired) as exc:  # the VM gives the same numbers, slower
+        warnings.warn(f"compiling {f.name()} failed, using CasADi's VM ({exc})", RuntimeWarning, stacklevel=2)
         return None
 
 
