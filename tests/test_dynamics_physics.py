@@ -329,8 +329,8 @@ def _compile_in_worker(_) -> tuple[str, bool]:
 @needs_compiler
 def test_kernels_leave_no_files_behind(tmp_path, monkeypatch):
     """A forked pool worker (which leaves by os._exit) and a process that exits normally each compile their
-    kernels in a folder of their own, which is gone once they have exited; nothing else is left in the
-    temporary folder."""
+    kernels in a folder of their own, which is gone once they have exited, while the parent's stays; a killed
+    process's folder is removed by the next process's first compile, a running one's kept."""
     import multiprocessing
     import shutil
     import subprocess
@@ -351,8 +351,15 @@ def test_kernels_leave_no_files_behind(tmp_path, monkeypatch):
     script = ("import casadi as ca; from omniwmr_opt.dynamics import batch; x = ca.SX.sym('x', 2); "
               "f = ca.Function('exit_kernel_test', [x], [x * 2.0]); assert batch.jit_compiled(f, 8) is not None; "
               "assert any(batch.kernel_folder().glob('*.so'))")
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], check=True, capture_output=True,
+                          text=True).stdout.strip()
+    orphan = tmp_path / f"{batch.KERNEL_PREFIX}{gone}-killed"  # a killed process's: its exit function never ran
+    alive = tmp_path / f"{batch.KERNEL_PREFIX}{os.getpid()}-running"  # a running process's
+    for folder in (orphan, alive):
+        folder.mkdir()
+        (folder / "kernel.so").write_bytes(b"")
     subprocess.run([sys.executable, "-c", script], check=True, env={**os.environ, "TMPDIR": str(tmp_path)})
-    assert list(tmp_path.iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == [alive.name]  # the orphan removed by the next process's first compile
 
 
 @pytest.mark.parametrize("compiled, threads", [(True, 1), (True, 2), (False, 1)])

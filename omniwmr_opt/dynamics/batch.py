@@ -55,6 +55,7 @@ def c_compiler() -> str | None:
     return shutil.which("gcc") or shutil.which("cc")
 
 
+KERNEL_PREFIX = "omniwmr-opt-kernels-"  # a kernel folder's name: this, the owner's pid, "-", a random part
 _kernel_folders: dict[int, Path] = {}  # pid -> that process's kernel folder (a forked child inherits its parent's entry)
 _kernel_names = itertools.count()
 
@@ -62,11 +63,13 @@ _kernel_names = itertools.count()
 def kernel_folder() -> Path:
     """This process's folder for the kernels it compiles: made at its first compile, removed with what is in it
     when the process exits, a pool's forked worker included. Such a worker leaves by ``os._exit``, which runs
-    no destructor, so CasADi's own JIT left its source and library in the temporary folder on every exit."""
+    no destructor, so CasADi's own JIT left its source and library in the temporary folder on every exit. A
+    killed process's folder is removed by the next process that makes one (:func:`remove_orphaned_kernels`)."""
     pid = os.getpid()
     folder = _kernel_folders.get(pid)
     if folder is None:
-        folder = _kernel_folders[pid] = Path(tempfile.mkdtemp(prefix="omniwmr-opt-kernels-"))
+        remove_orphaned_kernels()
+        folder = _kernel_folders[pid] = Path(tempfile.mkdtemp(prefix=f"{KERNEL_PREFIX}{pid}-"))
         # run by multiprocessing's exit function: at interpreter exit, and in a worker before its os._exit
         multiprocessing.util.Finalize(None, _remove_kernel_folder, args=(folder, pid), exitpriority=0)
     return folder
@@ -75,6 +78,28 @@ def kernel_folder() -> Path:
 def _remove_kernel_folder(folder: Path, pid: int) -> None:
     if os.getpid() == pid:  # the process that made it, never a child it forked
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def remove_orphaned_kernels() -> None:
+    """Remove the kernel folders in the temporary folder whose process is gone (killed, so its exit function
+    never ran: a cluster's terminated worker, a timeout). POSIX only: elsewhere there is no harmless way to
+    ask whether a process is alive."""
+    if os.name != "posix":
+        return
+    for folder in Path(tempfile.gettempdir()).glob(f"{KERNEL_PREFIX}*-*"):
+        owner = folder.name[len(KERNEL_PREFIX):].split("-", 1)[0]
+        if owner.isdigit() and not _alive(int(owner)):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0: nothing sent, only whether the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # another user's
+    return True
 
 
 @lru_cache(maxsize=64)
