@@ -6,7 +6,8 @@ the assembler includes (``planners/compiled.py``: ``literal_arrays``, ``binary_a
 For case 2 at N = 100 and the 10 m seam (N = 300): CasADi's C generation once (``codegen``), then per
 writer and round the rewrite of the arrays (``rewrite``) and the compile (``gcc``) at the quick library's
 flags (``-O0``) and the optimized one's (``-O1``). Each library is loaded and its Jacobian and Hessian are
-evaluated at one point beside the VM's: ``same`` says they agree to the bit. Times are the fastest of
+evaluated at one point beside the VM's: ``same`` says they agree to the bit; ``evaluation`` is one
+evaluation of both, the fastest of ten per round (the writers must not change it). Times are the fastest of
 ``--repeat`` rounds, the two writers interleaved (the machine is shared). Ratios literal / binary.
 """
 
@@ -49,14 +50,35 @@ def raw_source(functions: dict, folder: Path) -> str:
     return (folder / "raw.c").read_text()
 
 
-def same_numbers(functions: dict, library: Path, nlp) -> bool:
-    """The library's Jacobian and Hessian at the middle of the bounds equal the VM's to the bit (a NaN where the
-    VM has one: some rows divide by a variable that is 0 there)."""
+def evaluation_s(functions: dict, library: Path, nlp, rounds: int = 10) -> float:
+    """s of one evaluation of the library's Jacobian and Hessian, the fastest of ``rounds``."""
     loaded = compiled.load(library, functions)
+    x = middle(nlp)
+    p = np.zeros(functions["jac_g"].size1_in(1))
+    lam = np.linspace(-1.0, 1.0, functions["hess_lag"].size1_in(3))
+    best = np.inf
+    for _ in range(rounds):
+        start = time.perf_counter()
+        loaded["jac_g"](x, p)
+        loaded["hess_lag"](x, p, 1.0, lam)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def middle(nlp) -> np.ndarray:
+    """The middle of the NLP's bounds (0 where one is infinite, clipped into the other)."""
     lo, hi = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
     x = np.clip(0.0, lo, hi)
     both = np.isfinite(lo) & np.isfinite(hi)
     x[both] = 0.5 * (lo[both] + hi[both])
+    return x
+
+
+def same_numbers(functions: dict, library: Path, nlp) -> bool:
+    """The library's Jacobian and Hessian at the middle of the bounds equal the VM's to the bit (a NaN where the
+    VM has one: some rows divide by a variable that is 0 there)."""
+    loaded = compiled.load(library, functions)
+    x = middle(nlp)
     p = np.zeros(functions["jac_g"].size1_in(1))
     lam = np.linspace(-1.0, 1.0, functions["hess_lag"].size1_in(3))
     for name, args in (("jac_g", (x, p)), ("hess_lag", (x, p, 1.0, lam))):
@@ -94,13 +116,15 @@ def measure(case: str, repeat: int) -> list[dict]:
                                                            "codegen_s": codegen, "rewrite_s": rewritten, "gcc_s": gcc,
                                                            "source_MB": len(text) / 1e6})
                     row["rewrite_s"], row["gcc_s"] = min(row["rewrite_s"], rewritten), min(row["gcc_s"], gcc)
+                    row["evaluation_ms"] = min(row.get("evaluation_ms", np.inf),
+                                               1e3 * evaluation_s(functions, work / "lib.so", nlp))
                     if "same" not in row:
                         row["same"] = same_numbers(functions, work / "lib.so", nlp)
     for row in rows.values():
         row["total_s"] = row["codegen_s"] + row["rewrite_s"] + row["gcc_s"]
         print(f"{case:10} {row['writer']:8} {row['flags']}  codegen {row['codegen_s']:5.2f} s  "
               f"rewrite {row['rewrite_s']:5.2f} s  gcc {row['gcc_s']:5.2f} s  source {row['source_MB']:5.1f} MB  "
-              f"same numbers {row['same']}", flush=True)
+              f"evaluation {row['evaluation_ms']:6.2f} ms  same numbers {row['same']}", flush=True)
     return list(rows.values())
 
 

@@ -2,6 +2,7 @@
 simulates, the library's numbers (the VM's, to the bit, so the plan does not depend on which starts ran
 compiled), and its place beside the optimized library (planners/compiled.py)."""
 
+import re
 import warnings
 
 import casadi as ca
@@ -146,8 +147,8 @@ def test_the_quick_library_serves_until_the_optimized_one_replaces_it(tmp_path, 
 def test_constant_arrays_rewritten_compile_to_the_same_numbers(tmp_path, writer):
     """A function whose generated C holds a long index list (with CasADi's -1 for a structural zero) and a
     long constant vector: written as string literals, or as binary files the assembler includes (compiled
-    in their folder), the arrays compile to the VM's outputs to the bit, and a short array stays as CasADi
-    wrote it."""
+    in their folder), the arrays compile to the VM's outputs to the bit; a short array, and a long one
+    holding infinities (not plain numbers), stay as CasADi wrote them."""
     if writer == "binary" and not compiled.ELF:
         pytest.skip("binary arrays are written for ELF assemblers only")
     rng = np.random.default_rng(11)
@@ -156,13 +157,18 @@ def test_constant_arrays_rewritten_compile_to_the_same_numbers(tmp_path, writer)
     weights = ca.DM(rng.normal(size=n) * 10.0 ** rng.integers(-12, 12, size=n))
     picked = x[rng.permutation(n).tolist()]
     sparse = ca.MX(ca.Sparsity.lower(40), x[:820])
-    f = ca.Function("f", [x], [weights * picked + 3.0, ca.densify(sparse) @ x[:40], x[:5] * ca.DM([1, 2, 3, 4, 5])])
+    edges = ca.DM(rng.normal(size=300))
+    edges[7], edges[11] = np.inf, -np.inf  # written as casadi_inf: an array the rewrite leaves as it was
+    f = ca.Function("f", [x], [weights * picked + 3.0, ca.densify(sparse) @ x[:40], x[:5] * ca.DM([1, 2, 3, 4, 5]),
+                               ca.fmin(x[:300], edges)])
     cg = ca.CodeGenerator("f.c", {"with_header": False})
     cg.add(f)
     cg.generate(str(tmp_path) + "/")
     source = (tmp_path / "f.c").read_text()
     rewritten = compiled.literal_arrays(source) if writer == "literal" else compiled.binary_arrays(source, tmp_path)
     assert rewritten.count("_data)\n") >= 2 and "casadi_real casadi_c" in rewritten  # the 5-vector stays
+    # the array with infinities kept as CasADi wrote it
+    assert re.search(r"static const casadi_real casadi_c\d+\[300\] = \s*\{[^}]*casadi_inf", rewritten)
     if writer == "binary":
         assert len(list(tmp_path.glob("*.bin"))) >= 2 and ".incbin" in rewritten
     (tmp_path / "f.c").write_text(rewritten)

@@ -142,6 +142,31 @@ def test_a_failing_compiler_falls_back_to_the_vm(case2, tmp_path, monkeypatch):
 
 
 @needs_compiler
+def test_an_assembler_without_incbin_gets_the_literal_arrays(case2, tmp_path, monkeypatch, rng):
+    """A compiler whose assembler refuses the arrays as binary files (a wrapper that fails on `.incbin`):
+    the library is compiled again with the arrays as string literals, and gives the VM's numbers."""
+    if not compiled.ELF:
+        pytest.skip("binary arrays are written for ELF assemblers only")
+    fake = tmp_path / "bin" / "cc"
+    fake.parent.mkdir()
+    fake.write_text(f"#!/bin/sh\nfor a; do case \"$a\" in *.c) grep -q incbin \"$a\" && exit 1;; esac; done\n"
+                    f"exec {compiled.c_compiler()} \"$@\"\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("OMNIWMR_OPT_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv(compiled.MODE_ENV, "wait")
+    monkeypatch.setenv("CC", str(fake))
+    nlp = build_nlp(case2, n_intervals=8)
+    assert compiled.backend_of(nlp.functions) == "compiled"
+    monkeypatch.setenv(compiled.MODE_ENV, "off")
+    vm = build_nlp(case2, n_intervals=8)
+    x = rng.normal(size=nlp.n_x)
+    p = np.zeros(nlp.functions["jac_g"].size1_in(1))
+    for want, got in zip(vm.functions["jac_g"].call([x, p]), nlp.functions["jac_g"].call([x, p])):
+        assert want.sparsity() == got.sparsity()
+        assert np.array_equal(np.array(want.nonzeros()), np.array(got.nonzeros()), equal_nan=True)
+
+
+@needs_compiler
 def test_a_compiled_structure_loads_without_its_vm_functions(case2, tmp_path, monkeypatch, rng):
     """Once a structure has its library, a build loads the library alone (the entry's VM functions, tens
     of MB for a job, are not read: the cache is never asked for them) and its functions are the

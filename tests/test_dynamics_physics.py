@@ -306,7 +306,7 @@ def test_kernel_compiled_once_it_pays(monkeypatch):
 
 @needs_compiler
 def test_one_output_function_compiles(recwarn):
-    """A function of one output is JIT-compiled too (not left on the VM with a warning), and the kernel gives
+    """A function of one output is compiled too (not left on the VM with a warning), and the kernel gives
     the VM's numbers to the bit at every sample, the padded last chunk's included."""
     x = ca.SX.sym("x", 3)
     f = ca.Function("one_output_test", [x], [ca.vertcat(ca.sin(x[0]) * x[1], ca.exp(x[2]) / (1.0 + x[0] ** 2))])
@@ -351,25 +351,54 @@ def test_kernels_leave_no_files_behind(tmp_path, monkeypatch):
     script = ("import casadi as ca; from omniwmr_opt.dynamics import batch; x = ca.SX.sym('x', 2); "
               "f = ca.Function('exit_kernel_test', [x], [x * 2.0]); assert batch.jit_compiled(f, 8) is not None; "
               "assert any(batch.kernel_folder().glob('*.so'))")
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], check=True, capture_output=True,
-                          text=True).stdout.strip()
-    orphan = tmp_path / f"{batch.KERNEL_PREFIX}{gone}-killed"  # a killed process's: its exit function never ran
-    alive = tmp_path / f"{batch.KERNEL_PREFIX}{os.getpid()}-running"  # a running process's
+    orphan = tmp_path / f"{batch.KERNEL_PREFIX}killed"  # a killed process's: its exit function never ran
+    alive = tmp_path / f"{batch.KERNEL_PREFIX}running"  # a running process's: its owner file locked
     for folder in (orphan, alive):
         folder.mkdir()
         (folder / "kernel.so").write_bytes(b"")
-    subprocess.run([sys.executable, "-c", script], check=True, env={**os.environ, "TMPDIR": str(tmp_path)})
+    (orphan / batch.OWNER_FILE).write_bytes(b"")
+    held = batch._hold(alive)
+    try:
+        subprocess.run([sys.executable, "-c", script], check=True, env={**os.environ, "TMPDIR": str(tmp_path)})
+    finally:
+        os.close(held)
     assert [p.name for p in tmp_path.iterdir()] == [alive.name]  # the orphan removed by the next process's first compile
+
+
+@needs_compiler
+def test_a_forked_child_leaves_its_parents_kernels(tmp_path, monkeypatch):
+    """A child forked without multiprocessing inherits the parent's exit functions; when it runs the kernel
+    folder's (as a normal exit would), the parent's folder stays, and the parent's kernel still evaluates."""
+    import multiprocessing.util
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(batch, "_kernel_folders", {})
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("fork_kernel_test", [x], [x * 3.0])
+    kernel = batch.jit_compiled(f, 4)
+    folder = batch.kernel_folder()
+    child = os.fork()
+    if child == 0:  # the child: the kernel folders' exit functions (a normal exit runs them), then out
+        try:
+            for finalizer in list(multiprocessing.util._finalizer_registry.values()):
+                if getattr(finalizer, "_callback", None) is batch._remove_kernel_folder:
+                    finalizer()
+        finally:
+            os._exit(0)
+    os.waitpid(child, 0)
+    assert folder.is_dir() and any(folder.glob("*.so"))
+    assert np.array_equal(np.asarray(kernel(np.ones((2, 4)))), np.full((2, 4), 3.0))
 
 
 @pytest.mark.parametrize("compiled, threads", [(True, 1), (True, 2), (False, 1)])
 def test_compiled_and_virtual_machine_agree(model, many_states, compiled, threads):
-    """Batch evaluation (JIT chunks with padding, threads, or the VM) equals the per-state function in
+    """Batch evaluation (compiled chunks with padding, threads, or the VM) equals the per-state function in
     every output at every state, in the same order."""
     q, qd, qdd, mounts, ref = many_states
     assert len(q) > 2 * batch.CHUNK and len(q) % batch.CHUNK  # three chunks, the last one padded
     if compiled:
-        assert batch.jit_compiled(dynamics_functions(model).coupled, batch.CHUNK) is not None  # really JIT
+        assert batch.jit_compiled(dynamics_functions(model).coupled, batch.CHUNK) is not None  # really compiled
     out = evaluate_coupled(model, q, qd, qdd, mounts, compiled=compiled, threads=threads)
     assert set(out) == set(COUPLED_OUTPUTS)
     for name in COUPLED_OUTPUTS:

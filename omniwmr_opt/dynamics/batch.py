@@ -25,6 +25,11 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock, no clean-up of a killed process's folder
+    fcntl = None
+
 # -march=native is safe: the kernel is compiled on the machine that runs it. -ffp-contract=off: no fused
 # multiply-adds, so the kernel gives the VM's numbers to the bit and which of the two evaluates a batch
 # changes nothing (tests/test_dynamics_physics.py)
@@ -55,8 +60,10 @@ def c_compiler() -> str | None:
     return shutil.which("gcc") or shutil.which("cc")
 
 
-KERNEL_PREFIX = "omniwmr-opt-kernels-"  # a kernel folder's name: this, the owner's pid, "-", a random part
-_kernel_folders: dict[int, Path] = {}  # pid -> that process's kernel folder (a forked child inherits its parent's entry)
+KERNEL_PREFIX = "omniwmr-opt-kernels-"  # a kernel folder's name in the temporary folder: this, then a random part
+STAGING_PREFIX = "omniwmr-opt-kernels.new-"  # a folder being made: not yet held, not yet a kernel folder
+OWNER_FILE = ".owner"  # in a kernel folder: locked (flock) by the process that made it, for as long as it runs
+_kernel_folders: dict[int, tuple[Path, int | None]] = {}  # pid -> (its folder, the owner file's descriptor)
 _kernel_names = itertools.count()
 
 
@@ -64,15 +71,32 @@ def kernel_folder() -> Path:
     """This process's folder for the kernels it compiles: made at its first compile, removed with what is in it
     when the process exits, a pool's forked worker included. Such a worker leaves by ``os._exit``, which runs
     no destructor, so CasADi's own JIT left its source and library in the temporary folder on every exit. A
-    killed process's folder is removed by the next process that makes one (:func:`remove_orphaned_kernels`)."""
+    killed process's folder is removed by the next process that makes one (:func:`remove_orphaned_kernels`);
+    a folder removed under this process is made again."""
     pid = os.getpid()
-    folder = _kernel_folders.get(pid)
-    if folder is None:
-        remove_orphaned_kernels()
-        folder = _kernel_folders[pid] = Path(tempfile.mkdtemp(prefix=f"{KERNEL_PREFIX}{pid}-"))
-        # run by multiprocessing's exit function: at interpreter exit, and in a worker before its os._exit
-        multiprocessing.util.Finalize(None, _remove_kernel_folder, args=(folder, pid), exitpriority=0)
+    held = _kernel_folders.get(pid)  # a forked child finds its parent's under the parent's pid, not its own
+    if held is not None and held[0].is_dir():
+        return held[0]
+    remove_orphaned_kernels()
+    # made and locked under another name, then renamed: no other process sees it unheld
+    staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX))
+    owner = _hold(staging)
+    folder = staging.with_name(KERNEL_PREFIX + staging.name[len(STAGING_PREFIX):])
+    staging.rename(folder)
+    _kernel_folders[pid] = (folder, owner)
+    # run by multiprocessing's exit function: at interpreter exit, and in a worker before its os._exit
+    multiprocessing.util.Finalize(None, _remove_kernel_folder, args=(folder, pid), exitpriority=0)
     return folder
+
+
+def _hold(folder: Path) -> int | None:
+    """The folder's owner file, locked for the rest of this process's life (the descriptor stays open; the
+    system releases the lock when the process ends, however it ends); None where there is no ``flock``."""
+    if fcntl is None:
+        return None
+    owner = os.open(folder / OWNER_FILE, os.O_CREAT | os.O_WRONLY, 0o600)
+    fcntl.flock(owner, fcntl.LOCK_EX)
+    return owner
 
 
 def _remove_kernel_folder(folder: Path, pid: int) -> None:
@@ -81,25 +105,29 @@ def _remove_kernel_folder(folder: Path, pid: int) -> None:
 
 
 def remove_orphaned_kernels() -> None:
-    """Remove the kernel folders in the temporary folder whose process is gone (killed, so its exit function
-    never ran: a cluster's terminated worker, a timeout). POSIX only: elsewhere there is no harmless way to
-    ask whether a process is alive."""
-    if os.name != "posix":
+    """Remove the kernel folders in the temporary folder that no running process holds: their owner was
+    killed, so its exit function never ran (a cluster's terminated worker, a timeout). The lock, not a pid,
+    says so, which holds across PID namespaces that share the folder. A folder whose owner file cannot be
+    opened (another user's) is left; so is every folder where there is no ``flock`` (not POSIX)."""
+    if fcntl is None:
         return
-    for folder in Path(tempfile.gettempdir()).glob(f"{KERNEL_PREFIX}*-*"):
-        owner = folder.name[len(KERNEL_PREFIX):].split("-", 1)[0]
-        if owner.isdigit() and not _alive(int(owner)):
-            shutil.rmtree(folder, ignore_errors=True)
-
-
-def _alive(pid: int) -> bool:
     try:
-        os.kill(pid, 0)  # signal 0: nothing sent, only whether the process exists
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True  # another user's
-    return True
+        folders = list(Path(tempfile.gettempdir()).glob(f"{KERNEL_PREFIX}*"))
+    except OSError:
+        return
+    for folder in folders:
+        try:
+            owner = os.open(folder / OWNER_FILE, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(owner, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue  # held: its process is running
+        else:
+            shutil.rmtree(folder, ignore_errors=True)
+        finally:
+            os.close(owner)
 
 
 @lru_cache(maxsize=64)

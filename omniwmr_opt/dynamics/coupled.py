@@ -244,7 +244,7 @@ def evaluate_coupled(model: RobotModel, q, qd, qdd, mount, compiled: bool | None
                      threads: int = 1) -> dict[str, np.ndarray]:
     """Numeric coupled evaluation of N states (rows); returns arrays (N, k) named as COUPLED_OUTPUTS.
 
-    ``q, qd, qdd`` are (N, 3 + n), ``mount`` (2,) or (N, 2). ``compiled``: JIT-compiled code (True), CasADi's
+    ``q, qd, qdd`` are (N, 3 + n), ``mount`` (2,) or (N, 2). ``compiled``: compiled code (True), CasADi's
     VM (False) or compiled once it pays (None: :func:`.batch.kernel_when_it_pays`); the same numbers.
     """
     out = batch_call(dynamics_functions(model).coupled, q, qd, qdd, mount, compiled=compiled, threads=threads)

@@ -3,7 +3,7 @@
 A start solves on the functions it began with, so a library compiled beside the starts helps only those
 that begin after it is ready, and beside two busy cores it slows them (docs/decisions/0031-background-compile-priority-first.md).
 What can pay is to compile *instead of* a start: the command's process compiles its structure's quick
-library (:data:`.compiled.QUICK_LIB`, unoptimized C: about three times the VM's speed, compiled in 1-3 s)
+library (:data:`.compiled.QUICK_LIB`, unoptimized C: about three times the VM's speed, compiled in 1-3 s on Linux)
 while the other processes solve their first starts on the VM, and every start begun after it uses the
 library (the workers adopt it: :meth:`.nlp.CollocationNLP.adopt_library`). The library computes the VM's
 numbers to the bit (:mod:`.compiled`), so the plan does not depend on which starts ran compiled: the rule
@@ -32,7 +32,8 @@ ITERATIONS = 40  # IPOPT iterations of a start, assumed (not known before it run
 EVALUATION_SHARE = 0.4  # the Jacobian's and Hessian's evaluations' share of a VM iteration (0.38-0.45)
 QUICK_RATIO = 0.35  # the quick library's evaluation time over the VM's (0.29-0.39)
 COMPILE_FIXED_S = 1.2  # s: a quick compile's time, estimated as this plus ...
-COMPILE_PER_EVALUATION = 13.0  # ... this many VM evaluations (generation, C compiler; binary arrays)
+# ... this many VM evaluations (generation, C compiler): with the arrays as binary files, or as string literals
+COMPILE_PER_EVALUATION = 13.0 if compiled.ELF else 40.0
 
 
 def makespan(n_starts: int, processes: int, vm_s: float, quick_s: float, ready_s: float | None = None) -> float:

@@ -215,17 +215,22 @@ def load(lib: Path, functions: dict) -> dict | None:
     return {**out, LIBRARY_KEY: lib.name}
 
 
-def generate(functions: dict, path: Path) -> Path:
+# the GNU assembler's ELF directives (.incbin, .hidden, .type) are what binary_arrays writes; gcc and clang
+# on Linux take them
+ELF = sys.platform.startswith("linux")
+
+
+def generate(functions: dict, path: Path, binary: bool = ELF) -> Path:
     """Write the C source of the four functions (and the oracle's adjoint) to ``path``, its large constant
-    arrays as binary files beside it where the assembler includes them (:func:`binary_arrays`; compile it in
-    ``path``'s folder), else as string literals (:func:`literal_arrays`)."""
+    arrays with ``binary`` as files beside it that the assembler includes (:func:`binary_arrays`; compile it
+    in ``path``'s folder), else as string literals (:func:`literal_arrays`)."""
     cg = ca.CodeGenerator(path.name, {"with_header": False, "verbose": False})  # no comment per operation
     for k in nlp_cache.FUNCTIONS:
         cg.add(functions[k])
     cg.add(functions["nlp"].reverse(1))  # named adj1_nlp: external("nlp") finds it and can be differentiated
     cg.generate(str(path.parent) + os.sep)
     source = path.read_text()
-    path.write_text(binary_arrays(source, path.parent) if ELF else literal_arrays(source))
+    path.write_text(binary_arrays(source, path.parent) if binary else literal_arrays(source))
     return path
 
 
@@ -236,9 +241,6 @@ _TYPES = {"long long int": "i8", "long int": f"i{ctypes.sizeof(ctypes.c_long)}",
           "float": "f4"}  # the C types CasADi may write for casadi_int and casadi_real, as NumPy's
 _OCTAL = np.array([f"\\{i:03o}".encode() for i in range(256)])  # byte -> its escape, of fixed width
 LITERAL_MIN = 256  # elements: below this, an array stays as CasADi wrote it
-# the GNU assembler's ELF directives (.incbin, .hidden, .type) are what binary_arrays writes; gcc and clang
-# on Linux take them
-ELF = sys.platform.startswith("linux")
 
 
 def rewrite_arrays(source: str, write) -> str:
@@ -256,9 +258,12 @@ def rewrite_arrays(source: str, write) -> str:
         kind, name, count, body = match.group(1), match.group(2), int(match.group(3)), match.group(4)
         if count < LITERAL_MIN or kind not in dtypes:
             return match.group(0)
-        with warnings.catch_warnings():  # NumPy warns where it stops reading early: counted below
-            warnings.simplefilter("ignore", DeprecationWarning)
-            values = np.fromstring(body, dtype=dtypes[kind], sep=",")
+        try:
+            with warnings.catch_warnings():  # older NumPy warns where it stops reading early (counted below)
+                warnings.simplefilter("ignore", DeprecationWarning)
+                values = np.fromstring(body, dtype=dtypes[kind], sep=",")
+        except ValueError:  # NumPy 2 raises instead: an element such as casadi_inf
+            return match.group(0)
         if values.size != count or body.count(",") != count - 1:
             return match.group(0)
         return f"{write(kind, name, values)}\n#undef {name}\n#define {name} ({name}_data)"
@@ -356,10 +361,16 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
         if functions is None:
             functions = dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(folder / nlp_cache.FILE)).unpack()))
         with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
-            source = generate(functions, Path(tmp) / "derivatives.c")
             target = Path(tmp) / name
-            done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], cwd=tmp, stdin=subprocess.DEVNULL,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=COMPILE_TIMEOUT_S)
+            # the arrays as binary files where the assembler is ELF's; a compiler whose assembler refuses
+            # them (not GNU's or LLVM's) is given the string literals
+            for binary in dict.fromkeys((ELF, False)):
+                source = generate(functions, Path(tmp) / "derivatives.c", binary)
+                done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], cwd=tmp,
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                      text=True, timeout=COMPILE_TIMEOUT_S)
+                if done.returncode == 0:
+                    break
             if done.returncode != 0 or not target.is_file():
                 warnings.warn(f"compiling the NLP derivatives with {cc} failed; using CasADi's VM "
                               f"({done.stderr.strip()[-500:]})", RuntimeWarning, stacklevel=2)
