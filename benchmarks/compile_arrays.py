@@ -3,19 +3,18 @@ the assembler includes (``planners/compiled.py``: ``literal_arrays``, ``binary_a
 
     python benchmarks/compile_arrays.py [--repeat 2] [--no-record]
 
-For case 2 at N = 100 and the 10 m seam (N = 300): CasADi's C generation once (``codegen``), then per
-writer and round the rewrite of the arrays (``rewrite``) and the compile (``gcc``) at the quick library's
-flags (``-O0``) and the optimized one's (``-O1``). Each library is loaded and its Jacobian and Hessian are
-evaluated at one point beside the VM's: ``same`` says they agree to the bit; ``evaluation`` is one
-evaluation of both, the fastest of ten per round (the writers must not change it). Times are the fastest of
-``--repeat`` rounds, the two writers interleaved (the machine is shared). Ratios literal / binary.
+For case 2 at N = 100 and the 10 m seam (N = 300): CasADi's C generation once (``codegen``,
+``compiled.generated_source``), then per writer and round the rewrite of the arrays (``rewrite``) and the
+compile (``gcc``) at the quick library's flags (``-O0``) and the optimized one's (``-O1``). Each library is
+loaded and its Jacobian and Hessian are evaluated at one point beside the VM's: ``same`` says they agree to
+the bit; ``evaluation`` is one evaluation of both, the fastest of ten per round (the writers must not
+change it). Times are the fastest of ``--repeat`` rounds, the two writers interleaved (the machine is
+shared). Ratios literal / binary.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -26,10 +25,11 @@ from revision import ROOT
 
 sys.path.insert(0, str(ROOT))
 
-import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
-from omniwmr_opt.planners import compiled, nlp_cache  # noqa: E402
+from omniwmr_opt.dynamics.batch import compile_library  # noqa: E402
+from omniwmr_opt.planners import compiled  # noqa: E402
+from omniwmr_opt.planners.compile_first import evaluation_time, middle_of_bounds  # noqa: E402
 from omniwmr_opt.planners.nlp import build_nlp  # noqa: E402
 from omniwmr_opt.problem import load_problem  # noqa: E402
 
@@ -39,46 +39,17 @@ WRITERS = {"literal": lambda source, folder: compiled.literal_arrays(source), "b
 FLAGS = {"-O0": compiled.QUICK_FLAGS, "-O1": compiled.FLAGS}
 
 
-def raw_source(functions: dict, folder: Path) -> str:
-    """CasADi's generated C of the library's functions, as :func:`compiled.generate` makes it before the
-    arrays are rewritten."""
-    cg = ca.CodeGenerator("raw.c", {"with_header": False, "verbose": False})
-    for k in nlp_cache.FUNCTIONS:
-        cg.add(functions[k])
-    cg.add(functions["nlp"].reverse(1))
-    cg.generate(str(folder) + os.sep)
-    return (folder / "raw.c").read_text()
-
-
 def evaluation_s(functions: dict, library: Path, nlp, rounds: int = 10) -> float:
     """s of one evaluation of the library's Jacobian and Hessian, the fastest of ``rounds``."""
     loaded = compiled.load(library, functions)
-    x = middle(nlp)
-    p = np.zeros(functions["jac_g"].size1_in(1))
-    lam = np.linspace(-1.0, 1.0, functions["hess_lag"].size1_in(3))
-    best = np.inf
-    for _ in range(rounds):
-        start = time.perf_counter()
-        loaded["jac_g"](x, p)
-        loaded["hess_lag"](x, p, 1.0, lam)
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
-def middle(nlp) -> np.ndarray:
-    """The middle of the NLP's bounds (0 where one is infinite, clipped into the other)."""
-    lo, hi = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
-    x = np.clip(0.0, lo, hi)
-    both = np.isfinite(lo) & np.isfinite(hi)
-    x[both] = 0.5 * (lo[both] + hi[both])
-    return x
+    return min(evaluation_time(nlp, loaded) for _ in range(rounds))
 
 
 def same_numbers(functions: dict, library: Path, nlp) -> bool:
     """The library's Jacobian and Hessian at the middle of the bounds equal the VM's to the bit (a NaN where the
     VM has one: some rows divide by a variable that is 0 there)."""
     loaded = compiled.load(library, functions)
-    x = middle(nlp)
+    x = middle_of_bounds(nlp)
     p = np.zeros(functions["jac_g"].size1_in(1))
     lam = np.linspace(-1.0, 1.0, functions["hess_lag"].size1_in(3))
     for name, args in (("jac_g", (x, p)), ("hess_lag", (x, p, 1.0, lam))):
@@ -97,7 +68,7 @@ def measure(case: str, repeat: int) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="omniwmr-compile-") as tmp:
         folder = Path(tmp)
         start = time.perf_counter()
-        source = raw_source(functions, folder)
+        source = compiled.generated_source(functions, folder)
         codegen = time.perf_counter() - start
         for _ in range(repeat):
             for writer, rewrite in WRITERS.items():
@@ -109,8 +80,8 @@ def measure(case: str, repeat: int) -> list[dict]:
                     rewritten = time.perf_counter() - start
                     (work / "derivatives.c").write_text(text)
                     start = time.perf_counter()
-                    subprocess.run([compiled.c_compiler(), *flags, "derivatives.c", "-o", "lib.so", "-lm"], cwd=work,
-                                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                    compile_library(compiled.c_compiler(), flags, work / "derivatives.c", work / "lib.so",
+                                    compiled.COMPILE_TIMEOUT_S).check_returncode()
                     gcc = time.perf_counter() - start
                     row = rows.setdefault((writer, flag), {"case": case, "writer": writer, "flags": flag,
                                                            "codegen_s": codegen, "rewrite_s": rewritten, "gcc_s": gcc,

@@ -63,7 +63,7 @@ def c_compiler() -> str | None:
 KERNEL_PREFIX = "omniwmr-opt-kernels-"  # a kernel folder's name in the temporary folder: this, then a random part
 STAGING_PREFIX = "omniwmr-opt-kernels.new-"  # a folder being made: not yet held, not yet a kernel folder
 OWNER_FILE = ".owner"  # in a kernel folder: locked (flock) by the process that made it, for as long as it runs
-_kernel_folders: dict[int, tuple[Path, int | None]] = {}  # pid -> (its folder, the owner file's descriptor)
+_kernel_folders: dict[int, Path] = {}  # pid -> its kernel folder
 _kernel_names = itertools.count()
 
 
@@ -74,24 +74,25 @@ def kernel_folder() -> Path:
     killed process's folder is removed by the next process that makes one (:func:`remove_orphaned_kernels`);
     a folder removed under this process is made again."""
     pid = os.getpid()
-    held = _kernel_folders.get(pid)  # a forked child finds its parent's under the parent's pid, not its own
-    if held is not None and held[0].is_dir():
-        return held[0]
+    folder = _kernel_folders.get(pid)  # a forked child finds its parent's under the parent's pid, not its own
+    if folder is not None and folder.is_dir():
+        return folder
     remove_orphaned_kernels()
     # made and locked under another name, then renamed: no other process sees it unheld
     staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX))
-    owner = _hold(staging)
+    _hold(staging)
     folder = staging.with_name(KERNEL_PREFIX + staging.name[len(STAGING_PREFIX):])
     staging.rename(folder)
-    _kernel_folders[pid] = (folder, owner)
+    _kernel_folders[pid] = folder
     # run by multiprocessing's exit function: at interpreter exit, and in a worker before its os._exit
     multiprocessing.util.Finalize(None, _remove_kernel_folder, args=(folder, pid), exitpriority=0)
     return folder
 
 
 def _hold(folder: Path) -> int | None:
-    """The folder's owner file, locked for the rest of this process's life (the descriptor stays open; the
-    system releases the lock when the process ends, however it ends); None where there is no ``flock``."""
+    """The folder's owner file, locked for the rest of this process's life (its descriptor, returned, is never
+    closed; the system releases the lock when the process ends, however it ends); None where there is no
+    ``flock``."""
     if fcntl is None:
         return None
     owner = os.open(folder / OWNER_FILE, os.O_CREAT | os.O_WRONLY, 0o600)
@@ -130,6 +131,15 @@ def remove_orphaned_kernels() -> None:
             os.close(owner)
 
 
+def compile_library(cc: str, flags, source: Path, library: Path, timeout_s: float) -> subprocess.CompletedProcess:
+    """Run the C compiler ``cc`` with ``flags`` on ``source`` into the shared library ``library``, linking
+    libm, in ``source``'s folder (where an ``.incbin`` finds its files); its error output kept in ``stderr``.
+    Raises ``subprocess.TimeoutExpired`` past ``timeout_s``."""
+    return subprocess.run([cc, *flags, str(source), "-o", str(library), "-lm"], cwd=source.parent,
+                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          timeout=timeout_s)
+
+
 @lru_cache(maxsize=64)
 def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
     """``f`` mapped over ``samples`` and compiled (the loop in C, :data:`KERNEL_FLAGS`, in
@@ -152,8 +162,7 @@ def jit_compiled(f: ca.Function, samples: int = 1) -> ca.Function | None:
         generator.add(kernel)
         generator.generate(str(folder) + os.sep)
         library = folder / f"{stem}.so"
-        done = subprocess.run([cc, *KERNEL_FLAGS, str(folder / f"{stem}.c"), "-o", str(library), "-lm"],
-                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=KERNEL_TIMEOUT_S)
+        done = compile_library(cc, KERNEL_FLAGS, folder / f"{stem}.c", library, KERNEL_TIMEOUT_S)
         if done.returncode != 0:
             raise RuntimeError(done.stderr.strip()[-500:])
         return ca.external(name, str(library))

@@ -62,14 +62,21 @@ def start_estimates(evaluation_s: float) -> tuple[float, float, float]:
     return vm, quick, COMPILE_FIXED_S + COMPILE_PER_EVALUATION * evaluation_s
 
 
-def evaluation_time(nlp) -> float:
-    """s of one VM evaluation of ``nlp``'s constraint Jacobian and Lagrangian Hessian, at the middle of its
-    bounds (their cost does not depend on the point)."""
+def middle_of_bounds(nlp) -> np.ndarray:
+    """The middle of ``nlp``'s variable bounds; 0 where a bound is infinite, clipped into the other."""
     lo, hi = np.asarray(nlp.lbx, float), np.asarray(nlp.ubx, float)
     x = np.clip(0.0, lo, hi)
     both = np.isfinite(lo) & np.isfinite(hi)
     x[both] = 0.5 * (lo[both] + hi[both])
-    f = nlp.functions
+    return x
+
+
+def evaluation_time(nlp, functions: dict | None = None) -> float:
+    """s of one evaluation of ``nlp``'s constraint Jacobian and Lagrangian Hessian (``functions``: another set
+    of its functions, e.g. a library's; None: the NLP's own, the VM's before a compile), at the middle of its
+    bounds (their cost does not depend on the point)."""
+    x = middle_of_bounds(nlp)
+    f = nlp.functions if functions is None else functions
     p = np.zeros(f["jac_g"].size1_in(1))
     lam = np.ones(f["hess_lag"].size1_in(3))
     start = time.perf_counter()
@@ -105,4 +112,4 @@ def compile_first(nlp, n_starts: int, processes: int) -> float | None:
     return None
 
 
-__all__ = ["compile_first", "compile_pays", "evaluation_time", "makespan", "start_estimates"]
+__all__ = ["compile_first", "compile_pays", "evaluation_time", "makespan", "middle_of_bounds", "start_estimates"]

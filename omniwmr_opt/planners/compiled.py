@@ -49,7 +49,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..dynamics.batch import c_compiler
+from ..dynamics.batch import c_compiler, compile_library
 from . import nlp_cache
 
 LIB = "derivatives.so"
@@ -220,18 +220,18 @@ def load(lib: Path, functions: dict) -> dict | None:
 ELF = sys.platform.startswith("linux")
 
 
-def generate(functions: dict, path: Path, binary: bool = ELF) -> Path:
-    """Write the C source of the four functions (and the oracle's adjoint) to ``path``, its large constant
-    arrays with ``binary`` as files beside it that the assembler includes (:func:`binary_arrays`; compile it
-    in ``path``'s folder), else as string literals (:func:`literal_arrays`)."""
-    cg = ca.CodeGenerator(path.name, {"with_header": False, "verbose": False})  # no comment per operation
+def generated_source(functions: dict, folder: Path) -> str:
+    """CasADi's C source of the four functions and the oracle's adjoint, as it writes it (generated in
+    ``folder``); :func:`binary_arrays` or :func:`literal_arrays` then rewrites its large constant arrays."""
+    cg = ca.CodeGenerator("generated.c", {"with_header": False, "verbose": False})  # no comment per operation
     for k in nlp_cache.FUNCTIONS:
         cg.add(functions[k])
     cg.add(functions["nlp"].reverse(1))  # named adj1_nlp: external("nlp") finds it and can be differentiated
-    cg.generate(str(path.parent) + os.sep)
+    cg.generate(str(folder) + os.sep)
+    path = folder / "generated.c"
     source = path.read_text()
-    path.write_text(binary_arrays(source, path.parent) if binary else literal_arrays(source))
-    return path
+    path.unlink()
+    return source
 
 
 # a constant array of CasADi's generated C: the sparsity patterns and index lists (casadi_s*), the
@@ -361,14 +361,13 @@ def compile_entry(folder: Path, cc: str, functions: dict | None = None, locked: 
         if functions is None:
             functions = dict(zip(nlp_cache.FUNCTIONS, ca.FileDeserializer(str(folder / nlp_cache.FILE)).unpack()))
         with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
-            target = Path(tmp) / name
+            target, source = Path(tmp) / name, Path(tmp) / "derivatives.c"
+            generated = generated_source(functions, Path(tmp))
             # the arrays as binary files where the assembler is ELF's; a compiler whose assembler refuses
             # them (not GNU's or LLVM's) is given the string literals
-            for binary in dict.fromkeys((ELF, False)):
-                source = generate(functions, Path(tmp) / "derivatives.c", binary)
-                done = subprocess.run([cc, *flags, str(source), "-o", str(target), "-lm"], cwd=tmp,
-                                      stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                      text=True, timeout=COMPILE_TIMEOUT_S)
+            for binary in (True, False) if ELF else (False,):
+                source.write_text(binary_arrays(generated, Path(tmp)) if binary else literal_arrays(generated))
+                done = compile_library(cc, flags, source, target, COMPILE_TIMEOUT_S)
                 if done.returncode == 0:
                     break
             if done.returncode != 0 or not target.is_file():
